@@ -1,0 +1,268 @@
+"""Reader for the Human3.6M exp-map recordings of the motion-prediction literature.
+
+Layout: ``<root>/S<n>/<action>_<sub>.txt`` (or ``.txt.gz``), one line per 50 Hz frame, 99
+comma-separated numbers; ``<root>/dataset/S<n>/...`` is accepted too. The root comes from the
+``data_dir`` argument or the ``HRI_H36M_DIR`` environment variable.
+
+Parsed arrays are cached as ``.npy`` files under ``$HRI_CACHE_DIR`` (default
+``~/.cache/hri_envs/h36m``), keyed by the file's path, size and modification time, so a
+second load is fast. Human3.6M is released for non-commercial research only.
+"""
+
+from __future__ import annotations
+
+import gzip
+import hashlib
+import os
+import warnings
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from .clip import MotionClip
+
+#: The 15 actions in the protocol's order (the one-hot index is the position).
+ACTIONS: tuple[str, ...] = (
+    "walking", "eating", "smoking", "discussion", "directions", "greeting", "phoning", "posing",
+    "purchases", "sitting", "sittingdown", "takingphoto", "waiting", "walkingdog", "walkingtogether",
+)
+ALL_SUBJECTS: tuple[int, ...] = (1, 5, 6, 7, 8, 9, 11)
+TRAIN_SUBJECTS: tuple[int, ...] = (1, 6, 7, 8, 9, 11)
+TEST_SUBJECT = 5
+VALIDATION_SUBJECT = 11
+SUBACTIONS: tuple[int, ...] = (1, 2)
+FPS = 50
+
+ENV_VAR = "HRI_H36M_DIR"
+CACHE_ENV_VAR = "HRI_CACHE_DIR"
+
+
+class DataNotFoundError(FileNotFoundError):
+    """The Human3.6M directory is missing or holds no recordings."""
+
+
+class MalformedRecordingError(ValueError):
+    """A recording file could not be parsed; the message names the file and line."""
+
+
+class MissingRecordingWarning(UserWarning):
+    """A requested recording is absent from the data directory and was skipped."""
+
+
+def resolve_data_dir(data_dir: str | os.PathLike | None = None) -> Path:
+    """The directory holding ``S<n>/`` folders, from the argument or ``$HRI_H36M_DIR``."""
+    raw = data_dir if data_dir is not None else os.environ.get(ENV_VAR)
+    how = (
+        "Human3.6M is not shipped with hri-envs (non-commercial licence): obtain the exp-map "
+        "release used by the motion-prediction literature (folders S1, S5, ..., S11 of "
+        "<action>_<sub>.txt files) and pass data_dir=... / --data-dir DIR, or set "
+        f"{ENV_VAR}=/path/to/h3.6m. Without it, use motion='synthetic'."
+    )
+    if raw is None or str(raw) == "":
+        raise DataNotFoundError(f"No Human3.6M directory given. {how}")
+    root = Path(raw).expanduser()
+    if not root.is_dir():
+        raise DataNotFoundError(f"Human3.6M directory {str(root)!r} does not exist. {how}")
+    for candidate in (root, root / "dataset"):
+        if any(candidate.glob("S[0-9]*")):
+            return candidate
+    raise DataNotFoundError(f"{str(root)!r} holds no S<n>/ subject folders. {how}")
+
+
+def recording_path(root: Path, subject: int, action: str, subaction: int) -> Path | None:
+    """The file of one recording (``.txt`` preferred over ``.txt.gz``), or None if absent."""
+    base = root / f"S{subject}" / f"{action}_{subaction}"
+    for suffix in (".txt", ".txt.gz"):
+        path = base.with_name(base.name + suffix)
+        if path.is_file():
+            return path
+    return None
+
+
+def parse_recording(path: str | os.PathLike) -> np.ndarray:
+    """Parse one recording into a (T, 99) float32 array; errors name the file and line."""
+    path = Path(path)
+    opener = gzip.open if path.name.endswith(".gz") else open
+    try:
+        with opener(path, "rt") as f:
+            text = f.read()
+    except (OSError, EOFError, UnicodeDecodeError) as exc:
+        raise MalformedRecordingError(f"{path}: cannot read ({exc})") from exc
+    lines = [line for line in text.splitlines()]
+    while lines and not lines[-1].strip():
+        lines.pop()
+    if not lines:
+        raise MalformedRecordingError(f"{path}: the file is empty")
+    rows = [line.split(",") for line in lines]
+    try:
+        data = np.array(rows, dtype=np.float32)
+    except ValueError:
+        data = None
+    if data is None or data.ndim != 2 or data.shape[1] != 99:
+        # Slow path only on failure: find the first bad line and say what is wrong with it.
+        for number, row in enumerate(rows, start=1):
+            if len(row) != 99:
+                raise MalformedRecordingError(f"{path}, line {number}: expected 99 comma-separated values, found {len(row)}")
+            for col, value in enumerate(row):
+                try:
+                    float(value)
+                except ValueError:
+                    raise MalformedRecordingError(
+                        f"{path}, line {number}, column {col + 1}: {value.strip()!r} is not a number") from None
+        raise MalformedRecordingError(f"{path}: could not parse")  # pragma: no cover - unreachable
+    if not np.isfinite(data).all():
+        number = int(np.argwhere(~np.isfinite(data))[0, 0]) + 1
+        raise MalformedRecordingError(f"{path}, line {number}: non-finite value")
+    return data
+
+
+def _cache_dir() -> Path:
+    return Path(os.environ.get(CACHE_ENV_VAR, Path.home() / ".cache" / "hri_envs")) / "h36m"
+
+
+def load_recording(path: str | os.PathLike, use_cache: bool = True) -> np.ndarray:
+    """:func:`parse_recording` with the on-disk ``.npy`` cache."""
+    path = Path(path).resolve()
+    if not use_cache:
+        return parse_recording(path)
+    stat = path.stat()
+    key = hashlib.sha1(f"{path}|{stat.st_size}|{stat.st_mtime_ns}".encode()).hexdigest()[:16]
+    cached = _cache_dir() / f"{path.parent.name}_{path.name.split('.')[0]}_{key}.npy"
+    if cached.is_file():
+        try:
+            return np.load(cached)
+        except (OSError, ValueError):
+            pass  # a damaged cache entry is rebuilt below
+    data = parse_recording(path)
+    try:
+        cached.parent.mkdir(parents=True, exist_ok=True)
+        tmp = cached.with_suffix(f".{os.getpid()}.tmp.npy")
+        np.save(tmp, data)
+        os.replace(tmp, cached)  # atomic: concurrent readers never see half a file
+    except OSError:
+        pass  # a read-only home is no reason to fail
+    return data
+
+
+@dataclass(frozen=True)
+class NormalizationStats:
+    """Per-column statistics of the protocol (section 3).
+
+    ``std`` has the ignored columns (std < 1e-4) set to 1; ``used`` lists the columns models
+    see and predict (54 on the full training set); ``ignored`` the rest.
+    """
+
+    mean: np.ndarray
+    std: np.ndarray
+    used: np.ndarray
+    ignored: np.ndarray
+
+    def normalize(self, angles: np.ndarray) -> np.ndarray:
+        """(..., 99) -> (..., len(used)) normalised used columns."""
+        return ((angles - self.mean) / self.std)[..., self.used]
+
+    def unnormalize(self, normed: np.ndarray) -> np.ndarray:
+        """(..., len(used)) -> (..., 99), ignored columns filled with the training mean."""
+        out = np.broadcast_to(self.mean, normed.shape[:-1] + (99,)).astype(np.float64).copy()
+        out[..., self.used] = normed * self.std[self.used] + self.mean[self.used]
+        return out
+
+    def to_dict(self) -> dict:
+        return {k: np.asarray(getattr(self, k)).tolist() for k in ("mean", "std", "used", "ignored")}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "NormalizationStats":
+        return cls(np.asarray(d["mean"], np.float64), np.asarray(d["std"], np.float64),
+                   np.asarray(d["used"], np.int64), np.asarray(d["ignored"], np.int64))
+
+
+def normalization_stats(arrays: Iterable[np.ndarray], std_threshold: float = 1e-4) -> NormalizationStats:
+    """Mean and std per column over all frames of ``arrays`` concatenated (use 50 Hz data)."""
+    data = np.concatenate([np.asarray(a, dtype=np.float64) for a in arrays], axis=0)
+    mean, std = data.mean(axis=0), data.std(axis=0)
+    ignored = np.flatnonzero(std < std_threshold)
+    used = np.flatnonzero(std >= std_threshold)
+    std = std.copy()
+    std[ignored] = 1.0
+    return NormalizationStats(mean, std, used, ignored)
+
+
+class H36MDataset:
+    """Lazy access to a Human3.6M directory.
+
+    ``H36MDataset(data_dir, subjects=(1, 6), actions=("walking",))`` indexes what exists
+    (warning once per absent recording) and parses a recording only when asked for.
+    """
+
+    def __init__(self, data_dir: str | os.PathLike | None = None, subjects: Sequence[int] = TRAIN_SUBJECTS,
+                 actions: Sequence[str] | str = ACTIONS, subactions: Sequence[int] = SUBACTIONS,
+                 use_cache: bool = True, warn_missing: bool = True):
+        self.root = resolve_data_dir(data_dir)
+        self.subjects = tuple(int(s) for s in subjects)
+        self.actions = parse_actions(actions)
+        self.subactions = tuple(subactions)
+        self.use_cache = use_cache
+        self.paths: dict[tuple[int, str, int], Path] = {}
+        self.missing: list[tuple[int, str, int]] = []
+        for s in self.subjects:
+            for a in self.actions:
+                for sub in self.subactions:
+                    path = recording_path(self.root, s, a, sub)
+                    if path is None:
+                        self.missing.append((s, a, sub))
+                    else:
+                        self.paths[(s, a, sub)] = path
+        if warn_missing:
+            for s, a, sub in self.missing:
+                warnings.warn(f"Human3.6M recording S{s}/{a}_{sub} is absent from {self.root}; skipped",
+                              MissingRecordingWarning, stacklevel=2)
+        if not self.paths:
+            raise DataNotFoundError(f"no recordings for subjects {self.subjects} and actions {self.actions} in {self.root}")
+
+    def keys(self) -> list[tuple[int, str, int]]:
+        """(subject, action, subaction) of every present recording."""
+        return list(self.paths)
+
+    def has(self, subject: int, action: str, subaction: int) -> bool:
+        return (subject, action, subaction) in self.paths
+
+    def array(self, subject: int, action: str, subaction: int) -> np.ndarray:
+        """The raw 50 Hz (T, 99) float32 array of one recording."""
+        return _load_cached(str(self.paths[(subject, action, subaction)]), self.use_cache)
+
+    def clip(self, subject: int, action: str, subaction: int, fps: int = 25) -> MotionClip:
+        """One recording as a :class:`MotionClip`, downsampled to ``fps`` (25 or 50)."""
+        if FPS % fps:
+            raise ValueError(f"fps must divide {FPS}, got {fps}")
+        path = self.paths[(subject, action, subaction)]
+        clip = MotionClip(self.array(subject, action, subaction), fps=FPS, action=action,
+                          subject=subject, subaction=subaction, source=f"h36m:{path}")
+        return clip.downsample(FPS // fps) if fps != FPS else clip
+
+    def clips(self, fps: int = 25) -> list[MotionClip]:
+        return [self.clip(*key, fps=fps) for key in self.keys()]
+
+    def normalization_stats(self) -> NormalizationStats:
+        """The protocol's statistics over every 50 Hz frame of this dataset's recordings."""
+        return normalization_stats(self.array(*key) for key in self.keys())
+
+
+@lru_cache(maxsize=256)
+def _load_cached(path: str, use_cache: bool) -> np.ndarray:
+    data = load_recording(path, use_cache=use_cache)
+    data.setflags(write=False)  # shared between callers: keep it immutable
+    return data
+
+
+def parse_actions(actions: Sequence[str] | str) -> tuple[str, ...]:
+    """"all", a comma-separated string or a sequence of names -> validated action tuple."""
+    if isinstance(actions, str):
+        actions = ACTIONS if actions == "all" else [a.strip() for a in actions.split(",") if a.strip()]
+    actions = tuple(actions)
+    unknown = [a for a in actions if a not in ACTIONS]
+    if unknown:
+        raise ValueError(f"unknown Human3.6M action(s) {unknown}; known: {', '.join(ACTIONS)}")
+    return actions

@@ -1,0 +1,71 @@
+"""Where the envs' replayed person comes from: the generated motion or Human3.6M.
+
+A motion source draws a clip of at least ``min_frames`` frames at 25 fps from a numpy
+Generator, so an env seeded with ``reset(seed=...)`` replays the same person.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, Sequence
+
+import numpy as np
+
+from .clip import MotionClip
+
+FPS = 25.0
+
+
+class MotionSource(Protocol):
+    def sample(self, rng: np.random.Generator, min_frames: int) -> MotionClip: ...
+
+
+class SyntheticSource:
+    """The embedded, procedurally generated motion (:mod:`hri_envs.motion.synthetic`)."""
+
+    def __init__(self, actions: Sequence[str] | None = None):
+        from .synthetic import SYNTHETIC_ACTIONS
+
+        self.actions = tuple(actions) if actions else SYNTHETIC_ACTIONS
+        unknown = [a for a in self.actions if a not in SYNTHETIC_ACTIONS]
+        if unknown:
+            raise ValueError(f"unknown synthetic action(s) {unknown}; known: {', '.join(SYNTHETIC_ACTIONS)}")
+
+    def sample(self, rng: np.random.Generator, min_frames: int) -> MotionClip:
+        from .synthetic import synthetic_clip
+
+        action = self.actions[int(rng.integers(len(self.actions)))]
+        seed = int(rng.integers(2**31 - 1))
+        return synthetic_clip(action, seed=seed, duration=min_frames / FPS, fps=FPS)
+
+
+class H36MSource:
+    """Human3.6M recordings at 25 fps; a draw picks a recording uniformly, then a segment."""
+
+    def __init__(self, data_dir=None, subjects: Sequence[int] | None = None, actions="all"):
+        from .h36m import TRAIN_SUBJECTS, H36MDataset
+
+        self.dataset = H36MDataset(data_dir, subjects=subjects or TRAIN_SUBJECTS, actions=actions)
+        self.keys = self.dataset.keys()
+
+    def sample(self, rng: np.random.Generator, min_frames: int) -> MotionClip:
+        for _ in range(100):
+            clip = self.dataset.clip(*self.keys[int(rng.integers(len(self.keys)))], fps=int(FPS))
+            if len(clip) >= min_frames:
+                start = int(rng.integers(len(clip) - min_frames + 1))
+                return clip[start:start + min_frames]
+        raise ValueError(f"no Human3.6M recording in {self.dataset.root} is {min_frames} frames long")
+
+
+def make_motion_source(motion: str | MotionSource = "synthetic", data_dir=None, subjects=None,
+                       actions=None) -> MotionSource:
+    """``"synthetic"`` (default, no download), ``"h36m"`` (with ``data_dir`` or ``$HRI_H36M_DIR``),
+    or an object with ``sample(rng, min_frames)``."""
+    if not isinstance(motion, str):
+        if not hasattr(motion, "sample"):
+            raise TypeError(f"motion must be 'synthetic', 'h36m' or a source with sample(rng, min_frames); got {motion!r}")
+        return motion
+    if motion == "synthetic":
+        return SyntheticSource(actions)
+    if motion == "h36m":
+        return H36MSource(data_dir, subjects, actions if actions is not None else "all")
+    raise ValueError(f"motion={motion!r}: expected 'synthetic' or 'h36m'")

@@ -1,0 +1,1 @@
+"""PyBullet scene pieces: the replayed human actor and the shared scene set-up."""

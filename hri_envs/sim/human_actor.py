@@ -1,0 +1,64 @@
+"""The replayed person: a kinematic stick body of capsules, one per bone.
+
+The bodies are created once per scene (visual shapes only, no collision, no mass) and moved
+every control step with ``resetBasePositionAndOrientation``; nothing is created per step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pybullet as p
+
+from ..motion import skeleton as sk
+
+# Limbs thicker than the spine line so the silhouette reads as a person in a render.
+_RADIUS = {"centre": 0.06, "left": 0.045, "right": 0.045}
+_COLOURS = {"centre": (0.85, 0.65, 0.5, 1.0), "left": (0.25, 0.45, 0.85, 1.0), "right": (0.85, 0.3, 0.25, 1.0)}
+
+
+def _quat_from_z(direction: np.ndarray) -> tuple[float, float, float, float]:
+    """Quaternion (x, y, z, w) rotating +z onto ``direction`` (a capsule's axis is z)."""
+    d = direction / max(np.linalg.norm(direction), 1e-9)
+    axis = np.cross([0.0, 0.0, 1.0], d)
+    s, c = np.linalg.norm(axis), d[2]
+    if s < 1e-9:
+        return (0.0, 0.0, 0.0, 1.0) if c > 0 else (1.0, 0.0, 0.0, 0.0)
+    half = 0.5 * np.arctan2(s, c)
+    axis = axis / s * np.sin(half)
+    return (float(axis[0]), float(axis[1]), float(axis[2]), float(np.cos(half)))
+
+
+class HumanActor:
+    """Capsule bodies for ``skeleton.BONES`` plus a head sphere, in one pybullet client."""
+
+    def __init__(self, client: int, alpha: float = 1.0, colour: tuple | None = None):
+        self.client = client
+        self.bones = sk.BONES
+        self.body_ids: list[int] = []
+        for parent, child in self.bones:
+            side = sk.SIDES[child] if sk.SIDES[child] != "centre" else sk.SIDES[parent]
+            rgba = (colour[:3] + (alpha,)) if colour else _COLOURS[side][:3] + (alpha,)
+            radius = _RADIUS[side] if child not in (sk.HEAD_TOP,) else 0.05
+            length = max(float(sk.BONE_LENGTHS_M[child]) - radius, 0.01)
+            vis = p.createVisualShape(p.GEOM_CAPSULE, radius=radius, length=length, rgbaColor=rgba,
+                                      physicsClientId=client)
+            self.body_ids.append(p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=-1,
+                                                   baseVisualShapeIndex=vis, basePosition=[0, 0, -10],
+                                                   physicsClientId=client))
+        head_rgba = (colour[:3] + (alpha,)) if colour else _COLOURS["centre"][:3] + (alpha,)
+        head_vis = p.createVisualShape(p.GEOM_SPHERE, radius=0.1, rgbaColor=head_rgba, physicsClientId=client)
+        self.head_id = p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=head_vis,
+                                         basePosition=[0, 0, -10], physicsClientId=client)
+
+    def set_pose(self, joints_world: np.ndarray) -> None:
+        """Place the capsules along the bones of a (32, 3) pose in world coordinates."""
+        for body, (parent, child) in zip(self.body_ids, self.bones):
+            a, b = joints_world[parent], joints_world[child]
+            p.resetBasePositionAndOrientation(body, ((a + b) / 2).tolist(), _quat_from_z(b - a),
+                                              physicsClientId=self.client)
+        head = 0.5 * (joints_world[sk.HEAD] + joints_world[sk.HEAD_TOP])
+        p.resetBasePositionAndOrientation(self.head_id, head.tolist(), (0, 0, 0, 1), physicsClientId=self.client)
+
+    def hide(self) -> None:
+        for body in self.body_ids + [self.head_id]:
+            p.resetBasePositionAndOrientation(body, [0, 0, -10], (0, 0, 0, 1), physicsClientId=self.client)

@@ -1,0 +1,63 @@
+"""One PyBullet world: the floor, Pepper at the origin facing +x, the person facing it.
+
+The person's poses arrive in the actor's own frame (:func:`hri_envs.motion.in_place_joints`:
+facing +x, feet on the floor); the scene turns them to face the robot at ``distance``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pybullet as p
+
+from ..robots.pepper_sim import PHYSICS_DT, SUBSTEPS, PyBulletPepper
+from .human_actor import HumanActor
+
+# Facing the robot: the actor's +x (its forward) becomes the world's -x.
+_FACE_ROBOT = np.array([[-1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0]])
+
+
+class Scene:
+    def __init__(self, distance: float = 2.0, gui: bool = False, ghost: bool = False):
+        self.client = p.connect(p.GUI if gui else p.DIRECT)
+        self.distance = float(distance)
+        p.setTimeStep(PHYSICS_DT, physicsClientId=self.client)
+        p.setGravity(0, 0, -9.81, physicsClientId=self.client)
+        floor_col = p.createCollisionShape(p.GEOM_BOX, halfExtents=[4, 4, 0.01], physicsClientId=self.client)
+        floor_vis = p.createVisualShape(p.GEOM_BOX, halfExtents=[4, 4, 0.01], rgbaColor=[0.82, 0.82, 0.78, 1],
+                                        physicsClientId=self.client)
+        self.floor = p.createMultiBody(0, floor_col, floor_vis, basePosition=[0, 0, -0.01], physicsClientId=self.client)
+        self.robot = PyBulletPepper(self.client)
+        self.person = HumanActor(self.client)
+        self.ghost = HumanActor(self.client, alpha=0.45, colour=(0.2, 0.8, 0.3)) if ghost else None
+        self._offset = np.array([self.distance, 0.0, 0.0])
+
+    def to_world(self, joints_actor: np.ndarray) -> np.ndarray:
+        return joints_actor @ _FACE_ROBOT.T + self._offset
+
+    def set_person(self, joints_actor: np.ndarray) -> None:
+        self.person.set_pose(self.to_world(joints_actor))
+
+    def set_ghost(self, joints_actor: np.ndarray) -> None:
+        if self.ghost is not None:
+            self.ghost.set_pose(self.to_world(joints_actor))
+
+    def step_physics(self) -> None:
+        for _ in range(SUBSTEPS):
+            p.stepSimulation(physicsClientId=self.client)
+
+    def render(self, width: int = 480, height: int = 320) -> np.ndarray:
+        """A third-person RGB frame (H, W, 3) uint8 showing the robot and the person side-on."""
+        mid = self.distance / 2.0
+        view = p.computeViewMatrix(cameraEyePosition=[mid - 0.4, -3.4, 1.55], cameraTargetPosition=[mid, 0.0, 0.75],
+                                   cameraUpVector=[0, 0, 1], physicsClientId=self.client)
+        proj = p.computeProjectionMatrixFOV(fov=45.0, aspect=width / height, nearVal=0.1, farVal=20.0,
+                                            physicsClientId=self.client)
+        _, _, rgba, _, _ = p.getCameraImage(width, height, view, proj, renderer=p.ER_TINY_RENDERER,
+                                            physicsClientId=self.client)
+        return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3]
+
+    def close(self) -> None:
+        try:
+            p.disconnect(physicsClientId=self.client)
+        except p.error:
+            pass  # already gone

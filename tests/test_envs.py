@@ -1,0 +1,195 @@
+"""The registered environments: API checks, determinism, vectorisation, render, agents."""
+
+import subprocess
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import hri_envs
+from hri_envs.envs.base import action_to_angles, angles_to_action
+
+ENV_IDS = list(hri_envs.ENVIRONMENTS)
+SHORT = dict(episode_steps=30)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_gymnasium_and_sb3_env_checkers(env_id):
+    from gymnasium.utils.env_checker import check_env
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    env = gym.make(env_id, **SHORT)
+    check_env(env.unwrapped, skip_render_check=True)
+    env.close()
+    env = gym.make(env_id, **SHORT)
+    sb3_check_env(env.unwrapped, warn=True)
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_same_seed_same_rollout(env_id):
+    def rollout(seed):
+        env = gym.make(env_id, **SHORT)
+        obs, _ = env.reset(seed=seed)
+        env.action_space.seed(seed)
+        trace, rewards = [np.concatenate([v.ravel() for v in obs.values()])], []
+        for _ in range(50):
+            obs, r, term, trunc, _ = env.step(env.action_space.sample())
+            trace.append(np.concatenate([v.ravel() for v in obs.values()]))
+            rewards.append(r)
+            if term or trunc:
+                obs, _ = env.reset()
+        env.close()
+        return np.array(trace), np.array(rewards)
+
+    a, ra = rollout(3)
+    b, rb = rollout(3)
+    c, _ = rollout(4)
+    assert np.array_equal(a, b) and np.array_equal(ra, rb)
+    assert not np.array_equal(a, c)
+
+
+def test_make_in_fresh_interpreter_without_import():
+    code = ("import gymnasium as gym, sys; env = gym.make('hri_envs:hri_envs/PepperMimic-v0', episode_steps=5); "
+            "obs, _ = env.reset(seed=0); print(sorted(obs)); env.close()")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "['forecast', 'history', 'robot']" in out.stdout
+
+
+def test_import_is_light():
+    code = "import sys, hri_envs; print('torch' in sys.modules, 'pybullet' in sys.modules, 'predictors' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.stdout.split() == ["False", "False", "False"], out.stdout + out.stderr
+
+
+def test_async_vector_env_steps():
+    envs = gym.make_vec("hri_envs/PepperMimic-v0", num_envs=2, vectorization_mode="async", **SHORT)
+    obs, _ = envs.reset(seed=0)
+    assert obs["history"].shape[0] == 2
+    for _ in range(3):
+        obs, rewards, term, trunc, infos = envs.step(envs.action_space.sample())
+    assert rewards.shape == (2,) and np.all((rewards >= 0) & (rewards <= 1))
+    envs.close()
+
+
+def test_rgb_frame_shows_both_bodies():
+    env = gym.make("hri_envs/PepperMimic-v0", render_mode="rgb_array", **SHORT)
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (320, 480, 3) and frame.dtype == np.uint8
+    # Pepper is white on the left half; the person's limbs are blue/red on the right half.
+    h, w, _ = frame.shape
+    left, right = frame[:, : w // 2].astype(int), frame[:, w // 2:].astype(int)
+    white = (left.min(axis=2) > 215).sum()
+    person = (((right[:, :, 2] - right[:, :, 0]) > 60) | ((right[:, :, 0] - right[:, :, 2]) > 60)).sum()
+    assert white > 800, white
+    assert person > 400, person
+    env.close()
+
+
+def test_bad_actions_raise_clear_errors():
+    env = gym.make("hri_envs/PepperMimic-v0", **SHORT)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="NaN or inf"):
+        env.step(np.full(12, np.nan))
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(5))
+    env.close()
+    env.close()  # twice is fine
+
+
+def test_reset_step_close_orders():
+    env = gym.make("hri_envs/PepperMimic-v0", **SHORT).unwrapped
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(12))
+    env.close()  # close before any reset
+    env.reset(seed=1)
+    env.reset(seed=2)  # reset twice
+    env.step(np.zeros(12))
+    env.close()
+    env.reset(seed=3)  # reopening after close works
+    env.step(np.zeros(12))
+    env.close()
+
+
+def test_action_mapping_round_trip():
+    rng = np.random.default_rng(0)
+    a = rng.uniform(-1, 1, size=(100, 12))
+    assert np.allclose(angles_to_action(action_to_angles(a)), a)
+    from hri_envs.robots.pepper_model import limits
+
+    lower, upper, _ = limits()
+    assert np.allclose(action_to_angles(-np.ones(12)), lower) and np.allclose(action_to_angles(np.ones(12)), upper)
+
+
+@pytest.mark.parametrize("representation,dim", [("pepper", 12), ("positions", 96), ("expmap", 99)])
+def test_representations_and_no_predictor(representation, dim):
+    env = gym.make("hri_envs/PepperMimic-v0", representation=representation, predictor=None, **SHORT)
+    obs, _ = env.reset(seed=0)
+    assert set(obs) == {"history", "robot"}
+    assert obs["history"].shape == (10, dim)
+    assert env.observation_space.contains(obs)
+    env.close()
+
+
+def test_reward_terms_in_info_add_up():
+    env = gym.make("hri_envs/PepperMimic-v0", **SHORT)
+    env.reset(seed=0)
+    _, reward, _, _, info = env.step(env.action_space.sample())
+    terms = {k: v for k, v in info.items() if k.startswith("reward_")}
+    assert len(terms) >= 2
+    assert sum(terms.values()) == pytest.approx(reward, abs=1e-9)
+    env.close()
+
+
+def _mean_reward(env, policy, episodes=2):
+    total, n = 0.0, 0
+    for ep in range(episodes):
+        obs, info = env.reset(seed=100 + ep)
+        done = False
+        while not done:
+            obs, r, term, trunc, info = env.step(policy(env, obs, info))
+            total += r
+            n += 1
+            done = term or trunc
+    return total / n
+
+
+def test_retarget_agent_beats_random_on_mimic():
+    env = gym.make("hri_envs/PepperMimic-v0", episode_steps=60)
+    rng = np.random.default_rng(0)
+    retarget_reward = _mean_reward(env, lambda e, obs, info: obs["history"][-1])
+    random_reward = _mean_reward(env, lambda e, obs, info: rng.uniform(-1, 1, 12))
+    env.close()
+    assert retarget_reward > 0.7, retarget_reward
+    assert retarget_reward > random_reward + 0.4, (retarget_reward, random_reward)
+
+
+def test_oracle_forecast_beats_current_pose_on_anticipate():
+    env = gym.make("hri_envs/PepperAnticipate-v0", predictor="oracle", episode_steps=60)
+    h = env.unwrapped.horizon
+    assert h == 10
+    oracle = _mean_reward(env, lambda e, obs, info: obs["forecast"][h - 1])
+    current = _mean_reward(env, lambda e, obs, info: obs["history"][-1])
+    env.close()
+    assert oracle > current + 0.03, (oracle, current)
+
+
+def test_blind_mimic_feeds_forecasts_after_the_prefix():
+    env = gym.make("hri_envs/PepperBlindMimic-v0", predictor="constant_velocity", episode_steps=80)
+    obs, info = env.reset(seed=0)
+    flags = [obs["observed"][0]]
+    histories = [obs["history"][-1].copy()]
+    for _ in range(79):
+        obs, r, term, trunc, info = env.step(obs["history"][-1])
+        flags.append(obs["observed"][0])
+        histories.append(obs["history"][-1].copy())
+    flags = np.array(flags)
+    assert flags[:50].all() and not flags[50:].any()  # 2 s observed, then blind
+    unwrapped = env.unwrapped
+    # After blindness the history is the forecaster's belief, not the truth.
+    truth = unwrapped._repr[unwrapped._t - 10: unwrapped._t + 1]
+    assert not np.allclose(np.array(histories[-11:]), truth, atol=1e-3)
+    env.close()
