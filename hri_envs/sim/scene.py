@@ -26,6 +26,11 @@ class Scene:
         floor_vis = p.createVisualShape(p.GEOM_BOX, halfExtents=[4, 4, 0.01], rgbaColor=[0.82, 0.82, 0.78, 1],
                                         physicsClientId=self.client)
         self.floor = p.createMultiBody(0, floor_col, floor_vis, basePosition=[0, 0, -0.01], physicsClientId=self.client)
+        # Backdrops behind each body, so a white robot stands out in renders (visual only).
+        wall = p.createVisualShape(p.GEOM_BOX, halfExtents=[0.02, 4, 1.5], rgbaColor=[0.55, 0.63, 0.72, 1],
+                                   physicsClientId=self.client)
+        for x in (-2.0, self.distance + 2.0):
+            p.createMultiBody(0, -1, wall, basePosition=[x, 0, 1.5], physicsClientId=self.client)
         self.robot = PyBulletPepper(self.client)
         self.person = HumanActor(self.client)
         self.ghost = HumanActor(self.client, alpha=0.45, colour=(0.2, 0.8, 0.3)) if ghost else None
@@ -45,16 +50,26 @@ class Scene:
         for _ in range(SUBSTEPS):
             p.stepSimulation(physicsClientId=self.client)
 
-    def render(self, width: int = 480, height: int = 320) -> np.ndarray:
-        """A third-person RGB frame (H, W, 3) uint8 showing the robot and the person side-on."""
-        mid = self.distance / 2.0
-        view = p.computeViewMatrix(cameraEyePosition=[mid - 0.4, -3.4, 1.55], cameraTargetPosition=[mid, 0.0, 0.75],
-                                   cameraUpVector=[0, 0, 1], physicsClientId=self.client)
-        proj = p.computeProjectionMatrixFOV(fov=45.0, aspect=width / height, nearVal=0.1, farVal=20.0,
+    def _camera(self, eye, target, fov, width, height) -> np.ndarray:
+        view = p.computeViewMatrix(cameraEyePosition=eye, cameraTargetPosition=target, cameraUpVector=[0, 0, 1],
+                                   physicsClientId=self.client)
+        proj = p.computeProjectionMatrixFOV(fov=fov, aspect=width / height, nearVal=0.05, farVal=20.0,
                                             physicsClientId=self.client)
         _, _, rgba, _, _ = p.getCameraImage(width, height, view, proj, renderer=p.ER_TINY_RENDERER,
                                             physicsClientId=self.client)
         return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3]
+
+    def render(self, width: int = 480, height: int = 320) -> np.ndarray:
+        """An RGB frame (H, W, 3) uint8: Pepper seen from the person's side on the left, the
+        person (and the forecast ghost) seen from the robot's side on the right."""
+        half = width // 2
+        d = self.distance
+        robot_view = self._camera([min(1.7, d - 0.25), -0.35, 1.05], [0.0, 0.0, 0.72], 50.0, half, height)
+        # Over the robot's head, so the robot never blocks the view of the person.
+        person_view = self._camera([-0.5, 0.0, 1.75], [d, 0.0, 0.95], 54.0, width - half, height)
+        frame = np.concatenate([robot_view, person_view], axis=1)
+        frame[:, half - 1: half + 1] = 40  # a divider between the two views
+        return frame
 
     def close(self) -> None:
         try:
