@@ -79,13 +79,21 @@ def test_rgb_frame_shows_both_bodies():
     env.reset(seed=0)
     frame = env.render()
     assert frame.shape == (320, 480, 3) and frame.dtype == np.uint8
-    # Pepper is white on the left half; the person's limbs are blue/red on the right half.
-    h, w, _ = frame.shape
+    scene = env.unwrapped._scene
+    again, seg = scene.render(480, 320, segmentation=True)
+    assert np.array_equal(again, frame)
+    w = frame.shape[1]
+    robot_px = seg[:, : w // 2] == scene.robot.body
+    person_ids = list(scene.person.body_ids) + [scene.person.head_id]
+    person_px = np.isin(seg[:, w // 2:], person_ids)
+    # Pepper fills a good part of the left view, the person a good part of the right one,
+    # and they are drawn as such: a white robot, a colourful person.
+    assert robot_px.mean() > 0.08, robot_px.mean()
+    assert person_px.mean() > 0.03, person_px.mean()
     left, right = frame[:, : w // 2].astype(int), frame[:, w // 2:].astype(int)
-    white = (left.min(axis=2) > 215).sum()
-    person = (((right[:, :, 2] - right[:, :, 0]) > 60) | ((right[:, :, 0] - right[:, :, 2]) > 60)).sum()
-    assert white > 800, white
-    assert person > 400, person
+    robot_rgb, person_rgb = left[robot_px], right[person_px]
+    assert np.ptp(robot_rgb, axis=1).mean() < 25  # grey-white shading
+    assert np.ptp(person_rgb, axis=1).mean() > 60  # saturated red / blue / skin
     env.close()
 
 

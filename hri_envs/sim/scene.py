@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pybullet as p
 
-from ..robots.pepper_sim import PHYSICS_DT, SUBSTEPS, PyBulletPepper
+from ..robots.pepper_sim import SUBSTEPS, PyBulletPepper, setup_physics
 from .human_actor import HumanActor
 
 # Facing the robot: the actor's +x (its forward) becomes the world's -x.
@@ -20,8 +20,7 @@ class Scene:
     def __init__(self, distance: float = 2.0, gui: bool = False, ghost: bool = False):
         self.client = p.connect(p.GUI if gui else p.DIRECT)
         self.distance = float(distance)
-        p.setTimeStep(PHYSICS_DT, physicsClientId=self.client)
-        p.setGravity(0, 0, -9.81, physicsClientId=self.client)
+        setup_physics(self.client)
         floor_col = p.createCollisionShape(p.GEOM_BOX, halfExtents=[4, 4, 0.01], physicsClientId=self.client)
         floor_vis = p.createVisualShape(p.GEOM_BOX, halfExtents=[4, 4, 0.01], rgbaColor=[0.82, 0.82, 0.78, 1],
                                         physicsClientId=self.client)
@@ -50,26 +49,32 @@ class Scene:
         for _ in range(SUBSTEPS):
             p.stepSimulation(physicsClientId=self.client)
 
-    def _camera(self, eye, target, fov, width, height) -> np.ndarray:
+    def _camera(self, eye, target, fov, width, height) -> tuple[np.ndarray, np.ndarray]:
         view = p.computeViewMatrix(cameraEyePosition=eye, cameraTargetPosition=target, cameraUpVector=[0, 0, 1],
                                    physicsClientId=self.client)
         proj = p.computeProjectionMatrixFOV(fov=fov, aspect=width / height, nearVal=0.05, farVal=20.0,
                                             physicsClientId=self.client)
-        _, _, rgba, _, _ = p.getCameraImage(width, height, view, proj, renderer=p.ER_TINY_RENDERER,
-                                            physicsClientId=self.client)
-        return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3]
+        _, _, rgba, _, seg = p.getCameraImage(width, height, view, proj, renderer=p.ER_TINY_RENDERER,
+                                              physicsClientId=self.client)
+        rgb = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3]
+        return rgb, np.asarray(seg, dtype=np.int64).reshape(height, width) & ((1 << 24) - 1)
 
-    def render(self, width: int = 480, height: int = 320) -> np.ndarray:
+    def render(self, width: int = 480, height: int = 320, segmentation: bool = False):
         """An RGB frame (H, W, 3) uint8: Pepper seen from the person's side on the left, the
-        person (and the forecast ghost) seen from the robot's side on the right."""
+        person (and the forecast ghost) seen from the robot's side on the right. With
+        ``segmentation``, also the (H, W) body id of every pixel (-1 for none)."""
         half = width // 2
         d = self.distance
-        robot_view = self._camera([min(1.7, d - 0.25), -0.35, 1.05], [0.0, 0.0, 0.72], 50.0, half, height)
+        (robot_view, robot_seg) = self._camera([min(1.7, d - 0.25), -0.35, 1.05], [0.0, 0.0, 0.72], 50.0, half, height)
         # Over the robot's head, so the robot never blocks the view of the person.
-        person_view = self._camera([-0.5, 0.0, 1.75], [d, 0.0, 0.95], 54.0, width - half, height)
+        (person_view, person_seg) = self._camera([-0.5, 0.0, 1.75], [d, 0.0, 0.95], 54.0, width - half, height)
         frame = np.concatenate([robot_view, person_view], axis=1)
         frame[:, half - 1: half + 1] = 40  # a divider between the two views
-        return frame
+        if not segmentation:
+            return frame
+        seg = np.concatenate([robot_seg, person_seg], axis=1)
+        seg[seg == (1 << 24) - 1] = -1
+        return frame, seg
 
     def close(self) -> None:
         try:
