@@ -16,16 +16,17 @@ _RADIUS = {"centre": 0.06, "left": 0.045, "right": 0.045}
 _COLOURS = {"centre": (0.85, 0.65, 0.5, 1.0), "left": (0.25, 0.45, 0.85, 1.0), "right": (0.85, 0.3, 0.25, 1.0)}
 
 
-def _quat_from_z(direction: np.ndarray) -> tuple[float, float, float, float]:
-    """Quaternion (x, y, z, w) rotating +z onto ``direction`` (a capsule's axis is z)."""
-    d = direction / max(np.linalg.norm(direction), 1e-9)
-    axis = np.cross([0.0, 0.0, 1.0], d)
-    s, c = np.linalg.norm(axis), d[2]
-    if s < 1e-9:
-        return (0.0, 0.0, 0.0, 1.0) if c > 0 else (1.0, 0.0, 0.0, 0.0)
-    half = 0.5 * np.arctan2(s, c)
-    axis = axis / s * np.sin(half)
-    return (float(axis[0]), float(axis[1]), float(axis[2]), float(np.cos(half)))
+def quats_from_z(directions: np.ndarray) -> np.ndarray:
+    """(N, 3) directions -> (N, 4) quaternions (x, y, z, w) rotating +z onto each (a capsule's
+    axis is z). Vectorised: the actor calls it once per step for all bones."""
+    d = directions / np.maximum(np.linalg.norm(directions, axis=1, keepdims=True), 1e-9)
+    # Half-way vector trick: q = (z x d, 1 + z.d) normalised; z x d = (-d_y, d_x, 0).
+    q = np.stack([-d[:, 1], d[:, 0], np.zeros(len(d)), 1.0 + d[:, 2]], axis=1)
+    norm = np.linalg.norm(q, axis=1, keepdims=True)
+    flipped = norm[:, 0] < 1e-9  # d = -z: a half-turn about x
+    q[flipped] = (1.0, 0.0, 0.0, 0.0)
+    norm[flipped] = 1.0
+    return q / norm
 
 
 class HumanActor:
@@ -34,6 +35,8 @@ class HumanActor:
     def __init__(self, client: int, alpha: float = 1.0, colour: tuple | None = None):
         self.client = client
         self.bones = sk.BONES
+        self._parents = np.array([b[0] for b in self.bones])
+        self._children = np.array([b[1] for b in self.bones])
         self.body_ids: list[int] = []
         for parent, child in self.bones:
             side = sk.SIDES[child] if sk.SIDES[child] != "centre" else sk.SIDES[parent]
@@ -52,12 +55,13 @@ class HumanActor:
 
     def set_pose(self, joints_world: np.ndarray) -> None:
         """Place the capsules along the bones of a (32, 3) pose in world coordinates."""
-        for body, (parent, child) in zip(self.body_ids, self.bones):
-            a, b = joints_world[parent], joints_world[child]
-            p.resetBasePositionAndOrientation(body, ((a + b) / 2).tolist(), _quat_from_z(b - a),
-                                              physicsClientId=self.client)
-        head = 0.5 * (joints_world[sk.HEAD] + joints_world[sk.HEAD_TOP])
-        p.resetBasePositionAndOrientation(self.head_id, head.tolist(), (0, 0, 0, 1), physicsClientId=self.client)
+        a, b = joints_world[self._parents], joints_world[self._children]
+        centres = ((a + b) / 2).tolist()
+        quats = quats_from_z(b - a).tolist()
+        for body, centre, quat in zip(self.body_ids, centres, quats):
+            p.resetBasePositionAndOrientation(body, centre, quat, physicsClientId=self.client)
+        head = (0.5 * (joints_world[sk.HEAD] + joints_world[sk.HEAD_TOP])).tolist()
+        p.resetBasePositionAndOrientation(self.head_id, head, (0, 0, 0, 1), physicsClientId=self.client)
 
     def hide(self) -> None:
         for body in self.body_ids + [self.head_id]:

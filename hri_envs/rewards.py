@@ -1,0 +1,91 @@
+"""DeepMimic-style tracking reward for Pepper mimicking a person (numpy only).
+
+reward = sum_i  w_i * exp(-k_i * e_i)      in [0, 1]   (the weights sum to 1)
+
+Terms (:data:`REWARD_TERMS`, name -> (weight w, scale k)); errors e are in radians^2:
+
+================== ====== ===== ===================================================
+term               weight scale error e
+================== ====== ===== ===================================================
+upper_arm_direction 0.30   2.0  mean over both arms of the squared angle between
+                                Pepper's upper-arm direction (its own FK) and the
+                                person's (mirrored) upper-arm direction
+forearm_direction   0.30   2.0  the same for the forearms
+arm_joints          0.30   1.0  mean squared error of the 10 arm joints to the
+                                retargeted target angles
+head_joints         0.10   2.0  mean squared error of HeadYaw, HeadPitch to target
+================== ====== ===== ===================================================
+
+60 % of the weight is on limb-direction agreement (Pepper's own forward kinematics
+against the person's directions in the human torso frame, see
+:func:`hri_envs.retarget.human_limb_directions`), 40 % on joint angles.
+
+Scales: with k = 2 rad^-2 a direction term keeps 0.79 of its weight at 20 deg error on
+every limb, 0.54 at 32 deg and 0.29 at 45 deg; with k = 1 the arm-joint term keeps 0.91
+at 0.3 rad RMS error and 0.37 at 1 rad.  A perfect retarget scores 1 (minus the
+direction error of unreachable human poses), a random pose ~0.19 (uniform random
+Pepper poses scored against each other: mean 0.19, std 0.12); Gaussian joint noise of
+0.1 / 0.3 / 0.5 rad around the target scores ~0.97 / 0.81 / 0.65.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .robots import pepper_model as _pm
+
+#: name -> (weight, scale).  Weights sum to 1.
+REWARD_TERMS: dict[str, tuple[float, float]] = {
+    "upper_arm_direction": (0.30, 2.0),
+    "forearm_direction": (0.30, 2.0),
+    "arm_joints": (0.30, 1.0),
+    "head_joints": (0.10, 2.0),
+}
+
+_ARM = np.arange(2, 12)
+_HEAD = np.arange(0, 2)
+
+
+def _angle_sq(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Squared angle (rad^2) between unit vectors along the last axis."""
+    cross = np.linalg.norm(np.cross(a, b), axis=-1)
+    dot = np.sum(a * b, axis=-1)
+    return np.arctan2(cross, dot) ** 2
+
+
+def tracking_errors(robot_angles12, target_angles12, human_dirs) -> dict[str, np.ndarray]:
+    """Raw errors (rad^2) per term, vectorised over leading dimensions."""
+    q = np.asarray(robot_angles12, dtype=np.float64)
+    qt = np.asarray(target_angles12, dtype=np.float64)
+    hd = np.asarray(human_dirs, dtype=np.float64)
+    rd = _pm.limb_directions(q)
+    e = _angle_sq(rd, hd)  # (..., 4): L upper, L fore, R upper, R fore
+    dq = q - qt
+    return {
+        "upper_arm_direction": 0.5 * (e[..., 0] + e[..., 2]),
+        "forearm_direction": 0.5 * (e[..., 1] + e[..., 3]),
+        "arm_joints": np.mean(dq[..., _ARM] ** 2, axis=-1),
+        "head_joints": np.mean(dq[..., _HEAD] ** 2, axis=-1),
+    }
+
+
+def tracking_terms(robot_angles12, target_angles12, human_dirs) -> dict[str, np.ndarray]:
+    """Weighted terms w * exp(-k * e), vectorised; they add up to the reward."""
+    errs = tracking_errors(robot_angles12, target_angles12, human_dirs)
+    return {name: w * np.exp(-k * errs[name]) for name, (w, k) in REWARD_TERMS.items()}
+
+
+def tracking_reward(robot_angles12, target_angles12, human_dirs):
+    """Tracking reward in [0, 1] and its weighted terms.
+
+    ``robot_angles12``: Pepper's joint angles (12,) in CONTROLLED_JOINTS order;
+    ``target_angles12``: retargeted targets (12,); ``human_dirs`` (4, 3): the person's
+    limb directions laid out like ``pepper_model.limb_directions``.  Returns
+    ``(reward: float, terms: dict name -> float)`` with ``sum(terms) == reward``.
+    Leading batch dimensions are supported (then arrays instead of floats).
+    """
+    terms = tracking_terms(robot_angles12, target_angles12, human_dirs)
+    total = sum(terms.values())
+    if np.ndim(total) == 0:
+        return float(total), {k: float(v) for k, v in terms.items()}
+    return total, terms

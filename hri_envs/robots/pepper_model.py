@@ -1,0 +1,272 @@
+"""Pepper kinematic model from the shipped URDF (numpy only, no pybullet).
+
+The URDF ``hri_envs/assets/pepper.urdf`` is parsed once (``xml.etree``, cached) and
+gives joint limits and a vectorised forward kinematics of the head and both arms in
+the NAOqi **Torso frame** (URDF link ``torso``: x forward, y left, z up, 0.82 m above
+the floor at the zero posture).  All functions broadcast over leading dimensions:
+``angles12`` has shape (..., 12) in :data:`CONTROLLED_JOINTS` order.
+
+Keypoints (link-frame origins, i.e. points on the joint axes, as in NAOqi):
+
+========== ===================== =============================================
+key        URDF link              meaning
+========== ===================== =============================================
+LShoulder  LShoulder              ShoulderPitch = ShoulderRoll point
+LElbow     LElbow                 ElbowYaw = ElbowRoll point
+LWrist     l_wrist                WristYaw point
+LHand      l_gripper              hand actuator frame (0.025 m past the wrist)
+LThumb     LThumb1_link           thumb base (used to retarget WristYaw)
+Neck       Neck                   HeadYaw = HeadPitch point
+HeadTop    HeadTouchMiddle_frame  top of the head
+========== ===================== =============================================
+(and the same with R).
+"""
+
+from __future__ import annotations
+
+import functools
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .base import CONTROLLED_JOINTS
+
+URDF_PATH = Path(__file__).resolve().parents[1] / "assets" / "pepper.urdf"
+
+#: StandInit posture (qibullet / NAOqi, robot read-back values) in CONTROLLED_JOINTS order.
+STAND_INIT = np.array([
+    -0.0077, -0.2117,                           # HeadYaw, HeadPitch
+    1.58, 0.1166, -1.218, -0.5185, -0.0307,     # LShoulderPitch..LWristYaw
+    1.58, -0.115, 1.2257, 0.5185, 0.0276,       # RShoulderPitch..RWristYaw
+])
+#: StandInit leg angles (HipRoll, HipPitch, KneePitch).
+STAND_INIT_LEGS = np.array([-0.0046, -0.0261, 0.0])
+LEG_JOINTS: tuple[str, ...] = ("HipRoll", "HipPitch", "KneePitch")
+
+KEYPOINT_LINKS = {
+    "LShoulder": "LShoulder", "LElbow": "LElbow", "LWrist": "l_wrist", "LHand": "l_gripper",
+    "LThumb": "LThumb1_link",
+    "RShoulder": "RShoulder", "RElbow": "RElbow", "RWrist": "r_wrist", "RHand": "r_gripper",
+    "RThumb": "RThumb1_link",
+    "Neck": "Neck", "HeadTop": "HeadTouchMiddle_frame",
+}
+
+
+@dataclass(frozen=True)
+class JointSpec:
+    name: str
+    type: str
+    parent: str
+    child: str
+    xyz: np.ndarray      # origin translation in the parent frame
+    rot: np.ndarray      # origin rotation (3, 3) from rpy
+    axis: np.ndarray     # unit axis in the child frame
+    lower: float
+    upper: float
+    velocity: float
+    effort: float
+
+
+def rpy_matrix(rpy) -> np.ndarray:
+    """URDF rpy -> rotation matrix R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    r, p, y = (float(v) for v in rpy)
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    return np.array([
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ])
+
+
+def axis_angle_matrix(axis: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Rotation about a fixed unit ``axis`` by angles ``q`` (...,) -> (..., 3, 3)."""
+    q = np.asarray(q, dtype=np.float64)
+    k = np.asarray(axis, dtype=np.float64)
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    s = np.sin(q)[..., None, None]
+    c = np.cos(q)[..., None, None]
+    return np.eye(3) + s * K + (1.0 - c) * (K @ K)
+
+
+class PepperModel:
+    """Parsed URDF: joint table and tree FK."""
+
+    def __init__(self, path: str | Path = URDF_PATH):
+        self.path = Path(path)
+        root = ET.parse(self.path).getroot()
+        self.joints: dict[str, JointSpec] = {}
+        self.parent_joint: dict[str, JointSpec] = {}  # child link -> joint
+        for j in root.findall("joint"):
+            origin = j.find("origin")
+            xyz = np.array([float(v) for v in (origin.get("xyz", "0 0 0") if origin is not None else "0 0 0").split()])
+            rpy = [float(v) for v in (origin.get("rpy", "0 0 0") if origin is not None else "0 0 0").split()]
+            ax = j.find("axis")
+            axis = np.array([float(v) for v in ax.get("xyz").split()]) if ax is not None else np.array([1.0, 0, 0])
+            axis = axis / np.linalg.norm(axis)
+            lim = j.find("limit")
+            spec = JointSpec(
+                name=j.get("name"), type=j.get("type"),
+                parent=j.find("parent").get("link"), child=j.find("child").get("link"),
+                xyz=xyz, rot=rpy_matrix(rpy), axis=axis,
+                lower=float(lim.get("lower", "nan")) if lim is not None else float("nan"),
+                upper=float(lim.get("upper", "nan")) if lim is not None else float("nan"),
+                velocity=float(lim.get("velocity", "nan")) if lim is not None else float("nan"),
+                effort=float(lim.get("effort", "nan")) if lim is not None else float("nan"),
+            )
+            self.joints[spec.name] = spec
+            self.parent_joint[spec.child] = spec
+        self.links = {l.get("name") for l in root.findall("link")}
+
+    # ------------------------------------------------------------------ tree helpers
+    def chain(self, base: str, tip: str) -> list[JointSpec]:
+        """Joints from ``base`` (an ancestor) down to ``tip``."""
+        out = []
+        link = tip
+        while link != base:
+            if link not in self.parent_joint:
+                raise KeyError(f"{base!r} is not an ancestor of {tip!r}")
+            j = self.parent_joint[link]
+            out.append(j)
+            link = j.parent
+        return out[::-1]
+
+    def limits(self, names=CONTROLLED_JOINTS):
+        """(lower, upper, velocity, effort) float64 arrays for ``names``."""
+        js = [self.joints[n] for n in names]
+        return (np.array([j.lower for j in js]), np.array([j.upper for j in js]),
+                np.array([j.velocity for j in js]), np.array([j.effort for j in js]))
+
+    def fk(self, angles: dict, links, base: str = "torso"):
+        """Poses of ``links`` relative to ``base``.
+
+        ``angles``: joint name -> array (...,) (missing movable joints are 0).
+        Returns dict link -> (R (..., 3, 3), p (..., 3)).
+        """
+        shape = np.broadcast_shapes(*[np.shape(a) for a in angles.values()]) if angles else ()
+        cache: dict[str, tuple[np.ndarray, np.ndarray]] = {
+            base: (np.broadcast_to(np.eye(3), shape + (3, 3)), np.zeros(shape + (3,)))}
+
+        def pose(link):
+            if link in cache:
+                return cache[link]
+            j = self.parent_joint[link]
+            Rp, pp = pose(j.parent)
+            p = pp + np.einsum("...ij,j->...i", Rp, j.xyz)
+            R = Rp @ j.rot
+            if j.type in ("revolute", "continuous", "prismatic"):
+                q = angles.get(j.name)
+                if q is not None:
+                    if j.type == "prismatic":
+                        p = p + np.einsum("...ij,j->...i", R, j.axis) * np.asarray(q)[..., None]
+                    else:
+                        R = R @ axis_angle_matrix(j.axis, q)
+            cache[link] = (R, p)
+            return cache[link]
+
+        for l in links:
+            self.chain(base, l)  # validates ancestry
+            pose(l)
+        return {l: cache[l] for l in links}
+
+
+@functools.lru_cache(maxsize=4)
+def load_model(path: str | None = None) -> PepperModel:
+    """Parse the URDF once (cached)."""
+    return PepperModel(URDF_PATH if path is None else path)
+
+
+def limits() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(lower, upper, vmax) float64 (12,) arrays for CONTROLLED_JOINTS."""
+    lo, hi, v, _ = load_model().limits(CONTROLLED_JOINTS)
+    return lo.copy(), hi.copy(), v.copy()
+
+
+def efforts() -> np.ndarray:
+    return load_model().limits(CONTROLLED_JOINTS)[3].copy()
+
+
+def _angle_dict(angles12) -> dict:
+    a = np.asarray(angles12, dtype=np.float64)
+    if a.shape[-1] != len(CONTROLLED_JOINTS):
+        raise ValueError(f"angles12 must have a last dimension of 12, got {a.shape}")
+    return {n: a[..., i] for i, n in enumerate(CONTROLLED_JOINTS)}
+
+
+def link_poses(angles12, links) -> dict:
+    """Torso-frame poses {link: (R (...,3,3), p (...,3))} for the given URDF links."""
+    return load_model().fk(_angle_dict(angles12), list(links), base="torso")
+
+
+def arm_keypoints(angles12) -> dict:
+    """Torso-frame positions (..., 3) of the keypoints in :data:`KEYPOINT_LINKS`:
+    L/R Shoulder, Elbow, Wrist, Hand, Thumb, plus Neck and HeadTop."""
+    poses = link_poses(angles12, KEYPOINT_LINKS.values())
+    return {k: poses[l][1] for k, l in KEYPOINT_LINKS.items()}
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
+
+
+def limb_directions(angles12) -> np.ndarray:
+    """Unit vectors (..., 4, 3) in the Torso frame: [L upper arm (shoulder->elbow),
+    L forearm (elbow->wrist), R upper arm, R forearm]."""
+    k = arm_keypoints(angles12)
+    return np.stack([
+        _unit(k["LElbow"] - k["LShoulder"]), _unit(k["LWrist"] - k["LElbow"]),
+        _unit(k["RElbow"] - k["RShoulder"]), _unit(k["RWrist"] - k["RElbow"]),
+    ], axis=-2)
+
+
+def head_rotation(angles12) -> np.ndarray:
+    """Rotation (..., 3, 3) of the ``Head`` link in the Torso frame (column 0 = face forward)."""
+    return link_poses(angles12, ["Head"])["Head"][0]
+
+
+def head_direction(angles12) -> np.ndarray:
+    """Unit face-forward direction (..., 3) of the head in the Torso frame."""
+    return head_rotation(angles12)[..., :, 0]
+
+
+def torso_in_floor(leg_angles=(0.0, 0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
+    """Pose (R, p) of the Torso frame in the floor frame ``base_footprint`` for leg
+    angles (HipRoll, HipPitch, KneePitch) (..., 3)."""
+    la = np.asarray(leg_angles, dtype=np.float64)
+    ang = {n: la[..., i] for i, n in enumerate(LEG_JOINTS)}
+    return load_model().fk(ang, ["torso"], base="base_footprint")["torso"]
+
+
+@dataclass(frozen=True)
+class ArmGeometry:
+    """Constants of one arm used by the analytic retargeting."""
+    side: int                  # +1 left, -1 right
+    shoulder: np.ndarray       # shoulder point in Torso
+    upper_arm: np.ndarray      # shoulder -> elbow vector in the LBicep frame (zero roll)
+    elbow_rot: np.ndarray      # ElbowYaw origin rotation (the -9 deg pitch)
+    forearm: np.ndarray        # elbow -> wrist vector in the LForeArm frame
+    thumb: np.ndarray          # wrist -> thumb base in the l_wrist frame
+    hand: np.ndarray           # wrist -> hand actuator frame
+    lower: np.ndarray          # (5,) SP, SR, EY, ER, WY
+    upper: np.ndarray
+
+
+@functools.lru_cache(maxsize=2)
+def arm_geometry(side: str) -> ArmGeometry:
+    """Arm constants read from the URDF; ``side`` is "L" or "R"."""
+    m = load_model()
+    s = side.upper()
+    w = "l" if s == "L" else "r"
+    names = [f"{s}ShoulderPitch", f"{s}ShoulderRoll", f"{s}ElbowYaw", f"{s}ElbowRoll", f"{s}WristYaw"]
+    lo, hi, _, _ = m.limits(names)
+    return ArmGeometry(
+        side=1 if s == "L" else -1,
+        shoulder=m.joints[f"{s}ShoulderPitch"].xyz.copy(),
+        upper_arm=m.joints[f"{s}ElbowYaw"].xyz.copy(),
+        elbow_rot=m.joints[f"{s}ElbowYaw"].rot.copy(),
+        forearm=m.joints[f"{s}WristYaw"].xyz.copy(),
+        thumb=m.joints[f"{s}Thumb1_fixedjoint"].xyz.copy(),
+        hand=m.joints[f"{s}Hand"].xyz.copy(),
+        lower=lo, upper=hi,
+    )

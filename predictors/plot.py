@@ -1,0 +1,300 @@
+"""Figures for forecasters: the seed paper's Figure 3 layout and error-versus-horizon plots.
+
+CLI::
+
+    python -m predictors.plot --data-dir DIR --predictor NAME [--predictor NAME2 ...]
+        [--checkpoint PATH ...] --action smoking [--subject 11] [--window 0] --out FIG.png
+        [--errors-out ERR.png] [--error-actions walking,eating,...|all] [--view side|front]
+        [--every K]
+
+Two figures are written:
+
+* ``--out FIG.png``, the stick figures (Figure 3 layout): for test window ``--window`` (0..7
+  of the protocol's seeded draw) of ``--action``, one row for the ground truth and one per
+  predictor. Every row shows the same last observed frames in black, then the predicted frames
+  in colour (the ground truth's own future in green); predictor rows also show the true pose
+  as a faint grey ghost behind each prediction. By default the predicted columns are the
+  benchmark's horizons (80, 160, 320, 400, 560, 1000 ms) and the observed ones are 1.2, 0.8,
+  0.4 and 0 s before the first predicted frame; ``--every K`` draws every K-th frame instead.
+  Row labels give that window's Euler error at 80 / 400 / 1000 ms.
+* ``--errors-out`` (default: ``FIG_errors.png`` next to ``--out``), the error-versus-horizon
+  plot: one panel per action of ``--error-actions`` (default: ``--action``), the mean Euler
+  error over the 8 test windows at every predicted frame (40 ... 1000 ms) for each predictor,
+  markers at the reported horizons.
+
+Poses are :func:`hri_envs.motion.forward_kinematics` of the exp-map frames (root at the
+origin, as the literature draws them), drawn with :mod:`hri_envs.motion.draw`.
+``--checkpoint`` is given once per ``--predictor`` in order (``none`` for a predictor without
+one), or as ``NAME=PATH``. ``--subject`` defaults to 11, the subject the shared data can show.
+Errors are one line on stderr with exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from hri_envs.motion import (
+    HORIZON_FRAMES, HORIZONS_MS, DataNotFoundError, euler_error, forward_kinematics, parse_actions, resolve_data_dir,
+)
+
+from .evaluate import _CliError, _one_line, _subject_dataset, build_predictor, predict_windows
+from .windows import FPS, NUM_TEST_WINDOWS, SOURCE_LEN, TARGET_LEN, test_windows
+
+OBSERVED_COLOR = "k"
+TRUTH_COLOR = "tab:green"
+GHOST_COLOR = "0.55"
+PREDICTOR_COLORS = ("tab:red", "tab:blue", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive",
+                    "tab:cyan")
+MS_PER_FRAME = 1000 // FPS
+
+
+def _frames_to_show(every: int | None) -> tuple[list[int], list[int]]:
+    """(observed window indices, predicted window indices) of the columns."""
+    if every is None:
+        observed = [SOURCE_LEN - 1 - 10 * k for k in (3, 2, 1, 0)]
+        predicted = [SOURCE_LEN + f for f in HORIZON_FRAMES]
+    else:
+        every = int(every)
+        if every < 1:
+            raise ValueError(f"--every must be >= 1, got {every}")
+        observed = [SOURCE_LEN - 1 - every * k for k in (3, 2, 1, 0) if SOURCE_LEN - 1 - every * k >= 0]
+        predicted = list(range(SOURCE_LEN - 1 + every, SOURCE_LEN + TARGET_LEN, every))
+    return observed, predicted
+
+
+def _ms(index: int) -> str:
+    """Label of window frame ``index``: ms after the last observed frame (frame 49)."""
+    delta = (index - (SOURCE_LEN - 1)) * MS_PER_FRAME
+    return f"{delta:+d} ms" if delta else "0 ms"
+
+
+def plot_window(predictions: dict[str, np.ndarray], window: np.ndarray, out: str | Path, *, title: str = "",
+                view: str = "side", every: int | None = None, dpi: int = 130) -> Path:
+    """The Figure-3 stick figures for one window.
+
+    Args:
+        predictions: {row label: (25, 99) predicted exp-map frames}, in row order.
+        window: (75, 99) the true window (frames 0..49 observed, 50..74 to predict).
+        out: the PNG to write.
+        view: "side" (the person faces right) or "front" (:func:`hri_envs.motion.draw.project`).
+        every: draw every ``every``-th frame instead of the benchmark's horizons.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from hri_envs.motion.draw import draw_skeleton, project
+
+    observed, predicted = _frames_to_show(every)
+    cols = observed + predicted
+    truth = forward_kinematics(np.asarray(window, np.float64))  # (75, 32, 3)
+    rows = [("ground truth", truth, TRUTH_COLOR, None)]
+    for k, (label, pred) in enumerate(predictions.items()):
+        joints = np.concatenate([truth[:SOURCE_LEN], forward_kinematics(np.asarray(pred, np.float64))])
+        rows.append((label, joints, PREDICTOR_COLORS[k % len(PREDICTOR_COLORS)], truth))
+
+    shown = np.stack([r[1][cols] for r in rows])  # (rows, cols, 32, 3)
+    xy = project(shown, view)
+    width = float((xy[..., 0].max(-1) - xy[..., 0].min(-1)).max())
+    step = width + 0.2
+    centre = float(xy[..., 0].mean())
+    gap = 0.5 * step  # extra space between the observed and the predicted columns
+    offsets = [k * step + (gap if c >= SOURCE_LEN else 0.0) - centre for k, c in enumerate(cols)]
+    y0, y1 = float(xy[..., 1].min()) - 0.05, float(xy[..., 1].max()) + 0.05
+    x0, x1 = -0.5 * step - 0.05, (len(cols) - 0.5) * step + gap + 0.05
+
+    row_h, left_in, top_in, bottom_in = 1.55, 1.45, 0.6, 0.15
+    content_w = row_h * 0.96 * (x1 - x0) / (y1 - y0)
+    fig = Figure(figsize=(left_in + content_w + 0.1, row_h * len(rows) + top_in + bottom_in), dpi=dpi)
+    FigureCanvasAgg(fig)
+    left = left_in / fig.get_figwidth()
+    right = (left_in + content_w) / fig.get_figwidth()
+    top = 1 - top_in / fig.get_figheight()
+    bottom = bottom_in / fig.get_figheight()
+    height = (top - bottom) / len(rows)
+    sep = offsets[len(observed) - 1] + 0.5 * (step + gap)
+    for r, (label, joints, color, ghost) in enumerate(rows):
+        ax = fig.add_axes((left, top - (r + 1) * height, right - left, height * 0.96))
+        for k, c in enumerate(cols):
+            if ghost is not None and c >= SOURCE_LEN:
+                draw_skeleton(ax, ghost[c], color=GHOST_COLOR, lw=2.2, alpha=0.35, view=view, offset=(offsets[k], 0.0))
+            draw_skeleton(ax, joints[c], color=OBSERVED_COLOR if c < SOURCE_LEN else color, lw=1.6,
+                          view=view, offset=(offsets[k], 0.0))
+        ax.axvline(sep, color="0.8", lw=0.8, ls="--")
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y0, y1)
+        ax.set_aspect("equal")
+        ax.set_axis_off()
+        text = label
+        if ghost is not None:
+            err = euler_error(np.asarray(predictions[label], np.float32)[None], np.asarray(window[SOURCE_LEN:])[None])[0]
+            text += "\n" + " / ".join(f"{err[f]:.2f}" for f in (HORIZON_FRAMES[0], HORIZON_FRAMES[3], HORIZON_FRAMES[5]))
+            text += "\n(80/400/1000 ms)"
+        ax.text(x0, 0.5 * (y0 + y1), text, ha="right", va="center", fontsize=8, color=color if r else "k")
+        if r == 0:
+            for k, c in enumerate(cols):
+                ax.text(offsets[k], y1 + 0.03, _ms(c), ha="center", va="bottom", fontsize=7,
+                        color=OBSERVED_COLOR if c < SOURCE_LEN else "0.25")
+    fig.suptitle(title + ("\n" if title else "") + "observed: black; predicted: colour; true pose: grey ghost",
+                 fontsize=9, y=0.995)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=dpi)
+    return out
+
+
+def plot_errors(per_frame: dict[str, dict[str, np.ndarray]], out: str | Path, *, title: str = "",
+                dpi: int = 130) -> Path:
+    """Error versus horizon: ``per_frame[action][predictor]`` is the (25,) mean error; one panel
+    per action, one line per predictor, markers at the reported horizons."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    actions = list(per_frame)
+    ncols = min(4, len(actions))
+    nrows = -(-len(actions) // ncols)
+    fig = Figure(figsize=(3.3 * ncols, 2.6 * nrows + 0.5), dpi=dpi)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(nrows, ncols, squeeze=False, sharex=True)
+    ms = (np.arange(TARGET_LEN) + 1) * MS_PER_FRAME
+    marks = list(HORIZON_FRAMES)
+    for i, action in enumerate(actions):
+        ax = axes[i // ncols][i % ncols]
+        for k, (name, err) in enumerate(per_frame[action].items()):
+            color = PREDICTOR_COLORS[k % len(PREDICTOR_COLORS)]
+            ax.plot(ms, err, color=color, lw=1.4, label=name)
+            ax.plot(ms[marks], np.asarray(err)[marks], "o", color=color, ms=3.5)
+        ax.set_title(action, fontsize=9)
+        ax.set_xticks(HORIZONS_MS)
+        ax.tick_params(labelsize=7)
+        ax.grid(alpha=0.3)
+        ax.set_ylim(bottom=0)
+        if i % ncols == 0:
+            ax.set_ylabel("Euler error (mean of 8)", fontsize=8)
+        if i // ncols == nrows - 1:
+            ax.set_xlabel("horizon (ms)", fontsize=8)
+    for j in range(len(actions), nrows * ncols):
+        axes[j // ncols][j % ncols].set_axis_off()
+    axes[0][0].legend(fontsize=7, loc="upper left")
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=dpi)
+    return out
+
+
+def make_figures(predictors: dict[str, Any], data_dir, action: str, out: str | Path, *, subject: int = 11,
+                 window: int = 0, errors_out: str | Path | None = None, error_actions: Sequence[str] | str | None = None,
+                 view: str = "side", every: int | None = None) -> tuple[Path, Path | None]:
+    """Both figures for ``predictors`` ({name: forecaster}); returns (stick-figure PNG, error PNG)."""
+    if not 0 <= int(window) < NUM_TEST_WINDOWS:
+        raise ValueError(f"--window must be in 0..{NUM_TEST_WINDOWS - 1}, got {window}")
+    (action,) = parse_actions([action])
+    error_actions = [action] if error_actions is None else list(parse_actions(error_actions))
+    dataset = _subject_dataset(data_dir, subject)
+    per_frame: dict[str, dict[str, np.ndarray]] = {}
+    figure_preds: dict[str, np.ndarray] = {}
+    figure_window, start = None, None
+    missing = []
+    for a in dict.fromkeys([action] + error_actions):
+        if not (dataset.has(subject, a, 1) and dataset.has(subject, a, 2)):
+            missing.append(a)
+            continue
+        windows, starts = test_windows(dataset, subject, a)
+        target = windows[:, SOURCE_LEN:]
+        for name, predictor in predictors.items():
+            pred = predict_windows(predictor, windows, a, subject, name)
+            if a in error_actions:
+                per_frame.setdefault(a, {})[name] = euler_error(pred.astype(np.float32), target).mean(axis=0)
+            if a == action:
+                figure_preds[name] = pred[int(window)]
+        if a == action:
+            figure_window, start = windows[int(window)], starts[int(window)]
+    per_frame = {a: per_frame[a] for a in error_actions if a in per_frame}
+    if figure_window is None:
+        raise DataNotFoundError(f"S{subject}/{action}: a sub-action is absent, nothing to plot")
+    sub = int(window) % 2 + 1
+    stick = plot_window(figure_preds, figure_window, out, view=view, every=every,
+                        title=f"S{subject} {action}, test window {window} ({action}_{sub}, 25-fps frames "
+                              f"{start}..{start + SOURCE_LEN + TARGET_LEN - 1})")
+    out = Path(out)
+    errors_out = Path(errors_out) if errors_out else out.with_name(f"{out.stem}_errors{out.suffix or '.png'}")
+    note = f" (missing: {', '.join(missing)})" if missing else ""
+    errs = plot_errors(per_frame, errors_out, title=f"Euler error vs horizon, subject {subject}{note}") if per_frame \
+        else None
+    return stick, errs
+
+
+def _parse_checkpoints(names: list[str], checkpoints: list[str] | None) -> list[str | None]:
+    checkpoints = checkpoints or []
+    out: list[str | None] = [None] * len(names)
+    positional = []
+    for c in checkpoints:
+        key, sep, path = c.partition("=")
+        if sep and key in names:
+            out[names.index(key)] = path
+        else:
+            positional.append(c)
+    if len(positional) > len(names):
+        raise ValueError(f"{len(positional)} --checkpoint values for {len(names)} --predictor")
+    for i, c in enumerate(positional):
+        if out[i] is None and c.lower() not in ("none", ""):
+            out[i] = c
+    return out
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m predictors.plot",
+                                description="Figure-3 stick figures and error-vs-horizon plots of forecasters.")
+    p.add_argument("--data-dir", default=None, help="Human3.6M root (default: $HRI_H36M_DIR)")
+    p.add_argument("--predictor", action="append", required=True, help="a registered forecaster name (repeatable)")
+    p.add_argument("--checkpoint", action="append", default=None,
+                   help="one per --predictor in order ('none' to skip), or NAME=PATH")
+    p.add_argument("--action", required=True, help="the action of the stick-figure window")
+    p.add_argument("--subject", type=int, default=11, help="subject (default 11)")
+    p.add_argument("--window", type=int, default=0, help="test window 0..7 of the seeded draw (default 0)")
+    p.add_argument("--out", required=True, help="stick-figure PNG")
+    p.add_argument("--errors-out", default=None, help="error-vs-horizon PNG (default: <out>_errors.png)")
+    p.add_argument("--error-actions", default=None, help="actions of the error plot: comma list or 'all' (default: --action)")
+    p.add_argument("--view", default="side", choices=("front", "side"),
+                   help="side (default: the person faces right) or front")
+    p.add_argument("--every", type=int, default=None, help="draw every K-th frame instead of the benchmark horizons")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        try:
+            resolve_data_dir(args.data_dir)
+            parse_actions([args.action])
+            if args.error_actions is not None:
+                parse_actions(args.error_actions)
+            checkpoints = _parse_checkpoints(args.predictor, args.checkpoint)
+        except (ValueError, DataNotFoundError) as exc:
+            raise _CliError(_one_line(exc)) from exc
+        predictors: dict[str, Any] = {}
+        for name, ckpt in zip(args.predictor, checkpoints):
+            label = name if name not in predictors else f"{name} ({len(predictors)})"
+            predictors[label] = build_predictor(name, ckpt)
+        try:
+            stick, errs = make_figures(predictors, args.data_dir, args.action, args.out, subject=args.subject,
+                                       window=args.window, errors_out=args.errors_out,
+                                       error_actions=args.error_actions, view=args.view, every=args.every)
+        except (ValueError, DataNotFoundError, OSError) as exc:
+            raise _CliError(_one_line(exc)) from exc
+    except _CliError as exc:
+        print(f"predictors.plot: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {stick}" + (f" and {errs}" if errs else ""))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,261 @@
+"""Protocol windows: the one slicing module the evaluator and the training loops share.
+
+Everything follows ``motion_prediction_protocol.md`` sections 2-4: recordings downsampled to
+25 fps, windows of ``WINDOW_LEN = 75`` frames, the first ``SOURCE_LEN = 50`` observed and the
+last ``TARGET_LEN = 25`` to predict. In the sequence-to-sequence form the encoder reads frames
+0..48, the decoder's first input is frame 49 and its 25 outputs are compared with 50..74.
+
+* :func:`test_window_starts` / :func:`test_windows`: the seeded test draw (8 windows).
+* :class:`TrainingWindows`: random training windows from a numpy ``Generator``.
+* :func:`make_batch` / :class:`Batch`: windows -> normalised used-column encoder / decoder /
+  target arrays plus one-hot labels, what a training step (or a validation pass) consumes.
+* :func:`one_hot`: 15-way labels (index = position in ``ACTIONS``; unknown/None -> zeros).
+
+Numpy only; the normalisation is :class:`hri_envs.motion.NormalizationStats`.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+
+from hri_envs.forecasting import action_indices, action_names
+from hri_envs.motion import ACTIONS, H36MDataset, NormalizationStats, normalization_stats
+
+FPS = 25
+SOURCE_LEN = 50
+TARGET_LEN = 25
+WINDOW_LEN = SOURCE_LEN + TARGET_LEN
+#: Encoder input frames 0..48; the decoder's first input is frame 49.
+ENCODER_LEN = SOURCE_LEN - 1
+TEST_SEED = 1234567890
+NUM_TEST_WINDOWS = 8
+#: Lowest start of any window (test and training draws).
+MIN_START = 16
+#: A test start is drawn below T - TEST_MARGIN.
+TEST_MARGIN = 150
+
+
+class MissingRecordingError(KeyError):
+    """A recording needed for a window draw is absent from the data directory."""
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else ""
+
+
+def test_window_starts(T1: int, T2: int, seed: int = TEST_SEED, num_windows: int = NUM_TEST_WINDOWS) -> list[int]:
+    """The protocol's seeded draw of test-window starts (a pure function of T1, T2, seed).
+
+    A fresh ``numpy.random.RandomState(seed)`` draws ``randint(16, T - 150)`` for
+    T1, T2, T1, T2, ... (the 25-fps lengths of sub-actions 1 and 2); window i is cut from
+    sub-action ``(i % 2) + 1``.
+    """
+    lengths = (int(T1), int(T2))
+    for T in lengths:
+        if T - TEST_MARGIN <= MIN_START:
+            raise ValueError(f"a recording of {T} frames at 25 fps is too short for the test draw "
+                             f"(needs more than {MIN_START + TEST_MARGIN})")
+    rng = np.random.RandomState(seed)
+    return [int(rng.randint(MIN_START, lengths[i % 2] - TEST_MARGIN)) for i in range(num_windows)]
+
+
+# Not a test: keep pytest from collecting the two functions above/below when imported in tests.
+test_window_starts.__test__ = False  # type: ignore[attr-defined]
+
+
+def _subaction_clips(dataset: H36MDataset, subject: int, action: str) -> tuple[np.ndarray, np.ndarray]:
+    arrays = []
+    for sub in (1, 2):
+        if not dataset.has(subject, action, sub):
+            raise MissingRecordingError(f"S{subject}/{action}_{sub} is absent from {dataset.root}")
+        arrays.append(dataset.array(subject, action, sub)[::2])  # 50 Hz -> 25 fps (frames 0, 2, ...)
+    return arrays[0], arrays[1]
+
+
+def _stat_key(dataset: H36MDataset, subject: int, action: str) -> tuple:
+    key = []
+    for sub in (1, 2):
+        path = dataset.paths.get((subject, action, sub))
+        if path is None:
+            raise MissingRecordingError(f"S{subject}/{action}_{sub} is absent from {dataset.root}")
+        st = os.stat(path)
+        key.append((str(path), st.st_size, st.st_mtime_ns))
+    return tuple(key)
+
+
+_TEST_WINDOW_CACHE: dict[tuple, tuple[np.ndarray, tuple[int, ...]]] = {}
+_TEST_WINDOW_CACHE_SIZE = 512
+
+
+def _cut_test_windows(dataset: H36MDataset, subject: int, action: str, seed: int) -> tuple[np.ndarray, list[int]]:
+    subs = _subaction_clips(dataset, subject, action)
+    starts = test_window_starts(len(subs[0]), len(subs[1]), seed)
+    windows = np.stack([subs[i % 2][s:s + WINDOW_LEN] for i, s in enumerate(starts)]).astype(np.float32)
+    return windows, starts
+
+
+def test_windows(dataset: H36MDataset, subject: int, action: str, seed: int = TEST_SEED,
+                 cache: bool = True) -> tuple[np.ndarray, list[int]]:
+    """The 8 test windows of (subject, action): ``(windows (8, 75, 99) float32, starts)``.
+
+    ``dataset`` is an :class:`H36MDataset` that indexes the subject and action. Raises
+    :class:`MissingRecordingError` when a sub-action is absent. With ``cache`` the result is
+    kept in memory per (file paths, sizes, mtimes, seed), so repeated validation passes cost
+    nothing; the cached array is read-only (copy it before writing).
+    """
+    if not cache:
+        return _cut_test_windows(dataset, subject, action, int(seed))
+    key = (_stat_key(dataset, subject, action), int(seed))
+    hit = _TEST_WINDOW_CACHE.get(key)
+    if hit is None:
+        windows, starts = _cut_test_windows(dataset, subject, action, int(seed))
+        windows.setflags(write=False)
+        if len(_TEST_WINDOW_CACHE) >= _TEST_WINDOW_CACHE_SIZE:
+            _TEST_WINDOW_CACHE.pop(next(iter(_TEST_WINDOW_CACHE)))
+        hit = _TEST_WINDOW_CACHE[key] = (windows, tuple(starts))
+    return hit[0], list(hit[1])
+
+
+test_windows.__test__ = False  # type: ignore[attr-defined]
+
+
+def one_hot(actions: Sequence[Any] | None, batch_size: int | None = None) -> np.ndarray:
+    """(B, 15) float32 one-hot labels; index = position in ACTIONS, unknown/None -> all zeros.
+
+    ``actions``: names, indices into ACTIONS, None / "unknown" entries; or None for B unlabelled
+    rows (then ``batch_size`` is required).
+    """
+    if actions is None:
+        if batch_size is None:
+            raise ValueError("one_hot(None) needs batch_size")
+        return np.zeros((int(batch_size), len(ACTIONS)), dtype=np.float32)
+    actions = list(actions)
+    idx = action_indices(actions, len(actions))
+    out = np.zeros((len(actions), len(ACTIONS)), dtype=np.float32)
+    rows = np.flatnonzero(idx >= 0)
+    out[rows, idx[rows]] = 1.0
+    return out
+
+
+@dataclass(frozen=True)
+class Batch:
+    """A batch in the sequence-to-sequence form, normalised used columns (D = len(stats.used)).
+
+    Attributes:
+        encoder_inputs: (B, 49, D) float32, frames 0..48.
+        decoder_input: (B, D) float32, frame 49 (the last observed frame).
+        targets: (B, 25, D) float32, frames 50..74.
+        labels: (B, 15) float32 one-hot (zeros for unlabelled rows).
+        windows: (B, 75, 99) float32, the raw un-normalised windows.
+        actions: the B action names (None where unknown).
+        keys: per row (subject, action, subaction, start), or None where not known.
+    """
+
+    encoder_inputs: np.ndarray
+    decoder_input: np.ndarray
+    targets: np.ndarray
+    labels: np.ndarray
+    windows: np.ndarray
+    actions: tuple
+    keys: tuple
+
+    @property
+    def history(self) -> np.ndarray:
+        """(B, 50, 99): the observed frames 0..49, un-normalised (the predict() input)."""
+        return self.windows[:, :SOURCE_LEN]
+
+    @property
+    def future(self) -> np.ndarray:
+        """(B, 25, 99): the true frames 50..74, un-normalised."""
+        return self.windows[:, SOURCE_LEN:]
+
+    def __len__(self) -> int:
+        return len(self.windows)
+
+
+def split_window(windows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(..., 75, D) -> (encoder (..., 49, D), decoder first input (..., D), targets (..., 25, D))."""
+    windows = np.asarray(windows)
+    if windows.ndim < 2 or windows.shape[-2] != WINDOW_LEN:
+        raise ValueError(f"expected (..., {WINDOW_LEN}, D) windows, got shape {windows.shape}")
+    return windows[..., :ENCODER_LEN, :], windows[..., ENCODER_LEN, :], windows[..., SOURCE_LEN:, :]
+
+
+def make_batch(windows: np.ndarray, stats: NormalizationStats, actions: Sequence[Any] | None = None,
+               keys: Sequence[Any] | None = None) -> Batch:
+    """Raw (B, 75, 99) windows -> :class:`Batch` (normalised used columns + one-hot labels)."""
+    windows = np.asarray(windows, dtype=np.float32)
+    if windows.ndim != 3 or windows.shape[1:] != (WINDOW_LEN, 99):
+        raise ValueError(f"expected (B, {WINDOW_LEN}, 99) windows, got shape {windows.shape}")
+    batch = len(windows)
+    normed = normalize(windows, stats)
+    enc, dec, tgt = split_window(normed)
+    names = action_names(actions, batch) or [None] * batch
+    labels = one_hot(names, batch)
+    return Batch(np.ascontiguousarray(enc), np.ascontiguousarray(dec), np.ascontiguousarray(tgt), labels, windows,
+                 tuple(names), tuple(keys) if keys is not None else (None,) * batch)
+
+
+def normalize(frames: np.ndarray, stats: NormalizationStats) -> np.ndarray:
+    """(..., 99) exp-map frames -> (..., D) float32 normalised used columns."""
+    return stats.normalize(np.asarray(frames, dtype=np.float64)).astype(np.float32)
+
+
+def unnormalize(normed: np.ndarray, stats: NormalizationStats) -> np.ndarray:
+    """(..., D) normalised used columns -> (..., 99) float32, ignored columns = training mean."""
+    return stats.unnormalize(np.asarray(normed, dtype=np.float64)).astype(np.float32)
+
+
+def training_stats(dataset: H36MDataset) -> NormalizationStats:
+    """The protocol's statistics over every 50 Hz frame of ``dataset``'s recordings (build the
+    dataset with the training subjects, without the validation subject when it validates)."""
+    return normalization_stats(dataset.array(*key) for key in dataset.keys())
+
+
+class TrainingWindows:
+    """Random training windows: a recording uniformly among the dataset's (subject, action,
+    sub-action), then a start uniformly in [16, T - 75), T its length at 25 fps.
+
+    Args:
+        dataset: the training :class:`H36MDataset` (its subjects are the training subjects).
+        stats: normalisation statistics; default: computed from ``dataset`` (protocol section 3).
+        seed: seed (or a ``numpy.random.Generator``) for reproducible draws.
+
+    Recordings too short for a window (T <= 91 at 25 fps) are skipped. ``sample(16)``
+    returns a :class:`Batch`; ``sample_windows(16)`` the raw windows, actions and keys.
+    """
+
+    def __init__(self, dataset: H36MDataset, stats: NormalizationStats | None = None,
+                 seed: int | np.random.Generator | None = 0):
+        self.dataset = dataset
+        self.stats = stats if stats is not None else training_stats(dataset)
+        self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        self.keys: list[tuple[int, str, int]] = []
+        self._clips: list[np.ndarray] = []
+        for key in sorted(dataset.keys(), key=lambda k: (k[0], ACTIONS.index(k[1]) if k[1] in ACTIONS else 99, k[2])):
+            clip = dataset.array(*key)[::2]
+            if len(clip) - WINDOW_LEN > MIN_START:
+                self.keys.append(key)
+                self._clips.append(clip)
+        if not self.keys:
+            raise ValueError("no recording is long enough for a training window")
+
+    def sample_windows(self, batch_size: int, rng: np.random.Generator | None = None):
+        """(windows (B, 75, 99) float32, actions [B names], keys [(subject, action, sub, start)])."""
+        rng = self.rng if rng is None else rng
+        rec = rng.integers(0, len(self.keys), size=int(batch_size))
+        windows = np.empty((int(batch_size), WINDOW_LEN, 99), dtype=np.float32)
+        keys = []
+        for i, r in enumerate(rec):
+            clip = self._clips[r]
+            start = int(rng.integers(MIN_START, len(clip) - WINDOW_LEN))
+            windows[i] = clip[start:start + WINDOW_LEN]
+            keys.append(self.keys[r] + (start,))
+        return windows, [k[1] for k in keys], keys
+
+    def sample(self, batch_size: int, rng: np.random.Generator | None = None) -> Batch:
+        windows, actions, keys = self.sample_windows(batch_size, rng)
+        return make_batch(windows, self.stats, actions, keys)

@@ -1,0 +1,220 @@
+"""predictors.evaluate: the golden S11 numbers, a hand-computed synthetic case and the CLI."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from hri_envs.forecasting import ConstantVelocity, ZeroVelocity
+from hri_envs.motion import HORIZON_FRAMES, HORIZONS_MS, DataNotFoundError, normalization_stats
+from predictors.evaluate import evaluate
+
+# The protocol page's golden table (section 8): subject 11, zero-velocity, to 0.005.
+GOLDEN_S11_ZERO_VELOCITY = {
+    "walking": (0.481, 0.765, 1.174, 1.269, 1.336, 1.407),
+    "eating": (0.400, 0.663, 0.765, 0.862, 0.999, 1.318),
+    "smoking": (0.202, 0.350, 0.570, 0.689, 0.908, 1.437),
+    "discussion": (0.244, 0.460, 0.755, 0.874, 1.086, 1.572),
+    "directions": (0.348, 0.620, 1.064, 1.206, 1.290, 1.494),
+    "greeting": (0.414, 1.090, 1.067, 1.235, 1.427, 2.122),
+    "phoning": (0.223, 0.382, 1.102, 1.214, 1.232, 1.075),
+    "posing": (0.194, 0.318, 0.425, 0.498, 0.660, 1.413),
+    "purchases": (0.268, 0.369, 0.527, 0.540, 0.612, 0.743),
+    "sitting": (0.263, 0.389, 0.507, 0.604, 0.770, 1.219),
+    "takingphoto": (0.225, 0.390, 0.989, 1.081, 1.358, 1.897),
+    "waiting": (0.338, 0.609, 0.843, 1.034, 1.074, 1.233),
+    "walkingdog": (0.279, 0.487, 0.798, 0.879, 1.074, 1.169),
+    "walkingtogether": (0.412, 0.649, 0.968, 1.077, 1.111, 0.915),
+}
+GOLDEN_S11_AVERAGE = (0.306, 0.539, 0.825, 0.933, 1.067, 1.358)
+
+
+def test_golden_s11_zero_velocity(h36m_dir):
+    res = evaluate("zero_velocity", h36m_dir, subject=11, actions="all")
+    assert res.missing == ["sittingdown"]
+    assert list(res.results) == list(GOLDEN_S11_ZERO_VELOCITY)
+    for action, expected in GOLDEN_S11_ZERO_VELOCITY.items():
+        got = [res.results[action][ms] for ms in HORIZONS_MS]
+        np.testing.assert_allclose(got, expected, atol=0.005, err_msg=action)
+    np.testing.assert_allclose([res.average[ms] for ms in HORIZONS_MS], GOLDEN_S11_AVERAGE, atol=0.005)
+    results, missing = res  # unpacks as (results, missing)
+    assert results is res.results and missing == ["sittingdown"]
+
+
+def test_oracle_scores_zero_on_real_data(h36m_dir):
+    res = evaluate("oracle", h36m_dir, subject=11, actions="walking,smoking")
+    for r in res.results.values():
+        assert max(r.values()) < 1e-6
+
+
+# --- a generated recording directory whose error is known in closed form --------------------
+# Joint 2 (columns 9..11) turns about its x axis at A rad per 50 Hz frame: exp-map (A f, 0, 0),
+# a rotation matrix whose Euler angles are (-A f, 0, 0). Joint 9 (columns 30..32) turns about y
+# at B: exp-map (0, B f, 0), Euler (0, -B f, 0) while |B f| < pi/2. Every other joint is a
+# constant pose (zero std over any window: not scored) and the root columns are random (zeroed).
+# At 25 fps a frame is two 50 Hz frames, so zero-velocity's error at predicted frame t
+# (0-based; frame 49 repeated) is 2 (t + 1) sqrt(A^2 + B^2), windows i even from sub-action 1,
+# odd from 2: the mean over 8 windows is 2 (t + 1) (sqrt(A1^2 + B1^2) + sqrt(A2^2 + B2^2)) / 2.
+RATES = {1: (0.006, 0.003), 2: (0.004, 0.002)}
+N_FRAMES = 400  # 200 frames at 25 fps: starts in [16, 50)
+
+
+def rotating_recording(sub, seed):
+    rng = np.random.default_rng(seed)
+    a, b = RATES[sub]
+    f = np.arange(N_FRAMES)
+    frames = np.zeros((N_FRAMES, 99))
+    frames[:, 0:6] = rng.normal(size=(N_FRAMES, 6))
+    frames[:, 36:99] = rng.uniform(-0.5, 0.5, size=63)  # a constant pose for the other joints
+    frames[:, 9] = a * f
+    frames[:, 31] = b * f
+    return frames
+
+
+def write_recording(path, frames):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(",".join(f"{v:.7f}" for v in row) for row in frames) + "\n")
+
+
+@pytest.fixture()
+def generated_dir(tmp_path, monkeypatch):
+    monkeypatch.setenv("HRI_CACHE_DIR", str(tmp_path / "cache"))
+    root = tmp_path / "h36m"
+    for sub in (1, 2):
+        write_recording(root / "S5" / f"walking_{sub}.txt", rotating_recording(sub, sub))
+    write_recording(root / "S5" / "eating_1.txt", rotating_recording(1, 7))  # eating_2 absent
+    return root
+
+
+def expected_zero_velocity_error():
+    t = np.arange(25)
+    return 2 * (t + 1) * (np.hypot(*RATES[1]) + np.hypot(*RATES[2])) / 2
+
+
+def test_zero_velocity_on_generated_motion(generated_dir):
+    res = evaluate(ZeroVelocity(), generated_dir, subject=5, actions=["walking"])
+    expected = expected_zero_velocity_error()
+    np.testing.assert_allclose(res.per_frame["walking"], expected, atol=1e-5)
+    for ms, frame in zip(HORIZONS_MS, HORIZON_FRAMES):
+        assert res.results["walking"][ms] == pytest.approx(expected[frame], abs=1e-5)
+    assert res.results["walking"][80] == pytest.approx(2 * 2 * (np.hypot(0.006, 0.003) + np.hypot(0.004, 0.002)) / 2, abs=1e-5)
+    assert res.average == res.results["walking"]
+    # The reference code's variant (ground truth through normalise / un-normalise) agrees here.
+    stats = normalization_stats([rotating_recording(1, 1), rotating_recording(2, 2)])
+    with_stats = evaluate(ZeroVelocity(), generated_dir, subject=5, actions=["walking"], stats=stats)
+    np.testing.assert_allclose(with_stats.per_frame["walking"], expected, atol=1e-4)
+
+
+def test_constant_velocity_is_exact_on_constant_rotation(generated_dir):
+    res = evaluate(ConstantVelocity(), generated_dir, subject=5, actions="walking")
+    assert max(res.per_frame["walking"]) < 1e-4
+
+
+def test_predictor_receives_the_protocol_call(generated_dir):
+    calls = []
+
+    class Spy(ZeroVelocity):
+        def predict(self, history, horizon, actions=None):
+            calls.append((history.shape, history.dtype, horizon, list(actions)))
+            return super().predict(history, horizon, actions)
+
+    evaluate(Spy(), generated_dir, subject=5, actions="walking")
+    evaluate(Spy(), generated_dir, subject=5, actions="walking")  # the cached windows are reused
+    assert calls == [((8, 50, 99), np.float32, 25, ["walking"] * 8)] * 2
+
+
+def test_missing_action_is_reported_not_raised(generated_dir):
+    res = evaluate("zero_velocity", generated_dir, subject=5, actions="walking,eating,smoking")
+    assert list(res.results) == ["walking"] and res.missing == ["eating", "smoking"]
+    table = res.to_markdown()
+    assert "| eating | missing" in table and "| average (1) |" in table
+
+
+def test_library_errors(generated_dir, tmp_path):
+    with pytest.raises(DataNotFoundError):
+        evaluate("zero_velocity", tmp_path / "nowhere", subject=5)
+    with pytest.raises(DataNotFoundError, match="subject 11"):
+        evaluate("zero_velocity", generated_dir, subject=11)
+    with pytest.raises(ValueError, match="unknown Human3.6M action"):
+        evaluate("zero_velocity", generated_dir, subject=5, actions="running")
+
+    class Wrong:
+        def predict(self, history, horizon, actions=None):
+            return history[:, :horizon, :54]
+
+    with pytest.raises(ValueError, match="shape"):
+        evaluate(Wrong(), generated_dir, subject=5, actions="walking")
+
+
+# --- the CLI -------------------------------------------------------------------------------
+
+
+def run_cli(*args, env_extra=None):
+    env = dict(os.environ)
+    env.pop("HRI_H36M_DIR", None)
+    env.update(env_extra or {})
+    return subprocess.run([sys.executable, "-m", "predictors.evaluate", *args], capture_output=True, text=True,
+                          env=env, timeout=60)
+
+
+def assert_one_line_error(proc, *fragments):
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert "Traceback" not in proc.stderr
+    for fragment in fragments:
+        assert fragment in lines[0]
+
+
+def test_cli_bad_data_dir(tmp_path):
+    proc = run_cli("--data-dir", str(tmp_path / "nowhere"), "--predictor", "zero_velocity")
+    assert_one_line_error(proc, "does not exist")
+
+
+def test_cli_unknown_predictor_and_action(generated_dir, tmp_path):
+    cache = {"HRI_CACHE_DIR": str(tmp_path / "cache")}
+    proc = run_cli("--data-dir", str(generated_dir), "--predictor", "no_such_model", env_extra=cache)
+    assert_one_line_error(proc, "no_such_model", "zero_velocity", "constant_velocity")
+    proc = run_cli("--data-dir", str(generated_dir), "--predictor", "zero_velocity", "--actions", "walking,flying",
+                   env_extra=cache)
+    assert_one_line_error(proc, "flying")
+
+
+def test_cli_table_and_json(generated_dir, tmp_path):
+    out = tmp_path / "out" / "zv.json"
+    proc = run_cli("--data-dir", str(generated_dir), "--predictor", "zero_velocity", "--actions", "walking,eating",
+                   "--json", str(out), env_extra={"HRI_CACHE_DIR": str(tmp_path / "cache")})
+    assert proc.returncode == 0, proc.stderr
+    assert "| action | 80 | 160 | 320 | 400 | 560 | 1000 |" in proc.stdout
+    assert "| eating | missing" in proc.stdout and "| average (1) |" in proc.stdout
+    data = json.loads(out.read_text())
+    assert data["predictor"] == "zero_velocity" and data["subject"] == 5
+    assert list(data["results"]) == ["walking"] and data["missing"] == ["eating"]
+    assert list(data["results"]["walking"]) == ["80", "160", "320", "400", "560", "1000"]
+    expected = expected_zero_velocity_error()
+    for ms, frame in zip(HORIZONS_MS, HORIZON_FRAMES):
+        assert data["results"]["walking"][str(ms)] == pytest.approx(expected[frame], abs=1e-5)
+
+
+# --- predictors.plot (a smoke test: both figures are written) ------------------------------
+
+
+def test_plot_writes_both_figures(generated_dir, tmp_path, capsys):
+    from predictors import plot
+
+    out = tmp_path / "figs" / "walking.png"
+    rc = plot.main(["--data-dir", str(generated_dir), "--subject", "5", "--predictor", "zero_velocity",
+                    "--predictor", "constant_velocity", "--action", "walking", "--window", "3",
+                    "--error-actions", "walking,eating", "--out", str(out)])
+    assert rc == 0
+    errors = tmp_path / "figs" / "walking_errors.png"
+    for path in (out, errors):
+        assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert str(errors) in capsys.readouterr().out
+    rc = plot.main(["--data-dir", str(generated_dir), "--subject", "5", "--predictor", "zero_velocity",
+                    "--action", "walking", "--window", "8", "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "window" in err[0]
