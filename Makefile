@@ -3,7 +3,10 @@
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
-STAMP := $(VENV)/.installed
+# Extras to install: CI adds `robot` (the NAOqi bridge's libqi) so its tests run there too.
+EXTRAS ?= dev
+comma := ,
+STAMP := $(VENV)/.installed-$(subst $(comma),-,$(EXTRAS))
 # A CPU wheel of this torch is on the project's machines; an unpinned torch would pull a
 # multi-GB CUDA build. The package itself only asks for a range.
 TORCH_PIN ?= torch==2.13.0
@@ -13,7 +16,7 @@ TORCH_PIN ?= torch==2.13.0
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q "$(TORCH_PIN)"
-	$(PY) -m pip install -q -e ".[dev]"
+	$(PY) -m pip install -q -e ".[$(EXTRAS)]"
 	touch $(STAMP)
 
 demo: $(STAMP)

@@ -23,19 +23,14 @@ class SyntheticSource:
     """The embedded, procedurally generated motion (:mod:`hri_envs.motion.synthetic`)."""
 
     def __init__(self, actions: Sequence[str] | None = None):
-        from .synthetic import SYNTHETIC_ACTIONS
+        from .synthetic import SYNTHETIC_ACTIONS, SyntheticMotion
 
         self.actions = tuple(actions) if actions else SYNTHETIC_ACTIONS
-        unknown = [a for a in self.actions if a not in SYNTHETIC_ACTIONS]
-        if unknown:
-            raise ValueError(f"unknown synthetic action(s) {unknown}; known: {', '.join(SYNTHETIC_ACTIONS)}")
+        SyntheticMotion(self.actions)  # validates the names
+        self._motion = SyntheticMotion
 
     def sample(self, rng: np.random.Generator, min_frames: int) -> MotionClip:
-        from .synthetic import synthetic_clip
-
-        action = self.actions[int(rng.integers(len(self.actions)))]
-        seed = int(rng.integers(2**31 - 1))
-        return synthetic_clip(action, seed=seed, duration=min_frames / FPS, fps=FPS)
+        return self._motion(self.actions, duration=min_frames / FPS, fps=FPS).sample(rng)
 
 
 class H36MSource:
