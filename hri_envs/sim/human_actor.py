@@ -32,7 +32,7 @@ def quats_from_z(directions: np.ndarray) -> np.ndarray:
 class HumanActor:
     """Capsule bodies for ``skeleton.BONES`` plus a head sphere, in one pybullet client."""
 
-    def __init__(self, client: int, alpha: float = 1.0, colour: tuple | None = None):
+    def __init__(self, client: int, alpha: float = 1.0, colour: tuple | None = None, thickness: float = 1.0):
         self.client = client
         self.bones = sk.BONES
         self._parents = np.array([b[0] for b in self.bones])
@@ -41,7 +41,7 @@ class HumanActor:
         for parent, child in self.bones:
             side = sk.SIDES[child] if sk.SIDES[child] != "centre" else sk.SIDES[parent]
             rgba = (colour[:3] + (alpha,)) if colour else _COLOURS[side][:3] + (alpha,)
-            radius = _RADIUS[side] if child not in (sk.HEAD_TOP,) else 0.05
+            radius = thickness * (_RADIUS[side] if child not in (sk.HEAD_TOP,) else 0.05)
             length = max(float(sk.BONE_LENGTHS_M[child]) - radius, 0.01)
             vis = p.createVisualShape(p.GEOM_CAPSULE, radius=radius, length=length, rgbaColor=rgba,
                                       physicsClientId=client)
@@ -49,7 +49,8 @@ class HumanActor:
                                                    baseVisualShapeIndex=vis, basePosition=[0, 0, -10],
                                                    physicsClientId=client))
         head_rgba = (colour[:3] + (alpha,)) if colour else _COLOURS["centre"][:3] + (alpha,)
-        head_vis = p.createVisualShape(p.GEOM_SPHERE, radius=0.1, rgbaColor=head_rgba, physicsClientId=client)
+        head_vis = p.createVisualShape(p.GEOM_SPHERE, radius=0.1 * thickness, rgbaColor=head_rgba,
+                                       physicsClientId=client)
         self.head_id = p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=head_vis,
                                          basePosition=[0, 0, -10], physicsClientId=client)
 

@@ -32,7 +32,9 @@ class Scene:
             p.createMultiBody(0, -1, wall, basePosition=[x, 0, 1.5], physicsClientId=self.client)
         self.robot = PyBulletPepper(self.client)
         self.person = HumanActor(self.client)
-        self.ghost = HumanActor(self.client, alpha=0.45, colour=(0.2, 0.8, 0.3)) if ghost else None
+        # The forecast as a thin green skeleton: the headless renderer has no transparency, so a
+        # thinner body shows where the forecast leaves the person and hides where they agree.
+        self.ghost = HumanActor(self.client, colour=(0.1, 0.85, 0.2), thickness=0.45) if ghost else None
         self._offset = np.array([self.distance, 0.0, 0.0])
 
     def to_world(self, joints_actor: np.ndarray) -> np.ndarray:
