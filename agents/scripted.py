@@ -15,11 +15,23 @@ def _batched(obs: dict) -> tuple[dict, bool]:
     return ({k: v[None] for k, v in obs.items()} if single else obs), single
 
 
+def _env_attr(env, name: str, default):
+    """An attribute of the (unwrapped) env; for a VecEnv, of its first env."""
+    if env is None:
+        return default
+    if hasattr(env, "get_attr") and hasattr(env, "num_envs"):  # an SB3 VecEnv
+        try:
+            return env.get_attr(name, indices=[0])[0]
+        except AttributeError:
+            return default
+    return getattr(getattr(env, "unwrapped", env), name, default)
+
+
 class _ScriptedAgent:
     def __init__(self, env=None):
         self.env = env
         if env is not None:
-            rep = getattr(env.unwrapped if hasattr(env, "unwrapped") else env, "representation", "pepper")
+            rep = _env_attr(env, "representation", "pepper")
             if rep != "pepper":
                 raise ValueError(f"{type(self).__name__} needs representation='pepper', the env has {rep!r}")
 
@@ -50,7 +62,7 @@ class ForecastRetargetAgent(_ScriptedAgent):
     def __init__(self, env=None, horizon: int | None = None):
         super().__init__(env)
         if horizon is None:
-            horizon = max(getattr(env.unwrapped, "horizon", 1), 1) if env is not None else 1
+            horizon = max(int(_env_attr(env, "horizon", 1)), 1)
         self.horizon = int(horizon)
 
     def act(self, obs):

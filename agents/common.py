@@ -1,0 +1,128 @@
+"""Env construction shared by :mod:`agents.train` and :mod:`agents.evaluate`.
+
+Env factories import ``hri_envs`` (which registers the ids) and ``predictors`` (which registers
+the trained forecasters) themselves, so they work in fresh SubprocVecEnv workers, and pin
+torch to one thread per process (a forecaster's GRU otherwise oversubscribes the cores).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from typing import Any, Callable
+
+NONE_WORDS = ("none", "null", "")
+
+
+def parse_json(text: str | None, what: str) -> dict:
+    """``--x-kwargs JSON`` -> dict (None/empty -> {})."""
+    if text is None or text.strip() == "":
+        return {}
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise SystemExit(f"{what}: not valid JSON ({exc}): {text!r}")
+    if not isinstance(value, dict):
+        raise SystemExit(f"{what}: expected a JSON object, got {type(value).__name__}")
+    return value
+
+
+def env_kwargs_with_predictor(env_kwargs: dict, predictor: str | None = None,
+                              predictor_kwargs: dict | None = None) -> dict:
+    """Merge ``--predictor NAME|none`` and ``--predictor-kwargs`` into the env kwargs
+    (``predictor=None`` in the result means no forecasts; an absent key the env's default)."""
+    kwargs = dict(env_kwargs)
+    if predictor is not None:
+        kwargs["predictor"] = None if predictor.lower() in NONE_WORDS else predictor
+    if predictor_kwargs:
+        kwargs["predictor_kwargs"] = dict(predictor_kwargs)
+    return kwargs
+
+
+def limit_threads(n: int = 1) -> None:
+    import torch
+
+    if torch.get_num_threads() != n:
+        torch.set_num_threads(n)
+
+
+def _ensure_registered() -> None:
+    import hri_envs  # noqa: F401  (registers the env ids)
+
+    try:
+        import predictors  # noqa: F401  (registers motion_gan / residual_sup)
+    except ImportError:  # pragma: no cover
+        pass
+
+
+def make_env(env_id: str, env_kwargs: dict | None = None, seed: int | None = None, monitor: bool = True,
+             threads: int | None = 1):
+    """One env (registered ids resolve in any process), Monitor-wrapped, seeded on first reset."""
+    import gymnasium as gym
+
+    _ensure_registered()
+    if threads:
+        limit_threads(threads)
+    env = gym.make(env_id, **(env_kwargs or {}))
+    if monitor:
+        from stable_baselines3.common.monitor import Monitor
+
+        env = Monitor(env)
+    if seed is not None:
+        env.action_space.seed(seed)
+    return env
+
+
+class EnvFactory:
+    """A picklable ``() -> env`` for SubprocVecEnv (a module-level class, so cloudpickle sends
+    it by reference and the worker imports this module, hence ``hri_envs``)."""
+
+    def __init__(self, env_id: str, env_kwargs: dict | None, seed: int | None, threads: int | None = 1):
+        self.env_id, self.env_kwargs, self.seed, self.threads = env_id, dict(env_kwargs or {}), seed, threads
+
+    def __call__(self):
+        return make_env(self.env_id, self.env_kwargs, self.seed, monitor=True, threads=self.threads)
+
+
+def make_vec_env(env_id: str, n_envs: int = 1, seed: int | None = None, env_kwargs: dict | None = None,
+                 vec: str = "subproc"):
+    """``n_envs`` copies (env ``i`` seeded ``seed + i``) in a SubprocVecEnv (``vec="subproc"``)
+    or DummyVecEnv (``vec="dummy"``, or whenever ``n_envs == 1``)."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    if vec not in ("subproc", "dummy"):
+        raise ValueError(f"vec={vec!r}: expected 'subproc' or 'dummy'")
+    fns: list[Callable[[], Any]] = [EnvFactory(env_id, env_kwargs, None if seed is None else seed + i)
+                                    for i in range(n_envs)]
+    if vec == "subproc" and n_envs > 1:
+        venv = SubprocVecEnv(fns)
+    else:
+        venv = DummyVecEnv(fns)
+    if seed is not None:
+        venv.seed(seed)
+    return venv
+
+
+def jsonable(value: Any) -> Any:
+    """Best-effort conversion for config files (classes by dotted name, numpy to lists)."""
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [jsonable(v) for v in value]
+    if isinstance(value, type):
+        return f"{value.__module__}:{value.__qualname__}"
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    if isinstance(value, (str, int, float, bool)) or value is None:
+        return value
+    return repr(value)
+
+
+def write_json(path: str | os.PathLike, data: Any) -> None:
+    path = os.fspath(path)
+    os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
+    tmp = path + ".tmp"
+    with open(tmp, "w") as fh:
+        json.dump(jsonable(data), fh, indent=2, sort_keys=False)
+        fh.write("\n")
+    os.replace(tmp, path)

@@ -1,0 +1,320 @@
+"""Do forecasts help an RL policy? The forecast ablation of issue #6.
+
+On ``hri_envs/PepperAnticipate-v0`` (target: the person's pose 400 ms ahead) with real
+motion (``motion="h36m"``; training episodes from subjects 1, 6, 7, 8, 9, evaluation episodes
+from S11; ``action_labels=True``), PPO with the same seeds and the same budget for each arm:
+
+* ``none``: no forecast in the observation (``predictor=None``),
+* ``zero_velocity``: the last observed pose repeated,
+* ``motion_gan``: the trained motion-GAN generator (``predictors/weights/motion_gan.pt``),
+* ``oracle``: the clip's true future (the upper bound);
+
+plus the scripted agents ``retarget``, ``forecast_retarget`` (with each forecaster) and
+``random``, evaluated on the same S11 episodes.
+
+::
+
+    python examples/forecast_ablation.py [--timesteps 100000] [--seeds 0 1 2] \\
+        [--arms none zero_velocity oracle motion_gan] [--out outputs/ablation] [--data-dir DIR]
+    python examples/forecast_ablation.py --summarize-only      # table + plot from what is done
+
+Every arm/seed is a separate job (``python -m agents.train`` then ``python -m
+agents.evaluate``) with its own directory ``OUT/ppo_<arm>/seed<s>/`` holding ``model.zip``,
+``config.json``, ``eval/evaluations.npz`` (the learning curve: 5 S11 episodes every 10k steps)
+and ``eval_s11.json`` (the final model on ``--eval-episodes`` S11 episodes, seed 12345). A
+job whose ``eval_s11.json`` exists is skipped, so the script is resumable and arms run
+independently (``--arms motion_gan`` later, once its weights exist); a failing job is logged
+and the next one runs. Every job launched is appended to ``OUT/jobs.jsonl`` (command, status,
+wall time). After each job ``OUT/results.md``, ``OUT/results.json`` and
+``OUT/learning_curves.png`` are rewritten; ``--copy-to DIR`` copies them there as
+``forecast_ablation.{md,json,png}``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+ENV_ID = "hri_envs/PepperAnticipate-v0"
+TRAIN_SUBJECTS = [1, 6, 7, 8, 9]
+EVAL_SUBJECTS = [11]
+ARMS = ("none", "zero_velocity", "oracle", "motion_gan")
+SCRIPTED = (("retarget", None), ("forecast_retarget", "zero_velocity"), ("forecast_retarget", "oracle"),
+            ("forecast_retarget", "motion_gan"), ("random", None))
+EVAL_SEED = 12345
+
+
+def log(msg: str) -> None:
+    print(f"[{time.strftime('%Y-%m-%d %H:%M:%S')}] {msg}", flush=True)
+
+
+def env_kwargs(data_dir: str, subjects) -> dict:
+    return {"motion": "h36m", "data_dir": data_dir, "subjects": list(subjects), "action_labels": True}
+
+
+def weights_info(arm: str | None) -> dict | None:
+    if arm not in ("motion_gan", "residual_sup"):
+        return None
+    path = ROOT / "predictors" / "weights" / f"{arm}.pt"
+    if not path.is_file():
+        return {"path": str(path), "exists": False}
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+    return {"path": str(path.relative_to(ROOT)), "sha256_16": digest,
+            "mtime": time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(path.stat().st_mtime))}
+
+
+def run_job(cmd: list[str], out: Path, record: dict) -> bool:
+    log("$ " + " ".join(cmd))
+    start = time.time()
+    proc = subprocess.run(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    wall = time.time() - start
+    tail = [line for line in proc.stdout.strip().splitlines() if not line.startswith("pybullet build time")][-15:]
+    for line in tail[-3:] if proc.returncode == 0 else tail:
+        log("  " + line)
+    record = {**record, "cmd": cmd, "returncode": proc.returncode, "wall_s": round(wall, 1),
+              "finished": time.strftime("%Y-%m-%dT%H:%M:%S")}
+    with open(out / "jobs.jsonl", "a") as fh:
+        fh.write(json.dumps(record) + "\n")
+    return proc.returncode == 0
+
+
+def ppo_job(args, arm: str, seed: int) -> None:
+    run_dir = args.out / f"ppo_{arm}" / f"seed{seed}"
+    result = run_dir / "eval_s11.json"
+    if result.is_file():
+        log(f"skip ppo_{arm}/seed{seed}: {result} exists")
+        return
+    py = sys.executable
+    train_kwargs = env_kwargs(args.data_dir, TRAIN_SUBJECTS)
+    if not (run_dir / "model.zip").is_file() or not _config_done(run_dir):
+        if run_dir.exists():
+            shutil.rmtree(run_dir)  # an interrupted run: start it again
+        cmd = [py, "-m", "agents.train", "--env", ENV_ID, "--algo", "ppo", "--timesteps", str(args.timesteps),
+               "--out", str(run_dir), "--predictor", arm, "--env-kwargs", json.dumps(train_kwargs),
+               "--eval-env-kwargs", json.dumps({"subjects": EVAL_SUBJECTS}), "--n-envs", str(args.n_envs),
+               "--seed", str(seed), "--eval-freq", str(args.eval_freq), "--eval-episodes", str(args.curve_episodes),
+               "--checkpoint-freq", str(args.checkpoint_freq), "--no-progress-bar"]
+        if not run_job(cmd, args.out, {"job": "train", "arm": arm, "seed": seed, "weights": weights_info(arm)}):
+            log(f"FAILED training ppo_{arm}/seed{seed}; going on")
+            return
+    cmd = [py, "-m", "agents.evaluate", "--env", ENV_ID, "--model", str(run_dir / "model.zip"),
+           "--episodes", str(args.eval_episodes), "--env-kwargs", json.dumps({"subjects": EVAL_SUBJECTS}),
+           "--seed", str(EVAL_SEED), "--json", str(run_dir / "eval_tmp.json")]
+    if run_job(cmd, args.out, {"job": "evaluate", "arm": arm, "seed": seed}):
+        data = json.loads((run_dir / "eval_tmp.json").read_text())
+        data["weights"] = weights_info(arm)
+        (run_dir / "eval_tmp.json").unlink()
+        result.write_text(json.dumps(data, indent=2) + "\n")
+    else:
+        log(f"FAILED evaluating ppo_{arm}/seed{seed}; going on")
+
+
+def _config_done(run_dir: Path) -> bool:
+    try:
+        return json.loads((run_dir / "config.json").read_text()).get("status") == "done"
+    except (OSError, ValueError):
+        return False
+
+
+def scripted_job(args, agent: str, predictor: str | None) -> None:
+    name = agent if predictor is None else f"{agent}_{predictor}"
+    out = args.out / "scripted" / f"{name}.json"
+    if out.is_file():
+        log(f"skip scripted {name}: exists")
+        return
+    out.parent.mkdir(parents=True, exist_ok=True)
+    cmd = [sys.executable, "-m", "agents.evaluate", "--env", ENV_ID, "--agent", agent, "--episodes",
+           str(args.eval_episodes), "--env-kwargs", json.dumps(env_kwargs(args.data_dir, EVAL_SUBJECTS)),
+           "--seed", str(EVAL_SEED), "--predictor", predictor or "none", "--json", str(out)]
+    if agent == "random":  # the random agent ignores the observation; no forecaster needed
+        pass
+    if not run_job(cmd, args.out, {"job": "scripted", "agent": agent, "predictor": predictor,
+                                   "weights": weights_info(predictor)}):
+        log(f"FAILED scripted {name}; going on")
+    elif predictor in ("motion_gan",):
+        data = json.loads(out.read_text())
+        data["weights"] = weights_info(predictor)
+        out.write_text(json.dumps(data, indent=2) + "\n")
+
+
+# ----------------------------------------------------------------------------- summary
+def _curve(run_dir: Path):
+    path = run_dir / "eval" / "evaluations.npz"
+    if not path.is_file():
+        return None
+    data = np.load(path)
+    return data["timesteps"], data["results"].mean(axis=1)
+
+
+def summarize(args) -> dict:
+    rows = []
+    curves = {}
+    for arm in ARMS:
+        arm_dir = args.out / f"ppo_{arm}"
+        per_seed, walls, steps, sps, weights = [], [], [], [], None
+        arm_curves = []
+        for run_dir in sorted(arm_dir.glob("seed*")) if arm_dir.is_dir() else []:
+            res = run_dir / "eval_s11.json"
+            if res.is_file():
+                data = json.loads(res.read_text())
+                per_seed.append((int(run_dir.name[4:]), data["mean_reward"]))
+                weights = data.get("weights") or weights
+                try:
+                    cfg = json.loads((run_dir / "config.json").read_text())
+                    walls.append(cfg.get("wall_s", float("nan")))
+                    steps.append(cfg.get("timesteps_done", 0))
+                    sps.append(cfg.get("steps_per_s", float("nan")))
+                except (OSError, ValueError):
+                    pass
+                curve = _curve(run_dir)
+                if curve is not None:
+                    arm_curves.append(curve)
+        if not per_seed:
+            continue
+        values = np.array([v for _, v in per_seed])
+        rows.append({"agent": f"PPO, forecast={arm}", "kind": "ppo", "arm": arm, "n": len(values),
+                     "seeds": [s for s, _ in per_seed], "per_seed": values.round(3).tolist(),
+                     "mean": float(values.mean()), "std": float(values.std(ddof=0)),
+                     "steps_per_run": int(np.mean(steps)) if steps else None,
+                     "train_wall_s_per_run": round(float(np.mean(walls)), 1) if walls else None,
+                     "train_wall_s_total": round(float(np.sum(walls)), 1) if walls else None,
+                     "train_steps_per_s": round(float(np.mean(sps)), 1) if sps else None,
+                     "weights": weights})
+        if arm_curves:
+            curves[arm] = arm_curves
+    for agent, predictor in SCRIPTED:
+        name = agent if predictor is None else f"{agent}_{predictor}"
+        path = args.out / "scripted" / f"{name}.json"
+        if not path.is_file():
+            continue
+        data = json.loads(path.read_text())
+        label = agent if predictor is None else f"{agent} ({predictor})"
+        rows.append({"agent": f"scripted {label}", "kind": "scripted", "arm": name, "n": data["episodes"],
+                     "mean": data["mean_reward"], "std": data["std_reward"], "weights": data.get("weights")})
+    summary = {"env_id": ENV_ID, "train_subjects": TRAIN_SUBJECTS, "eval_subjects": EVAL_SUBJECTS,
+               "eval_episodes": args.eval_episodes, "eval_seed": EVAL_SEED, "timesteps": args.timesteps,
+               "n_envs": args.n_envs, "rows": rows, "updated": time.strftime("%Y-%m-%dT%H:%M:%S")}
+    _write_table(args.out / "results.md", summary)
+    (args.out / "results.json").write_text(json.dumps(summary, indent=2) + "\n")
+    _plot(args.out / "learning_curves.png", curves, rows)
+    if args.copy_to:
+        dest = Path(args.copy_to)
+        dest.mkdir(parents=True, exist_ok=True)
+        for src, name in (("results.md", "forecast_ablation.md"), ("results.json", "forecast_ablation.json"),
+                          ("learning_curves.png", "forecast_ablation.png")):
+            if (args.out / src).is_file():
+                shutil.copy(args.out / src, dest / name)
+    return summary
+
+
+def _write_table(path: Path, summary: dict) -> None:
+    lines = [f"# Forecast ablation on {summary['env_id']} (Human3.6M)", "",
+             f"Training episodes from subjects {summary['train_subjects']}, evaluation on "
+             f"{summary['eval_episodes']} S{summary['eval_subjects'][0]} episodes (seed {summary['eval_seed']}, the "
+             f"same episodes for every agent); score: episode tracking reward (sum over 200 steps of a reward in "
+             f"[0, 1]). PPO rows: mean ± std over seeds of each seed's mean; scripted rows: mean ± std over episodes.",
+             "", "| agent | n | S11 episode reward | per seed | steps/run | train wall/run (s) | train steps/s |",
+             "|---|---|---|---|---|---|---|"]
+    for r in summary["rows"]:
+        n = f"{r['n']} seeds" if r["kind"] == "ppo" else f"{r['n']} episodes"
+        per_seed = ", ".join(f"{v:.1f}" for v in r.get("per_seed", [])) or "-"
+        lines.append(f"| {r['agent']} | {n} | {r['mean']:.2f} ± {r['std']:.2f} | {per_seed} | "
+                     f"{r.get('steps_per_run') or '-'} | {r.get('train_wall_s_per_run') or '-'} | "
+                     f"{r.get('train_steps_per_s') or '-'} |")
+    weights = {r["arm"]: r["weights"] for r in summary["rows"] if r.get("weights")}
+    if weights:
+        lines += ["", "Forecaster weights used: " + "; ".join(f"{k}: {v}" for k, v in weights.items())]
+    lines += ["", f"Updated {summary['updated']}. Command (arms run independently and resumably; motion_gan last): "
+              f"`python examples/forecast_ablation.py --timesteps {summary['timesteps']} --n-envs {summary['n_envs']} "
+              f"--seeds 0 1 2 --copy-to docs/results`; PPO defaults of `agents/train.py` (n_steps 512 x 2 envs, "
+              f"batch 256, 10 epochs, lr 3e-4, gamma 0.95, GAE 0.9, log_std_init -1, conv features extractor, "
+              f"pi/vf 128-128)."]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def _plot(path: Path, curves: dict, rows: list) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
+    colors = {"none": "tab:gray", "zero_velocity": "tab:blue", "motion_gan": "tab:green", "oracle": "tab:red"}
+    for arm, runs in curves.items():
+        n = min(len(t) for t, _ in runs)
+        steps = runs[0][0][:n]
+        values = np.stack([v[:n] for _, v in runs])
+        mean, std = values.mean(0), values.std(0)
+        ax.plot(steps, mean, color=colors.get(arm), label=f"PPO {arm} ({len(runs)} seeds)")
+        ax.fill_between(steps, mean - std, mean + std, color=colors.get(arm), alpha=0.2)
+    styles = iter(["--", ":", "-.", (0, (5, 1)), (0, (1, 3))])
+    for r in rows:
+        if r["kind"] == "scripted":
+            ax.axhline(r["mean"], color="k", linestyle=next(styles, "--"), linewidth=1, label=r["agent"])
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("S11 episode reward (5 eval episodes)")
+    ax.set_title("PepperAnticipate-v0, Human3.6M: PPO with and without forecasts")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def main(argv=None) -> dict:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--timesteps", type=int, default=100_000, help="PPO env steps per arm and seed")
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    p.add_argument("--arms", nargs="+", default=list(ARMS), choices=ARMS)
+    p.add_argument("--scripted", nargs="*", default=None,
+                   help="scripted entries to run (names like retarget, forecast_retarget_oracle); default: all "
+                        "whose forecaster is among --arms or is none")
+    p.add_argument("--n-envs", type=int, default=2)
+    p.add_argument("--eval-episodes", type=int, default=20, help="S11 episodes of the final evaluation")
+    p.add_argument("--eval-freq", type=int, default=10_000, help="env steps between learning-curve evaluations")
+    p.add_argument("--curve-episodes", type=int, default=5)
+    p.add_argument("--checkpoint-freq", type=int, default=50_000)
+    p.add_argument("--out", type=Path, default=ROOT / "outputs" / "ablation")
+    p.add_argument("--data-dir", default=os.environ.get("HRI_H36M_DIR") or "/work/shared/datasets/h3.6m")
+    p.add_argument("--copy-to", default=None, help="copy results.md/json and the plot here (e.g. docs/results)")
+    p.add_argument("--summarize-only", action="store_true")
+    args = p.parse_args(argv)
+    args.out = args.out.resolve()
+    args.out.mkdir(parents=True, exist_ok=True)
+    if args.summarize_only:
+        summary = summarize(args)
+        print((args.out / "results.md").read_text())
+        return summary
+
+    start = time.time()
+    log(f"ablation: arms {args.arms}, seeds {args.seeds}, {args.timesteps} steps each, out {args.out}")
+    # The scripted agents first (a few minutes), then PPO seed by seed so that every arm has
+    # the same number of seeds whenever the run is stopped.
+    for agent, predictor in SCRIPTED:
+        name = agent if predictor is None else f"{agent}_{predictor}"
+        wanted = (name in args.scripted) if args.scripted is not None else (predictor is None or predictor in args.arms)
+        if wanted:
+            scripted_job(args, agent, predictor)
+    summarize(args)
+    for seed in args.seeds:
+        for arm in args.arms:
+            ppo_job(args, arm, seed)
+            summarize(args)
+    summary = summarize(args)
+    log(f"ablation done in {time.time() - start:.0f} s")
+    print((args.out / "results.md").read_text(), flush=True)
+    return summary
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,167 @@
+"""Agents: the Dict features extractor, train/evaluate CLIs end to end, the scripted agents.
+
+All on the synthetic motion (no data needed) and short episodes, so the file runs in well
+under a minute on two busy cores.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+import hri_envs  # noqa: F401
+from agents import HRIFeaturesExtractor, make_agent
+from agents import evaluate as evaluate_cli
+from agents import train as train_cli
+
+ROOT = Path(__file__).resolve().parent.parent
+torch.set_num_threads(1)  # two shared cores: oversubscribed threads only slow the tests down
+
+
+def _space(env_id="hri_envs/PepperAnticipate-v0", **kwargs):
+    env = gym.make(env_id, **kwargs)
+    space = env.observation_space
+    env.close()
+    return space
+
+
+@pytest.mark.parametrize("encoder", ["conv", "gru"])
+@pytest.mark.parametrize("env_id,kwargs,keys", [
+    ("hri_envs/PepperAnticipate-v0", {}, {"history", "forecast", "robot"}),
+    ("hri_envs/PepperAnticipate-v0", {"predictor": None}, {"history", "robot"}),
+    ("hri_envs/PepperBlindMimic-v0", {}, {"history", "forecast", "robot", "observed"}),
+])
+def test_features_extractor_batch_and_single(encoder, env_id, kwargs, keys):
+    space = _space(env_id, **kwargs)
+    assert set(space.spaces) == keys
+    ext = HRIFeaturesExtractor(space, encoder=encoder)
+    assert set(ext.keys) == keys
+    space.seed(0)
+    samples = [space.sample() for _ in range(5)]
+    batch = {k: torch.as_tensor(np.stack([s[k] for s in samples])) for k in keys}
+    out = ext(batch)
+    assert out.shape == (5, ext.features_dim) and torch.isfinite(out).all()
+    single = ext({k: torch.as_tensor(v) for k, v in samples[2].items()})
+    assert single.shape == (ext.features_dim,)
+    torch.testing.assert_close(single, out[2], rtol=1e-5, atol=1e-5)
+    # numpy input works too
+    assert ext(samples[0]).shape == (ext.features_dim,)
+    with pytest.raises(KeyError):
+        ext({k: v for k, v in batch.items() if k != "history"})
+
+
+def test_features_extractor_in_ppo_and_sac():
+    from stable_baselines3 import PPO, SAC
+
+    for kwargs in ({}, {"predictor": None}):
+        env = gym.make("hri_envs/PepperAnticipate-v0", episode_steps=5, **kwargs)
+        pk = dict(features_extractor_class=HRIFeaturesExtractor, features_extractor_kwargs=dict(encoder="gru"))
+        for model in (PPO("MultiInputPolicy", env, policy_kwargs=pk, n_steps=8, batch_size=8, n_epochs=1),
+                      SAC("MultiInputPolicy", env, policy_kwargs=pk, buffer_size=100, learning_starts=4,
+                          batch_size=4)):
+            model.learn(8)
+            obs, _ = env.reset(seed=0)
+            action, _ = model.predict(obs, deterministic=True)
+            assert action.shape == (12,) and np.all(np.abs(action) <= 1)
+        env.close()
+
+
+def test_train_then_evaluate_end_to_end(tmp_path, capsys):
+    out = tmp_path / "run"
+    env_kwargs = json.dumps({"episode_steps": 40})
+    model_path = train_cli.main([
+        "--env", "hri_envs/PepperAnticipate-v0", "--algo", "ppo", "--timesteps", "256", "--out", str(out),
+        "--predictor", "zero_velocity", "--env-kwargs", env_kwargs, "--n-envs", "2", "--seed", "3",
+        "--eval-freq", "128", "--eval-episodes", "1", "--checkpoint-freq", "128",
+        "--algo-kwargs", json.dumps({"n_steps": 64, "batch_size": 64, "n_epochs": 2}), "--no-progress-bar"])
+    assert model_path == out / "model.zip" and model_path.is_file()
+    config = json.loads((out / "config.json").read_text())
+    assert config["status"] == "done" and config["timesteps_done"] >= 256
+    assert config["env_kwargs"] == {"episode_steps": 40, "predictor": "zero_velocity"}
+    assert config["algo_kwargs"]["n_steps"] == 64
+    evals = np.load(out / "eval" / "evaluations.npz")
+    assert len(evals["timesteps"]) >= 1
+    assert any((out / "checkpoints").iterdir())
+    assert any((out / "tb").rglob("events.out.tfevents*"))
+    capsys.readouterr()
+
+    gif = tmp_path / "ep.gif"
+    result = evaluate_cli.main(["--env", "hri_envs/PepperAnticipate-v0", "--model", str(model_path),
+                                "--episodes", "2", "--seed", "1", "--gif", str(gif),
+                                "--env-kwargs", json.dumps({"episode_steps": 10, "render_size": [96, 64]})])
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert last == f"mean_reward={result['mean_reward']:.4f} std={result['std_reward']:.4f} episodes=2"
+    assert result["episode_lengths"] == [10, 10]
+    assert result["env_kwargs"]["predictor"] == "zero_velocity"  # taken from the model's config
+    assert gif.is_file() and gif.stat().st_size > 0
+
+
+def test_evaluate_cli_scripted_subprocess(tmp_path):
+    out = tmp_path / "r.json"
+    proc = subprocess.run([sys.executable, "-m", "agents.evaluate", "--env", "hri_envs/PepperMimic-v0",
+                           "--agent", "retarget", "--episodes", "1", "--predictor", "none",
+                           "--env-kwargs", '{"episode_steps": 20}', "--json", str(out)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    last = proc.stdout.strip().splitlines()[-1]
+    assert last.startswith("mean_reward=") and last.endswith("episodes=1")
+    data = json.loads(out.read_text())
+    assert abs(float(last.split()[0].split("=")[1]) - data["mean_reward"]) < 1e-3
+
+
+def _score(env_id, agent, episodes=2, seed=0, agent_kwargs=None, **env_kwargs):
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.monitor import Monitor
+
+    env = Monitor(gym.make(env_id, episode_steps=50, **env_kwargs))
+    env.reset(seed=seed)
+    policy = make_agent(agent, env, **(agent_kwargs or {}))
+    mean, _ = evaluate_policy(policy, env, n_eval_episodes=episodes, deterministic=True)
+    env.close()
+    return mean
+
+
+def test_retarget_beats_random_on_mimic():
+    retarget = _score("hri_envs/PepperMimic-v0", "retarget")
+    random = _score("hri_envs/PepperMimic-v0", "random", agent_kwargs={"seed": 0})
+    assert retarget > random + 10, (retarget, random)  # per 50-step episode
+
+
+def test_forecast_retarget_with_oracle_beats_retarget_on_anticipate():
+    oracle = _score("hri_envs/PepperAnticipate-v0", "forecast_retarget", predictor="oracle")
+    retarget = _score("hri_envs/PepperAnticipate-v0", "retarget", predictor="oracle")
+    assert oracle > retarget + 1.0, (oracle, retarget)
+
+
+def test_scripted_agents_predict_batched_and_single():
+    env = gym.make("hri_envs/PepperAnticipate-v0", episode_steps=5)
+    obs, _ = env.reset(seed=0)
+    batch = {k: np.stack([v, v]) for k, v in obs.items()}
+    for name in ("retarget", "forecast_retarget", "random"):
+        agent = make_agent(name, env)
+        a, state = agent.predict(obs)
+        assert a.shape == (12,) and state is None
+        b, _ = agent.predict(batch, None, np.ones(2, bool), True)
+        assert b.shape == (2, 12)
+    assert make_agent("forecast_retarget", env).horizon == 10
+    np.testing.assert_allclose(make_agent("forecast_retarget", env).predict(obs)[0], obs["forecast"][9])
+    env.close()
+
+
+def test_scripted_agents_accept_a_vec_env():
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    venv = DummyVecEnv([lambda: gym.make("hri_envs/PepperAnticipate-v0", predictor="oracle", episode_steps=10)])
+    agent = make_agent("forecast_retarget", venv)
+    assert agent.horizon == 10
+    mean, _ = evaluate_policy(agent, venv, n_eval_episodes=1, warn=False)
+    assert 0 < mean <= 10
+    venv.close()
