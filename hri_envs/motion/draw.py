@@ -131,9 +131,9 @@ def set_view_limits(ax, limits: np.ndarray, view: str = "front", axis_off: bool 
         ax.set_ylim(*limits[1])
         ax.set_zlim(*limits[2])
         ax.set_box_aspect((1, 1, 1))
-        ax.set_xlabel("x (forward)")
-        ax.set_ylabel("y (left)")
-        ax.set_zlabel("z (up)")
+        for name, label in (("x", "x fwd"), ("y", "y left"), ("z", "z up")):
+            getattr(ax, f"set_{name}label")(label, fontsize=7, labelpad=-8)
+        ax.tick_params(labelsize=5, pad=-2)
         return
     ax.set_xlim(*limits[0])
     ax.set_ylim(*limits[1])
@@ -197,8 +197,8 @@ def save_clip_gif(joints, path: str | os.PathLike, fps: float = 25.0, title: str
     Args:
         joints: (T, 32, 3) suite-frame positions, or a MotionClip (drawn in place, upright).
         path: output file (``.gif``); parent folders are created.
-        fps: frame rate of ``joints`` (the GIF plays at ``fps / stride`` images per second,
-            i.e. in real time).
+        fps: frame rate of ``joints`` (a MotionClip's own fps is used instead); the GIF
+            plays at ``fps / stride`` images per second, i.e. in real time.
         title: optional text above the figure.
         view: ``"front"``, ``"side"``, ``"3d"`` or a tuple of them (side by side).
         stride: keep every ``stride``-th frame.
@@ -251,9 +251,10 @@ def figure_row(joints: np.ndarray, frames: Sequence[int], ax_row, colors="k", vi
         xy = project(sel, view)
         width = float((xy[..., 0].max(axis=1) - xy[..., 0].min(axis=1)).max())
         step = width + 0.15 if spacing is None else float(spacing)
-        centres = xy[..., 0].mean(axis=(0, 1))
+        centre = float(xy[..., 0].mean())
         for k, (pose, c) in enumerate(zip(sel, colors)):
-            draw_skeleton(ax_row, pose, color=c, lw=lw, alpha=alpha, view=view, offset=(k * step - centres, 0.0))
+            draw_skeleton(ax_row, pose, color=c, lw=lw, alpha=alpha, view=view,
+                          offset=(k * step - centre, 0.0))
         y0, y1 = xy[..., 1].min() - 0.05, xy[..., 1].max() + 0.05
         ax_row.set_xlim(-0.5 * step - 0.05, (len(frames) - 0.5) * step + 0.05)
         ax_row.set_ylim(y0 - (0.12 if labels else 0.0), y1)

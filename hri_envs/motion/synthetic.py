@@ -28,21 +28,27 @@ Actions (:data:`SYNTHETIC_ACTIONS`):
 * ``walking``: walking on the spot at 0.7-0.9 strides/s; the hips swing in antiphase with
   a two-peak knee flexion (loading and swing), the feet stay flat in stance, the arms swing
   against the legs and the thorax counter-rotates.
-* ``waving``: one hand (chosen per seed) is raised above the shoulder, forearm up, and waves
-  side to side at 1.6-2.6 Hz by elbow flexion; then lowered; repeated while time allows.
+* ``waving``: one hand (chosen per seed; now and then the other one for the next wave) is
+  raised above the shoulder, forearm up, and waves side to side at 1.6-2.6 Hz by elbow
+  flexion; then lowered; repeated while time allows.
 * ``pointing``: one straight arm is raised to shoulder height toward targets from straight
   ahead to the side, held, and lowered; the head and trunk turn toward the target.
 * ``reaching``: one hand (sometimes both) reaches forward and down for an object at waist to
   chest height with the trunk leaning in, grasps (wrist flexion) and comes back.
 * ``dancing``: a beat of 102-132 bpm with a knee bounce, weight shift and torso sway, and
-  arm figures that change every two bars: arms raised sideways in a V, alternating
-  overhead pumps, bent arms swinging across the chest, arms out to the side undulating.
+  arm figures that change every two bars (crossfaded over two beats): arms raised sideways
+  in a V, bent arms swinging across the chest with the torso twisting (these two open every
+  clip, in either order), alternating overhead pumps, arms out to the side undulating.
 * ``idle``: standing with the arms at the sides, swaying, breathing and looking around.
 
 Variety between seeds: tempo, amplitudes, the gesturing arm, phases, gesture targets and
 timing, stance and posture (elbow bend, arm carriage, lean, head pitch) and the idle sway.
 The random draws come from ``np.random.default_rng`` seeded from (action, seed, duration,
 fps), so a clip is a pure function of those four values.
+
+Public API: :data:`SYNTHETIC_ACTIONS`, :func:`synthetic_clip`, :class:`SyntheticMotion` (the
+env's episode source), :func:`neutral_pose`, :data:`HUMAN_RANGES` / :func:`human_range_arrays`,
+:data:`MAX_COLUMN_RATE`, :data:`MAX_COLUMN_ACCEL`.
 
 Limits. :data:`HUMAN_RANGES` bounds every joint column (see its comment for the rule), and
 the generator stays inside it; :data:`MAX_COLUMN_RATE` and :data:`MAX_COLUMN_ACCEL` bound
@@ -438,8 +444,8 @@ def _reaching(rng, t, duration):
         reach_elbow = rng.uniform(0.1, 0.35)
         arms = ("l_", "r_") if both else (side,)
         # Through the move the elbow first bends, lifting the hand on an arc.
-        transit = np.sin(np.pi * np.clip((t - g[0]) / g[1], 0, 1)) + \
-            np.sin(np.pi * np.clip((t - g[0] - g[1] - g[2]) / g[3], 0, 1))
+        transit = (np.sin(np.pi * np.clip((t - g[0]) / g[1], 0, 1)) ** 2
+                   + np.sin(np.pi * np.clip((t - g[0] - g[1] - g[2]) / g[3], 0, 1)) ** 2)
         for s in arms:
             _blend(p, s + "arm_flex", (el + lean) * np.cos(az), a)
             _blend(p, s + "arm_abd", el * np.sin(az), a)
@@ -464,6 +470,7 @@ def _dancing(rng, t, duration):
     beat_hz = rng.uniform(1.7, 2.2)
     beat = _TAU * beat_hz * t + rng.uniform(0, _TAU)      # one beat per 2 pi
     half = 0.5 * beat                                      # one cycle per two beats
+    one = np.ones_like(t)
     # Whole body: knee bounce on every beat, weight shift and sway over two beats.
     bounce = 0.5 * (1 - np.cos(beat)) * rng.uniform(0.10, 0.22)
     shift = np.sin(half) * rng.uniform(0.05, 0.10)
@@ -480,10 +487,10 @@ def _dancing(rng, t, duration):
         q = {}
         for s, sign in _SIGN.items():
             q[s + "arm_abd"] = 2.0 + sign * 0.25 * np.sin(half) + 0.2 * np.sin(beat)
-            q[s + "arm_flex"] = 0.25 + 0.0 * t
-            q[s + "arm_twist"] = 0.4 + 0.0 * t
+            q[s + "arm_flex"] = 0.25 * one
+            q[s + "arm_twist"] = 0.4 * one
             q[s + "elbow"] = 0.45 + 0.3 * np.sin(beat)
-            q[s + "shrug"] = 0.0 * t
+            q[s + "shrug"] = 0.0 * one
         return q
 
     def pumps():  # alternating overhead pumps: one arm up straight, the other bent down
@@ -491,10 +498,10 @@ def _dancing(rng, t, duration):
         for s, sign in _SIGN.items():
             up = 0.5 * (1 + sign * np.sin(half))
             q[s + "arm_abd"] = 1.4 + 1.0 * up
-            q[s + "arm_flex"] = 0.35 + 0.0 * t
-            q[s + "arm_twist"] = 0.6 + 0.0 * t
+            q[s + "arm_flex"] = 0.35 * one
+            q[s + "arm_twist"] = 0.6 * one
             q[s + "elbow"] = 1.5 - 1.2 * up
-            q[s + "shrug"] = 0.0 * t
+            q[s + "shrug"] = 0.0 * one
         return q
 
     def cross_swing():  # bent arms swinging across the chest, torso twisting
@@ -502,10 +509,10 @@ def _dancing(rng, t, duration):
         swing = np.sin(half)
         for s, sign in _SIGN.items():
             q[s + "arm_abd"] = 0.6 + sign * 0.45 * swing
-            q[s + "arm_flex"] = 0.9 - 0.0 * t
-            q[s + "arm_twist"] = -0.2 + 0.0 * t
-            q[s + "elbow"] = 1.5 - 0.0 * t
-            q[s + "shrug"] = 0.0 * t
+            q[s + "arm_flex"] = 0.9 * one
+            q[s + "arm_twist"] = -0.2 * one
+            q[s + "elbow"] = 1.5 * one
+            q[s + "shrug"] = 0.0 * one
         q["trunk_twist"] = 0.25 * swing
         return q
 
@@ -514,7 +521,7 @@ def _dancing(rng, t, duration):
         for s, sign in _SIGN.items():
             w = np.sin(half + sign * 0.9)
             q[s + "arm_abd"] = 1.55 + 0.3 * w
-            q[s + "arm_flex"] = 0.1 + 0.0 * t
+            q[s + "arm_flex"] = 0.1 * one
             q[s + "arm_twist"] = 0.3 * w
             q[s + "elbow"] = 0.6 + 0.5 * np.sin(half + sign * 0.9 - 1.2)
             q[s + "shrug"] = 0.1 + 0.1 * w
