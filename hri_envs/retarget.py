@@ -121,32 +121,34 @@ def mirror_angles(angles12: np.ndarray) -> np.ndarray:
 
 
 # ------------------------------------------------------------------------- helpers
+#
+# The per-step inputs are tiny (one to ten frames), so the cost is the number of numpy
+# calls, not their size, and tiny same-shape contiguous ufunc calls are the cheapest.
+# Everything below therefore works on "structure of arrays": vectors are stored
+# component-major, (3, ..., n) with the frames last, and the arm solver evaluates both
+# arms and both ShoulderRoll branches at once on flat (2 * 2 * n,) arrays.  The
+# formulas are those of the original per-frame / per-arm / per-branch implementation
+# (results equal to it to ~1e-14); degenerate-input fallbacks run only where needed.
 
-def _norm(v):
-    return np.linalg.norm(v, axis=-1, keepdims=True)
+_EX, _EY, _EZ = np.eye(3)
+_DOWN = np.array([0.0, 0.0, -1.0])
+_ZERO, _ONE, _TWO, _THREE = np.array(0.0), np.array(1.0), np.array(2.0), np.array(3.0)
+_PI0, _TWO_PI0 = np.array(np.pi), np.array(2.0 * np.pi)
+_EPS9, _EPS6 = np.array(1e-9), np.array(1e-6)
 
 
-def _unit(v, fallback=None, eps=1e-9):
-    n = _norm(v)
-    u = v / np.maximum(n, eps)
-    if fallback is not None:
-        u = np.where(n > eps, u, np.broadcast_to(fallback, u.shape))
-    return u
+def _wrap(a):
+    return (a + _PI0) % _TWO_PI0 - _PI0
+
+
+def _clip(x, lo, hi, out=None):
+    return np.minimum(np.maximum(x, lo), hi, out=out)  # np.clip without its Python overhead
 
 
 def _ramp(x, tau):
     """0 at x=0 -> 1 for x>=tau, C1 (1 - (1 - x/tau)^2)."""
-    t = np.clip(np.asarray(x) / tau, 0.0, 1.0)
-    return 1.0 - (1.0 - t) ** 2
-
-
-def _smoothstep(x, a, b):
-    t = np.clip((np.asarray(x) - a) / (b - a), 0.0, 1.0)
-    return t * t * (3.0 - 2.0 * t)
-
-
-def _wrap(a):
-    return (a + np.pi) % (2.0 * np.pi) - np.pi
+    t = _clip(x / tau, _ZERO, _ONE)
+    return _ONE - (_ONE - t) ** 2
 
 
 def _sanitize(joints):
@@ -156,31 +158,127 @@ def _sanitize(joints):
     return np.where(np.isfinite(j), j, 0.0)
 
 
+def _norm0(v):
+    """|v| over the leading (component) axis, as np.linalg.norm computes it."""
+    return np.sqrt(np.add.reduce(v * v, axis=0))
+
+
+def _cross0(a, b, out):
+    """out = a x b over the leading (component) axis, with the arithmetic of np.cross."""
+    np.multiply(a[1], b[2], out=out[0])
+    out[0] -= a[2] * b[1]
+    np.multiply(a[2], b[0], out=out[1])
+    out[1] -= a[0] * b[2]
+    np.multiply(a[0], b[1], out=out[2])
+    out[2] -= a[1] * b[0]
+    return out
+
+
+# Vectors j[b] - j[a] taken at once: 0-3 the limbs (robot-L upper arm, forearm, robot-R
+# upper arm, forearm), 4-5 wrist->thumb tip and 6-7 wrist->thumb base (robot-L,
+# robot-R), 8 the neck line (13 -> 15), 9 spine, 10 hips, 11 shoulders (torso frame).
+def _pairs(mirror):
+    left = [(L_SHOULDER, L_ELBOW), (L_ELBOW, L_WRIST)]
+    right = [(R_SHOULDER, R_ELBOW), (R_ELBOW, R_WRIST)]
+    tips = [(L_WRIST, L_THUMB_TIP), (R_WRIST, R_THUMB_TIP)]
+    bases = [(L_WRIST, L_THUMB), (R_WRIST, R_THUMB)]
+    if mirror:
+        limbs, tips, bases = right + left, tips[::-1], bases[::-1]
+    else:
+        limbs = left + right
+    pairs = limbs + tips + bases + [(THORAX, HEAD_TOP), (PELVIS, THORAX), (R_HIP, L_HIP),
+                                    (R_SHOULDER, L_SHOULDER)]
+    return np.array([b for _, b in pairs]), np.array([a for a, _ in pairs])
+
+
+_PAIRS = {True: _pairs(True), False: _pairs(False)}
+
+
+class _Human:
+    """The person's vectors for n frames (component-major)."""
+
+    def __init__(self, joints, mirror):
+        j = _sanitize(joints)
+        self.lead = j.shape[:-2]
+        n = self.n = j.size // 96
+        jt = np.ascontiguousarray(j.reshape(n, 32, 3).transpose(1, 2, 0))  # (joint, xyz, frame)
+        b, a = _PAIRS[bool(mirror)]
+        self.D = D = jt[b] - jt[a]  # (vector, xyz, frame)
+        self.Rt = Rt = _frame(D)  # (axis, xyz, frame)
+        L = np.add.reduce(Rt[:, None] * D[None, :9], axis=2)  # (axis, vector, frame): R.T @ v
+        if mirror:
+            np.negative(L[1], out=L[1])  # y -> -y; neither |v| nor the neck's x, z change
+        self.L = L
+
+    def arm_vectors(self):
+        """dirs (3, 4, n) (unit) and thumbs (3, 2, n) (not normalised: zero = no thumb)."""
+        dirs = self.L[:, :4]
+        dirs = dirs / np.maximum(_norm0(dirs), _EPS9)
+        T = self.D[4:6]
+        has_tip = np.sqrt(np.add.reduce(T * T, axis=1)) > _EPS6
+        return dirs, np.where(has_tip, self.L[:, 4:6], self.L[:, 6:8])
+
+    def head(self, head_rotation, mirror):
+        """(HeadYaw, HeadPitch), each (n,)."""
+        if head_rotation is not None:
+            H = np.asarray(head_rotation, dtype=np.float64)
+            H = np.where(np.isfinite(H), H, 0.0)
+            if H.shape[:-2] != self.lead:
+                H = np.broadcast_to(H, self.lead + (3, 3))
+            F = np.add.reduce(self.Rt * H.reshape(self.n, 3, 3)[:, :, 0].T, axis=1)  # R.T @ forward
+            hxy = np.hypot(F[0], F[1])
+            yaw = np.arctan2(F[1], F[0])
+            ok = hxy > _EPS9
+            if not ok.all():
+                yaw = np.where(ok, yaw, 0.0)
+            pitch = np.arctan2(-F[2], hxy)
+        else:
+            neck = self.L[:, 8]
+            yaw = np.zeros(self.n)
+            pitch = np.where(_norm0(neck) > _EPS9, np.arctan2(neck[0], neck[2]), 0.0)
+        return (-yaw if mirror else yaw), pitch
+
+
+def _frame(D):
+    """Torso frame axes (axis x/y/z, xyz, n) from the spine / hip / shoulder lines
+    D[9:12] (see :func:`human_torso_frame`)."""
+    zr = D[9]
+    nz = _norm0(zr)
+    z = zr / np.maximum(nz, _EPS9)
+    if not (nz > _EPS9).all():
+        z = np.where(nz > _EPS9, z, _EZ[:, None])
+    # y candidates in order of preference: hips, shoulders, suite y (all made orthogonal
+    # to z), then z x (suite -x made orthogonal to z)
+    W = np.empty((3,) + zr.shape)
+    W[:2] = D[10:12]
+    W[2] = _EY[:, None]
+    W -= np.add.reduce(W * z, axis=1)[:, None] * z
+    nW = np.sqrt(np.add.reduce(W * W, axis=1))
+    ok = nW > _EPS6
+    if ok[0].all():  # the hips (the usual case): |y| > 1e-6 needs no fallback
+        y = W[0] / np.maximum(nW[0], _EPS9)
+    else:
+        y = W[2]
+        if not ok[2].all():
+            mx = -_EX[:, None]
+            x_fb = mx - np.add.reduce(mx * z, axis=0) * z
+            y = np.where(ok[2], y, _cross0(z, x_fb, np.empty_like(z)))
+        y = np.where(ok[0], W[0], np.where(ok[1], W[1], y))
+        ny = _norm0(y)
+        y = np.where(ny > _EPS9, y / np.maximum(ny, _EPS9), _EY[:, None])
+    Rt = np.empty((3,) + zr.shape)
+    _cross0(y, z, Rt[0])
+    Rt[1] = y
+    Rt[2] = z
+    return Rt
+
+
 def human_torso_frame(joints: np.ndarray) -> np.ndarray:
     """Rotation (..., 3, 3) whose columns are the human torso frame axes x, y, z
     (suite-frame coordinates): z pelvis->thorax, y right hip->left hip orthogonalised,
     x = y cross z."""
-    j = _sanitize(joints)
-    z = _unit(j[..., THORAX, :] - j[..., PELVIS, :], fallback=np.array([0.0, 0.0, 1.0]))
-
-    def perp(v):
-        return v - np.sum(v * z, axis=-1, keepdims=True) * z
-
-    y_hip = perp(j[..., L_HIP, :] - j[..., R_HIP, :])
-    y_sho = perp(j[..., L_SHOULDER, :] - j[..., R_SHOULDER, :])
-    y_fb = perp(np.broadcast_to(np.array([0.0, 1.0, 0.0]), z.shape))
-    x_fb = perp(np.broadcast_to(np.array([-1.0, 0.0, 0.0]), z.shape))  # y = z x x if y_fb ~ 0
-    y_fb2 = np.cross(z, x_fb)
-    y = y_hip
-    for alt in (y_sho, y_fb, y_fb2):
-        y = np.where(_norm(y) > 1e-6, y, alt)
-    y = _unit(y, fallback=np.array([0.0, 1.0, 0.0]))
-    x = np.cross(y, z)
-    return np.stack([x, y, z], axis=-1)
-
-
-def _to_local(R, v):
-    return np.einsum("...ji,...j->...i", R, v)
+    h = _Human(joints, True)
+    return np.ascontiguousarray(h.Rt.transpose(2, 1, 0)).reshape(h.lead + (3, 3))
 
 
 def human_limb_directions(joints: np.ndarray, mirror: bool = True) -> np.ndarray:
@@ -193,78 +291,206 @@ def human_limb_directions(joints: np.ndarray, mirror: bool = True) -> np.ndarray
 
 
 def _human_arm_vectors(joints, mirror):
-    j = _sanitize(joints)
-    R = human_torso_frame(j)
-
-    def d(a, b):
-        return _unit(_to_local(R, j[..., b, :] - j[..., a, :]))
-
-    def thumb(w, base, tip):
-        v_tip = j[..., tip, :] - j[..., w, :]
-        v_base = j[..., base, :] - j[..., w, :]
-        v = np.where(_norm(v_tip) > 1e-6, v_tip, v_base)
-        return _to_local(R, v)  # not normalised: zero means "no thumb"
-
-    left = [d(L_SHOULDER, L_ELBOW), d(L_ELBOW, L_WRIST)]
-    right = [d(R_SHOULDER, R_ELBOW), d(R_ELBOW, R_WRIST)]
-    t_left = thumb(L_WRIST, L_THUMB, L_THUMB_TIP)
-    t_right = thumb(R_WRIST, R_THUMB, R_THUMB_TIP)
-    if mirror:
-        dirs = np.stack([v * _REFLECT for v in right + left], axis=-2)
-        thumbs = np.stack([t_right * _REFLECT, t_left * _REFLECT], axis=-2)
-    else:
-        dirs = np.stack(left + right, axis=-2)
-        thumbs = np.stack([t_left, t_right], axis=-2)
-    return dirs, thumbs
+    h = _Human(joints, mirror)
+    dirs, thumbs = h.arm_vectors()
+    return (np.ascontiguousarray(dirs.transpose(2, 1, 0)).reshape(h.lead + (4, 3)),
+            np.ascontiguousarray(thumbs.transpose(2, 1, 0)).reshape(h.lead + (2, 3)))
 
 
 def head_angles(joints: np.ndarray, head_rotation: np.ndarray | None = None, mirror: bool = True) -> np.ndarray:
     """(HeadYaw, HeadPitch) (..., 2), unclamped, from the person's head (see module doc)."""
-    j = _sanitize(joints)
-    R = human_torso_frame(j)
-    if head_rotation is not None:
-        H = np.asarray(head_rotation, dtype=np.float64)
-        H = np.where(np.isfinite(H), H, 0.0)
-        F = _to_local(R, H[..., :, 0])
-        yaw = np.arctan2(F[..., 1], F[..., 0])
-        pitch = np.arctan2(-F[..., 2], np.hypot(F[..., 0], F[..., 1]))
-        yaw = np.where(np.hypot(F[..., 0], F[..., 1]) > 1e-9, yaw, 0.0)
-    else:
-        n = _to_local(R, j[..., HEAD_TOP, :] - j[..., THORAX, :])
-        yaw = np.zeros(n.shape[:-1])
-        pitch = np.where(_norm(n)[..., 0] > 1e-9, np.arctan2(n[..., 0], n[..., 2]), 0.0)
-    if mirror:
-        yaw = -yaw
-    return np.stack([yaw, pitch], axis=-1)
+    h = _Human(joints, False)
+    yaw, pitch = h.head(head_rotation, mirror)
+    out = np.empty((h.n, 2))
+    out[:, 0] = yaw
+    out[:, 1] = pitch
+    return out.reshape(h.lead + (2,))
 
 
 # ----------------------------------------------------------------------- arm solver
+#
+# The solver works on flat "structure of arrays": every quantity is one contiguous
+# (2 * arms * n,) array over (ShoulderRoll branch, arm, frame), both branches evaluated
+# at once, with the per-arm constants tiled to the same length (tiny same-shape ufunc
+# calls are what is cheapest in numpy).  Vectors are rows (component-major).
 
-def _rot_y(q):
-    c, s = np.cos(q), np.sin(q)
-    o, z = np.ones_like(q), np.zeros_like(q)
-    return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], -2)
-
-
-def _rot_z(q):
-    c, s = np.cos(q), np.sin(q)
-    o, z = np.ones_like(q), np.zeros_like(q)
-    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)
+_EW0, _EWD = np.array(ELBOW_WEDGE[0]), np.array(ELBOW_WEDGE[1] - ELBOW_WEDGE[0])
+_ESING, _TSING, _BRANCH = np.array(ELBOW_SINGULAR), np.array(THUMB_SINGULAR), np.array(BRANCH_SWITCH_ERROR)
 
 
-def _rot_x(q):
-    c, s = np.cos(q), np.sin(q)
-    o, z = np.ones_like(q), np.zeros_like(q)
-    return np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], -2)
+class _Arms:
+    """Constants of the arms solved together (``sides`` e.g. "LR"), and their tiles."""
+
+    def __init__(self, sides: str):
+        gs = [_pm.arm_geometry(s) for s in sides]
+        self.n_arms = len(gs)
+        a = np.array([g.upper_arm / np.linalg.norm(g.upper_arm) for g in gs])
+        lo, hi = np.array([g.lower for g in gs]), np.array([g.upper for g in gs])
+        lim = hi[:, 2]
+        t = np.array([[0.0, g.thumb[1], g.thumb[2]] for g in gs])
+        t = t / np.linalg.norm(t, axis=-1, keepdims=True)
+        G = np.array([g.elbow_rot for g in gs])
+        self.sym_elbow_yaw = bool(np.array_equal(lo[:, 2], -lim))
+        # elbow_rot is a pure rotation about y (the -9 deg ElbowYaw origin pitch): only
+        # its x-z block enters; otherwise the full 3x3 product is used
+        self.g_about_y = bool(np.all(G[:, [0, 1, 1, 2], [1, 0, 2, 1]] == 0.0) and np.all(G[:, 1, 1] == 1.0))
+        self.per_arm = {
+            "rho": np.array([np.hypot(v[0], v[1]) for v in a]),
+            "alpha": np.array([np.arctan2(v[1], v[0]) for v in a]),
+            "ax": a[:, 0], "ay": a[:, 1], "az": a[:, 2], "naz": -a[:, 2],
+            "ns": np.array([-float(g.side) for g in gs]),
+            "lim": lim, "nlim": -lim, "k1": 1.0 + lim / (np.pi - lim),
+            "ty": t[:, 1], "tz": t[:, 2],
+            **{f"lo{i}": lo[:, i] for i in range(5)}, **{f"hi{i}": hi[:, i] for i in range(5)},
+            **{f"g{i}{j}": G[:, i, j] for i in range(3) for j in range(3)},
+        }
+        self._tiles: dict[int, dict] = {}
+
+    def tiles(self, n: int) -> dict:
+        """Constants tiled to (2 * n_arms * n,) (branch, arm, frame) for n frames."""
+        tl = self._tiles.get(n)
+        if tl is None:
+            if len(self._tiles) > 64:
+                self._tiles.clear()
+            m = n * self.n_arms
+            tl = {k: np.tile(np.repeat(v, n), 2) for k, v in self.per_arm.items()}
+            tl["sgn"] = np.repeat([1.0, -1.0], m)        # theta = sgn * th1 + off
+            tl["off"] = np.repeat([0.0, np.pi], m)
+            tl["nat"] = np.repeat([0.0, -np.pi], m)      # natural pitch offset at the pole
+            tl["tau"] = np.repeat([[SHOULDER_SINGULAR], [FOREARM_PITCH_SINGULAR]], 2 * m, axis=1)
+            self._tiles[n] = tl
+        return tl
 
 
-def _mv(R, v):
-    return np.einsum("...ij,...j->...i", R, v)
+_ARMS: dict[str, _Arms] = {}
 
 
-def _xz_angle(v):
-    """Angle of the x-z components of v such that Ry(theta) adds to it (atan2(-z, x))."""
-    return np.arctan2(-v[..., 2], v[..., 0])
+def _arms(sides: str) -> _Arms:
+    if sides not in _ARMS:
+        _ARMS[sides] = _Arms(sides)
+    return _ARMS[sides]
+
+
+def _new_pack(thumb: bool, n_arms: int, n: int) -> np.ndarray:
+    """Input pack (rows f, u[, thumb], 3 components, 2 branches, arms, n frames): the
+    caller fills [:, :, 0] (finite values), :func:`_solve` the rest."""
+    return np.empty((3 if thumb else 2, 3, 2, n_arms, n))
+
+
+def _solve(arms: _Arms, V: np.ndarray) -> np.ndarray:
+    """Arm angles (5 (SP, SR, EY, ER, WY), arms * n) for the pack ``V`` (see _new_pack)."""
+    nv, na, n = V.shape[0], V.shape[3], V.shape[4]
+    m = n * na
+    c = arms.tiles(n)
+    V[:, :, 1] = V[:, :, 0]
+    V = V.reshape(nv, 3, 2 * m)
+
+    # --- unit u, f (fallback: down) and thumb (zero stays zero)
+    S = V * V
+    nrm = np.sqrt(S[:, 0] + S[:, 1] + S[:, 2])  # (nv, 2m), == np.linalg.norm
+    V = V / np.maximum(nrm, _EPS9)[:, None, :]
+    ok = nrm[:2] > _EPS9
+    if not ok.all():
+        V[:2] = np.where(ok[:, None, :], V[:2], _DOWN[:, None])
+
+    # --- pitch reference direction in the x-z plane (module docstring).  Outside the
+    # singular cone it is the upper arm's own x-z direction (exact); inside, it is
+    # blended towards the forearm's x-z direction (then ElbowYaw ~ 0) or "forward".
+    X, Zc = V[1::-1, 0], V[1::-1, 2]  # rows u, f
+    nxz = np.sqrt(X * X + Zc * Zc)
+    den = np.maximum(nxz, _EPS9)
+    X, Zc = X / den, Zc / den
+    ok = nxz > _EPS9
+    if not ok.all():
+        X, Zc = np.where(ok, X, _ONE), np.where(ok, Zc, _ZERO)
+    w = _ONE - _ramp(nxz, c["tau"])
+    ws, wf = w[0], w[1]
+    omws = _ONE - ws
+    if ws.any():
+        omwf = _ONE - wf
+        qx, qz = omwf * X[1] + wf * _ONE, omwf * Zc[1] + wf * _ZERO
+        nq = np.sqrt(qx * qx + qz * qz)
+        dq = np.maximum(nq, _EPS9)
+        qx, qz = np.where(nq > _EPS9, qx / dq, _ONE), np.where(nq > _EPS9, qz / dq, _ZERO)
+        px, pz = omws * X[0] + ws * qx, omws * Zc[0] + ws * qz
+    else:
+        px, pz = X[0], Zc[0]
+    ref = np.arctan2(-pz, px)
+
+    # --- ShoulderRoll: (Rz(r) a^)_y = u_y: branch 1 th1, branch 2 pi - th1; then the
+    # ShoulderPitch that turns Rz(sr) a onto u in the x-z plane
+    th1 = np.arcsin(np.minimum(np.maximum(V[1, 1] / c["rho"], -_ONE), _ONE))
+    sr = _wrap(th1 * c["sgn"] + c["off"] - c["alpha"])
+    sr = np.minimum(np.maximum(sr, c["lo1"]), c["hi1"])
+    csr, ssr = np.cos(sr), np.sin(sr)
+    off = np.arctan2(c["naz"], csr * c["ax"] - ssr * c["ay"])  # x-z angle of Rz(sr) a
+    off = omws * off + ws * c["nat"]  # ignore the 0.13 mm z-offset at the pole
+    sp_raw = _wrap(ref - off)
+    sp = np.minimum(np.maximum(sp_raw, c["lo0"]), c["hi0"])
+    out1 = (sp_raw[:m] < c["lo0"][:m]) | (sp_raw[:m] > c["hi0"][:m])
+    csp, ssp = np.cos(sp), np.sin(sp)
+
+    # --- f, u (and the thumb) in the ElbowYaw frame E0 = Ry(sp) Rz(sr) elbow_rot:
+    # E0.T v = elbow_rot.T Rz(sr).T Ry(sp).T v
+    v0, v1, v2 = V[:, 0], V[:, 1], V[:, 2]
+    g0 = csp * v0 - ssp * v2
+    g2 = ssp * v0 + csp * v2
+    w0 = csr * g0 + ssr * v1
+    w1 = csr * v1 - ssr * g0
+    du = c["ax"] * w0[1] + c["ay"] * w1[1] + c["az"] * g2[1]  # (Ry Rz a) . u
+    if arms.g_about_y:
+        l0 = c["g00"] * w0 + c["g20"] * g2
+        l1 = w1
+        l2 = c["g02"] * w0 + c["g22"] * g2
+    else:
+        l0 = c["g00"] * w0 + c["g10"] * w1 + c["g20"] * g2
+        l1 = c["g01"] * w0 + c["g11"] * w1 + c["g21"] * g2
+        l2 = c["g02"] * w0 + c["g12"] * w1 + c["g22"] * g2
+    fl0, fl1, fl2 = l0[0], l1[0], l2[0]
+
+    # --- elbow: forearm in E0 is (cos er, sin er cos ey, sin er sin ey)
+    mag = np.hypot(fl1, fl2)
+    psi = np.arctan2(c["ns"] * fl2, c["ns"] * fl1)
+    clamp = np.minimum(np.maximum(psi, c["nlim"]), c["lim"])
+    wedge = psi - c["k1"] * (psi - clamp)  # beyond +-lim: lim - (psi - lim) * lim / (pi - lim)
+    if not arms.sym_elbow_yaw:
+        clamp = np.minimum(np.maximum(psi, c["lo2"]), c["hi2"])
+    t = np.minimum(np.maximum((mag - _EW0) / _EWD, _ZERO), _ONE)
+    lam = t * t * (_THREE - _TWO * t)
+    ey = (_ONE - lam) * wedge + lam * clamp
+    ey = _ramp(mag, _ESING) * ey  # neutral ElbowYaw = 0 near the straight (singular) elbow
+
+    sol = np.empty((5, 2 * m))
+    sol[0] = sp
+    sol[1] = sr
+    ey = np.minimum(np.maximum(ey, c["lo2"]), c["hi2"], out=sol[2])
+    cey, sey = np.cos(ey), np.sin(ey)
+    h = fl1 * cey + fl2 * sey
+    er = np.minimum(np.maximum(np.arctan2(h, fl0), c["lo3"]), c["hi3"], out=sol[3])
+    cer, ser = np.cos(er), np.sin(er)
+    err = (_ONE - du) + (_ONE - (cer * fl0 + ser * h))  # 1 - cos, upper arm + forearm
+
+    if nv == 2:
+        sol[4] = 0.0
+    else:
+        # --- wrist yaw: the thumb in the wrist frame E0 Rx(ey) Rz(er), where the forearm
+        # is x and Pepper's thumb base (without its x part) is (0, ty, tz)
+        tl0, tl1, tl2 = l0[2], l1[2], l2[2]
+        py = cer * (tl1 * cey + tl2 * sey) - ser * tl0
+        pz = cey * tl2 - sey * tl1
+        wy = np.arctan2(c["ty"] * pz - c["tz"] * py, c["ty"] * py + c["tz"] * pz)
+        wy = _ramp(np.hypot(py, pz), _TSING) * wy
+        np.minimum(np.maximum(wy, c["lo4"]), c["hi4"], out=sol[4])
+
+    # Branch 1 keeps the arm in front of its roll plane; branch 2 (behind it) is only
+    # reachable within 4.2 deg of sideways.  Branch 2 is used only where branch 1 needs a
+    # ShoulderPitch beyond its limits (arm sideways and slightly behind) or misses the
+    # limbs grossly (1-cos errors summed > 0.05, ~18 deg), and gives a smaller error:
+    # choosing on error alone would make the targets jump between the two branches near
+    # sideways poses.
+    e1, e2 = err[:m], err[m:]
+    use2 = (out1 | (e1 > _BRANCH)) & (e2 < e1 - _EPS6)
+    return np.where(use2, sol[:, m:], sol[:, :m])
 
 
 def solve_arm(side: str, u: np.ndarray, f: np.ndarray, thumb: np.ndarray | None = None) -> np.ndarray:
@@ -272,98 +498,46 @@ def solve_arm(side: str, u: np.ndarray, f: np.ndarray, thumb: np.ndarray | None 
     WristYaw) of Pepper's ``side`` ("L"/"R") arm so that its upper-arm and forearm
     directions equal the unit vectors ``u`` and ``f`` (Torso frame).  ``thumb`` (..., 3)
     is the desired wrist->thumb direction (any length; zero = none)."""
-    g = _pm.arm_geometry(side)
-    s = float(g.side)
-    lo, hi = g.lower, g.upper
-    u = _unit(np.asarray(u, dtype=np.float64), fallback=np.array([0.0, 0.0, -1.0]))
-    f = _unit(np.asarray(f, dtype=np.float64), fallback=np.array([0.0, 0.0, -1.0]))
+    vs = [np.asarray(f, dtype=np.float64), np.asarray(u, dtype=np.float64)]
+    if thumb is not None:
+        vs.append(np.asarray(thumb, dtype=np.float64))
+    shape = np.broadcast_shapes(*[v.shape[:-1] for v in vs])
+    n = int(np.prod(shape, dtype=np.int64))
+    V = _new_pack(thumb is not None, 1, n)
+    for i, v in enumerate(vs):
+        V[i, :, 0, 0, :] = np.broadcast_to(v, shape + (3,)).reshape(n, 3).T
+    if thumb is not None:
+        V[2, :, 0] = np.where(np.isfinite(V[2, :, 0]), V[2, :, 0], 0.0)
+    return np.ascontiguousarray(_solve(_arms(side.upper()), V).T).reshape(shape + (5,))
 
-    a = g.upper_arm / np.linalg.norm(g.upper_arm)
-    rho = np.hypot(a[0], a[1])
-    alpha = np.arctan2(a[1], a[0])
 
-    # --- pitch reference direction in the x-z plane (atan2(-z, x) convention).  Outside
-    # the singular cone it is the upper arm's own x-z direction (exact); inside, it is
-    # blended towards the forearm's x-z direction (then ElbowYaw ~ 0) or "forward".
-    u_xz = np.stack([u[..., 0], u[..., 2]], -1)
-    f_xz = np.stack([f[..., 0], f[..., 2]], -1)
-    fwd = np.array([1.0, 0.0])
-    nf = np.linalg.norm(f_xz, axis=-1, keepdims=True)
-    wf = 1.0 - _ramp(nf, FOREARM_PITCH_SINGULAR)
-    q = _unit((1.0 - wf) * _unit(f_xz, fallback=fwd) + wf * fwd, fallback=fwd)
-    su = np.linalg.norm(u_xz, axis=-1, keepdims=True)
-    w_sing = 1.0 - _ramp(su, SHOULDER_SINGULAR)  # 1 on the shoulder-pitch axis, 0 outside the cone
-    p2 = (1.0 - w_sing) * _unit(u_xz, fallback=fwd) + w_sing * q
-    ref = np.arctan2(-p2[..., 1], p2[..., 0])
-    ws = w_sing[..., 0]
+def _fill_arms(out, dirs, thumbs):
+    """out[:, 2:12] (out: (n, 12)) from dirs (3, 4, n) and thumbs (3, 2, n) or None."""
+    n = out.shape[0]
+    V = _new_pack(thumbs is not None, 2, n)
+    d = np.where(np.isfinite(dirs), dirs, 0.0).reshape(3, 2, 2, n)  # (xyz, arm, (u, f), frame)
+    V[0, :, 0] = d[:, :, 1]
+    V[1, :, 0] = d[:, :, 0]
+    if thumbs is not None:
+        np.copyto(V[2, :, 0], np.where(np.isfinite(thumbs), thumbs, 0.0))
+    arms = _solve(_arms("LR"), V)  # (5, 2 * n), (arm, frame)
+    out[:, 2:].reshape(n, 2, 5)[...] = arms.reshape(5, 2, n).transpose(2, 1, 0)
 
-    def candidate(theta, natural_offset):
-        sr = np.clip(_wrap(theta - alpha), lo[1], hi[1])
-        v = _mv(_rot_z(sr), np.broadcast_to(a, sr.shape + (3,)))
-        off = _xz_angle(v)
-        off = (1.0 - ws) * off + ws * natural_offset  # ignore the 0.13 mm z-offset at the pole
-        sp_raw = _wrap(ref - off)
-        sp = np.clip(sp_raw, lo[0], hi[0])
-        err_u = 1.0 - np.sum(_mv(_rot_y(sp), v) * u, axis=-1)
-        ey, er, E0 = _elbow(sp, sr)
-        f_hat = _mv(E0 @ _rot_x(ey), np.stack([np.cos(er), np.sin(er), np.zeros_like(er)], -1))
-        err_f = 1.0 - np.sum(f_hat * f, axis=-1)
-        return (sp, sr, ey, er), err_u + err_f, (sp_raw < lo[0]) | (sp_raw > hi[0])
 
-    def _elbow(sp, sr):
-        # forearm in the ElbowYaw frame E0 = R1 * Ry(-9 deg): f = (cos er, sin er cos ey, sin er sin ey)
-        E0 = _rot_y(sp) @ _rot_z(sr) @ g.elbow_rot
-        fl = _to_local(E0, f)
-        m = np.hypot(fl[..., 1], fl[..., 2])
-        psi = np.arctan2(-s * fl[..., 2], -s * fl[..., 1])
-        lim = hi[2]
-        k = lim / (np.pi - lim)
-        wedge = np.where(psi > lim, lim - (psi - lim) * k, np.where(psi < -lim, -lim + (-lim - psi) * k, psi))
-        clamp = np.clip(psi, lo[2], hi[2])
-        lam = _smoothstep(m, *ELBOW_WEDGE)
-        ey = (1.0 - lam) * wedge + lam * clamp
-        ey = _ramp(m, ELBOW_SINGULAR) * ey  # neutral ElbowYaw = 0 near the straight (singular) elbow
-        ey = np.clip(ey, lo[2], hi[2])
-        er = np.arctan2(fl[..., 1] * np.cos(ey) + fl[..., 2] * np.sin(ey), fl[..., 0])
-        er = np.clip(er, lo[3], hi[3])
-        return ey, er, E0
+_LIMITS = []
 
-    # ShoulderRoll: (Rz(r) a^)_y = u_y.  Branch 1 keeps the arm in front of its roll plane;
-    # branch 2 (behind it) is only reachable within 4.2 deg of sideways.  Branch 2 is used
-    # only where branch 1 needs a ShoulderPitch beyond its limits (arm sideways and
-    # slightly behind) or misses the limbs grossly (1-cos errors summed > 0.05, ~18 deg),
-    # and gives a smaller error: choosing on error alone would make the targets jump
-    # between the two branches near sideways poses.
-    th1 = np.arcsin(np.clip(u[..., 1] / rho, -1.0, 1.0))
-    sol1, e1, out1 = candidate(th1, 0.0)
-    sol2, e2, _ = candidate(np.pi - th1, -np.pi)
-    use2 = (out1 | (e1 > BRANCH_SWITCH_ERROR)) & (e2 < e1 - 1e-6)
-    sp, sr, ey, er = (np.where(use2, b, a_) for a_, b in zip(sol1, sol2))
-    E0 = _rot_y(sp) @ _rot_z(sr) @ g.elbow_rot
 
-    # --- wrist yaw from the thumb
-    if thumb is None:
-        wy = np.zeros_like(sp)
-    else:
-        t = np.asarray(thumb, dtype=np.float64)
-        t = np.where(np.isfinite(t), t, 0.0)
-        R2 = E0 @ _rot_x(ey) @ _rot_z(er)
-        xf = R2[..., :, 0]
-        t_loc = np.array([0.0, g.thumb[1], g.thumb[2]])
-        t0 = _mv(R2, np.broadcast_to(t_loc / np.linalg.norm(t_loc), xf.shape))
-        tu = _unit(t)
-        tp = tu - np.sum(tu * xf, axis=-1, keepdims=True) * xf
-        wy = np.arctan2(np.sum(xf * np.cross(t0, tp), axis=-1), np.sum(t0 * tp, axis=-1))
-        wy = _ramp(np.linalg.norm(tp, axis=-1), THUMB_SINGULAR) * wy
-        wy = np.clip(wy, lo[4], hi[4])
-    return np.stack([sp, sr, ey, er, wy], axis=-1)
+def _limits12():
+    if not _LIMITS:
+        lo, hi = joint_limits()
+        _LIMITS.extend([lo, hi, 0.5 * (lo + hi)])
+    return _LIMITS
 
 
 def _finish(angles):
-    lo, hi = joint_limits()
-    mid = 0.5 * (lo + hi)
+    lo, hi, mid = _limits12()
     angles = np.where(np.isfinite(angles), angles, mid)
-    return np.clip(angles, lo, hi)
+    return _clip(angles, lo, hi)
 
 
 def retarget_from_directions(limb_dirs: np.ndarray, thumb_dirs: np.ndarray | None = None,
@@ -376,16 +550,21 @@ def retarget_from_directions(limb_dirs: np.ndarray, thumb_dirs: np.ndarray | Non
     ``head`` (..., 2) optional (HeadYaw, HeadPitch) before clamping (default 0).
     """
     d = np.asarray(limb_dirs, dtype=np.float64)
-    d = np.where(np.isfinite(d), d, 0.0)
-    tl = tr = None
+    shape = d.shape[:-2]
+    t = None
     if thumb_dirs is not None:
         t = np.asarray(thumb_dirs, dtype=np.float64)
-        tl, tr = t[..., 0, :], t[..., 1, :]
-    left = solve_arm("L", d[..., 0, :], d[..., 1, :], tl)
-    right = solve_arm("R", d[..., 2, :], d[..., 3, :], tr)
-    h = np.zeros(d.shape[:-2] + (2,)) if head is None else np.broadcast_to(
-        np.asarray(head, dtype=np.float64), d.shape[:-2] + (2,))
-    return _finish(np.concatenate([h, left, right], axis=-1))
+        if t.shape[:-2] != shape:
+            shape = np.broadcast_shapes(shape, t.shape[:-2])
+            t = np.broadcast_to(t, shape + (2, 3))
+            d = np.broadcast_to(d, shape + (4, 3))
+    out = np.empty(shape + (12,))
+    n = out.size // 12
+    out[..., :2] = 0.0 if head is None else head
+    out = out.reshape(n, 12)
+    _fill_arms(out, d.reshape(n, 4, 3).transpose(2, 1, 0),
+               None if t is None else t.reshape(n, 2, 3).transpose(2, 1, 0))
+    return _finish(out).reshape(shape + (12,))
 
 
 def retarget(joints: np.ndarray, head_rotation: np.ndarray | None = None, mirror: bool = True) -> np.ndarray:
@@ -395,9 +574,12 @@ def retarget(joints: np.ndarray, head_rotation: np.ndarray | None = None, mirror
     ``head_rotation`` (..., 3, 3): optional global rotation of the head joint (14) in the
     suite frame (column 0 = face forward).  ``mirror``: see the module docstring.
     """
-    dirs, thumbs = _human_arm_vectors(joints, mirror)
-    head = head_angles(joints, head_rotation, mirror)
-    return retarget_from_directions(dirs, thumbs, head)
+    h = _Human(joints, mirror)
+    dirs, thumbs = h.arm_vectors()
+    out = np.empty((h.n, 12))
+    out[:, 0], out[:, 1] = h.head(head_rotation, mirror)
+    _fill_arms(out, dirs, thumbs)
+    return _finish(out).reshape(h.lead + (12,))
 
 
 __all__ = [

@@ -42,37 +42,53 @@ REWARD_TERMS: dict[str, tuple[float, float]] = {
     "head_joints": (0.10, 2.0),
 }
 
-_ARM = np.arange(2, 12)
-_HEAD = np.arange(0, 2)
+_ARM = slice(2, 12)  # the 10 arm joints
+_HEAD = slice(0, 2)  # HeadYaw, HeadPitch
+_NAMES = tuple(REWARD_TERMS)
+_COL = {name: i for i, name in enumerate(_NAMES)}
+_W = np.array([w for w, _ in REWARD_TERMS.values()])
+_NEG_K = np.array([-k for _, k in REWARD_TERMS.values()])
 
 
 def _angle_sq(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Squared angle (rad^2) between unit vectors along the last axis."""
-    cross = np.linalg.norm(np.cross(a, b), axis=-1)
-    dot = np.sum(a * b, axis=-1)
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    c0 = a1 * b2 - a2 * b1  # the cross product, as np.cross computes it
+    c1 = a2 * b0 - a0 * b2
+    c2 = a0 * b1 - a1 * b0
+    cross = np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+    dot = a0 * b0 + a1 * b1 + a2 * b2
     return np.arctan2(cross, dot) ** 2
 
 
-def tracking_errors(robot_angles12, target_angles12, human_dirs) -> dict[str, np.ndarray]:
-    """Raw errors (rad^2) per term, vectorised over leading dimensions."""
+def _errors(robot_angles12, target_angles12, human_dirs) -> np.ndarray:
+    """Raw errors (..., 4), columns in :data:`REWARD_TERMS` order."""
     q = np.asarray(robot_angles12, dtype=np.float64)
     qt = np.asarray(target_angles12, dtype=np.float64)
     hd = np.asarray(human_dirs, dtype=np.float64)
     rd = _pm.limb_directions(q)
     e = _angle_sq(rd, hd)  # (..., 4): L upper, L fore, R upper, R fore
     dq = q - qt
-    return {
-        "upper_arm_direction": 0.5 * (e[..., 0] + e[..., 2]),
-        "forearm_direction": 0.5 * (e[..., 1] + e[..., 3]),
-        "arm_joints": np.mean(dq[..., _ARM] ** 2, axis=-1),
-        "head_joints": np.mean(dq[..., _HEAD] ** 2, axis=-1),
-    }
+    d2 = dq * dq
+    out = np.empty(np.broadcast_shapes(e.shape[:-1], dq.shape[:-1]) + (4,))
+    out[..., _COL["upper_arm_direction"]] = 0.5 * (e[..., 0] + e[..., 2])
+    out[..., _COL["forearm_direction"]] = 0.5 * (e[..., 1] + e[..., 3])
+    out[..., _COL["arm_joints"]] = np.add.reduce(d2[..., _ARM], axis=-1) / 10.0  # == np.mean
+    out[..., _COL["head_joints"]] = np.add.reduce(d2[..., _HEAD], axis=-1) / 2.0
+    return out
+
+
+def tracking_errors(robot_angles12, target_angles12, human_dirs) -> dict[str, np.ndarray]:
+    """Raw errors (rad^2) per term, vectorised over leading dimensions."""
+    e = _errors(robot_angles12, target_angles12, human_dirs)
+    return {name: e[..., i] for i, name in enumerate(_NAMES)}
 
 
 def tracking_terms(robot_angles12, target_angles12, human_dirs) -> dict[str, np.ndarray]:
     """Weighted terms w * exp(-k * e), vectorised; they add up to the reward."""
-    errs = tracking_errors(robot_angles12, target_angles12, human_dirs)
-    return {name: w * np.exp(-k * errs[name]) for name, (w, k) in REWARD_TERMS.items()}
+    t = _W * np.exp(_NEG_K * _errors(robot_angles12, target_angles12, human_dirs))
+    return {name: t[..., i] for i, name in enumerate(_NAMES)}
 
 
 def tracking_reward(robot_angles12, target_angles12, human_dirs):
@@ -84,8 +100,9 @@ def tracking_reward(robot_angles12, target_angles12, human_dirs):
     ``(reward: float, terms: dict name -> float)`` with ``sum(terms) == reward``.
     Leading batch dimensions are supported (then arrays instead of floats).
     """
-    terms = tracking_terms(robot_angles12, target_angles12, human_dirs)
-    total = sum(terms.values())
-    if np.ndim(total) == 0:
-        return float(total), {k: float(v) for k, v in terms.items()}
-    return total, terms
+    t = _W * np.exp(_NEG_K * _errors(robot_angles12, target_angles12, human_dirs))
+    if t.ndim == 1:
+        vals = t.tolist()
+        return float(sum(vals)), dict(zip(_NAMES, vals))
+    terms = {name: t[..., i] for i, name in enumerate(_NAMES)}
+    return sum(terms.values()), terms

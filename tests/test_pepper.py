@@ -239,3 +239,31 @@ def test_camera_intrinsics_match_rendering(sim):
     # principal point at the image centre to a fraction of a pixel (TinyRenderer corrected)
     assert uu.mean() == pytest.approx(u, abs=0.3) and vv.mean() == pytest.approx(v, abs=0.3)
     assert depth[int(round(v)), int(round(u))] == pytest.approx(xo[2] - 0.03, abs=0.02)
+
+
+def test_compiled_fk_matches_generic_tree_walk():
+    """The compiled, level-batched FK behind link_poses / arm_keypoints / limb_directions /
+    head_rotation equals the generic per-joint URDF chain traversal (PepperModel.fk, the
+    slow reference)."""
+    rng = np.random.default_rng(7)
+    lo, hi, _ = pm.limits()
+    model = pm.load_model()
+    links = list(pm.KEYPOINT_LINKS.values()) + ["Head", "LBicep", "RForeArm", "CameraTop_optical_frame", "torso"]
+
+    def unit(v):
+        return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+    for poses in (rng.uniform(lo, hi, size=(20, 12)), rng.normal(scale=3.0, size=(2, 3, 12)), pm.STAND_INIT):
+        ref = model.fk({n: poses[..., i] for i, n in enumerate(CONTROLLED_JOINTS)}, links, base="torso")
+        fast = pm.link_poses(poses, links)
+        for link in links:
+            np.testing.assert_allclose(fast[link][0], ref[link][0], atol=1e-12, err_msg=link)
+            np.testing.assert_allclose(fast[link][1], ref[link][1], atol=1e-12, err_msg=link)
+        keys = pm.arm_keypoints(poses)
+        for name, link in pm.KEYPOINT_LINKS.items():
+            np.testing.assert_allclose(keys[name], ref[link][1], atol=1e-12, err_msg=name)
+        np.testing.assert_allclose(pm.head_rotation(poses), ref["Head"][0], atol=1e-12)
+        k = {name: ref[link][1] for name, link in pm.KEYPOINT_LINKS.items()}
+        expected = np.stack([unit(k["LElbow"] - k["LShoulder"]), unit(k["LWrist"] - k["LElbow"]),
+                             unit(k["RElbow"] - k["RShoulder"]), unit(k["RWrist"] - k["RElbow"])], axis=-2)
+        np.testing.assert_allclose(pm.limb_directions(poses), expected, atol=1e-12)

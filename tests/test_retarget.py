@@ -275,3 +275,44 @@ def test_vectorised_over_leading_dimensions():
     np.testing.assert_allclose(a, single, atol=1e-12)
     assert rt.human_limb_directions(human).shape == (2, 3, 4, 3)
     assert rt.human_torso_frame(human).shape == (2, 3, 3, 3)
+
+
+def test_batched_solver_equals_per_frame_and_per_arm():
+    """The vectorised solver (all frames, both arms and both ShoulderRoll branches at once)
+    equals frame-by-frame calls and the single-arm solve_arm, also on singular, sideways,
+    degenerate and garbage inputs."""
+    rng = np.random.default_rng(8)
+    n = 40
+    human = pepper_to_human(random_regular_poses(rng, n)) + rng.normal(scale=0.03, size=(n, 32, 3))
+    human[:4] = rng.normal(scale=0.5, size=(4, 32, 3))  # garbage
+    human[4] = 0.0  # fully degenerate
+    human[5, 13] = human[5, 0]  # zero-length spine
+    human[6, 1] = human[6, 6]  # coincident hips
+    human[7] = human_pose([0, 1, 0], [0, 1, 0.05], [0, -1, 0.02], [1, 0, 0])  # sideways (singular)
+    human[8] = human_pose([0, 0, -1], [0, 0, -1], [1, 0, 0], [1, 0, 0])  # straight arms
+    heads = np.stack([random_rotation(rng) for _ in range(n)])
+    for head in (None, heads):
+        for mirror in (True, False):
+            batch = rt.retarget(human, head_rotation=head, mirror=mirror)
+            single = np.stack([rt.retarget(human[k], None if head is None else head[k], mirror=mirror)
+                               for k in range(n)])
+            np.testing.assert_allclose(batch, single, atol=1e-12)
+
+    def unit(v):
+        return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+    dirs = unit(rng.normal(size=(n, 4, 3)))
+    dirs[:10, 0] = unit([0.0, 1.0, 0.0] + rng.normal(scale=0.05, size=(10, 3)))  # near the pitch axis
+    dirs[10:20, 2] = unit([0.0, -1.0, 0.0] + rng.normal(scale=0.05, size=(10, 3)))
+    dirs[20, 1] = 0.0
+    thumbs = rng.normal(size=(n, 2, 3))
+    thumbs[::5] = 0.0
+    full = rt.retarget_from_directions(dirs, thumbs)
+    left = rt.solve_arm("L", dirs[:, 0], dirs[:, 1], thumbs[:, 0])
+    right = rt.solve_arm("R", dirs[:, 2], dirs[:, 3], thumbs[:, 1])
+    np.testing.assert_allclose(full[:, 2:7], left, atol=1e-12)
+    np.testing.assert_allclose(full[:, 7:], right, atol=1e-12)
+    for k in range(0, n, 7):
+        np.testing.assert_allclose(rt.solve_arm("L", dirs[k, 0], dirs[k, 1], thumbs[k, 0]), left[k], atol=1e-12)
+    np.testing.assert_allclose(rt.retarget_from_directions(dirs)[:, 2:7], rt.solve_arm("L", dirs[:, 0], dirs[:, 1]),
+                               atol=1e-12)

@@ -125,3 +125,20 @@ def test_batched_equals_scalar():
         assert r[i] == pytest.approx(ri, abs=1e-12)
         for name in ti:
             assert terms[name][i] == pytest.approx(ti[name], abs=1e-12)
+
+
+def test_errors_match_reference_formulas():
+    """Batched errors equal the plain formulas (np.cross / np.linalg.norm angle, np.mean)."""
+    rng = np.random.default_rng(6)
+    q, t = rng.uniform(LO, HI, size=(2, 5, 12)), rng.uniform(LO, HI, size=(2, 5, 12))
+    dirs = rng.normal(size=(2, 5, 4, 3))
+    dirs /= np.linalg.norm(dirs, axis=-1, keepdims=True)
+    rd = pm.limb_directions(q)
+    e = np.arctan2(np.linalg.norm(np.cross(rd, dirs), axis=-1), np.sum(rd * dirs, axis=-1)) ** 2
+    errs = rw.tracking_errors(q, t, dirs)
+    np.testing.assert_allclose(errs["upper_arm_direction"], 0.5 * (e[..., 0] + e[..., 2]), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(errs["forearm_direction"], 0.5 * (e[..., 1] + e[..., 3]), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(errs["arm_joints"], np.mean((q - t)[..., 2:] ** 2, axis=-1), rtol=1e-12)
+    np.testing.assert_allclose(errs["head_joints"], np.mean((q - t)[..., :2] ** 2, axis=-1), rtol=1e-12)
+    r, terms = rw.tracking_reward(q, t, dirs)
+    np.testing.assert_allclose(r, sum(w * np.exp(-k * errs[n]) for n, (w, k) in rw.REWARD_TERMS.items()), rtol=1e-12)

@@ -141,6 +141,8 @@ class PepperModel:
     def fk(self, angles: dict, links, base: str = "torso"):
         """Poses of ``links`` relative to ``base``.
 
+        Generic recursive tree walk (per call, per joint); the compiled FK behind
+        :func:`link_poses` and friends is tested against it.
         ``angles``: joint name -> array (...,) (missing movable joints are 0).
         Returns dict link -> (R (..., 3, 3), p (..., 3)).
         """
@@ -171,6 +173,114 @@ class PepperModel:
         return {l: cache[l] for l in links}
 
 
+class _FKProgram:
+    """Forward kinematics of a fixed set of links, compiled once from the joint table.
+
+    The joints of the chains ``base -> link`` are grouped by depth (level ``k`` = the
+    joints whose child link is ``k`` joints below ``base``), every level is evaluated
+    for all its joints at once, and the joint rotations of all levels are computed in
+    one go (a fixed joint, or a movable one without an angle, is a rotation by 0 about a
+    zero axis, i.e. the identity).  Same formulas as :meth:`PepperModel.fk` (the slow,
+    generic reference), equal to it up to rounding; no per-call dict or tree walk.
+    """
+
+    def __init__(self, model: "PepperModel", links, base: str = "torso", names=CONTROLLED_JOINTS,
+                 rotations: bool = True):
+        index = {n: i for i, n in enumerate(names)}
+        self.links, self.base = tuple(links), base
+        by_level: list[list[JointSpec]] = []
+        seen: set[str] = set()
+        for l in self.links:
+            for d, j in enumerate(model.chain(base, l)):  # validates ancestry
+                if j.child in seen:
+                    continue
+                if j.type == "prismatic" and j.name in index:
+                    raise NotImplementedError("prismatic joints are not compiled")
+                seen.add(j.child)
+                while len(by_level) <= d:
+                    by_level.append([])
+                by_level[d].append(j)
+        # order each level by the slot of the parent (keeps the parent gathers simple)
+        slot = {base: (-1, 0)}
+        joints: list[JointSpec] = []
+        self.levels = []
+        for d, level in enumerate(by_level):
+            level = sorted(level, key=lambda j: slot[j.parent][1])
+            for k, j in enumerate(level):
+                slot[j.child] = (d, k)
+            parents = np.array([slot[j.parent][1] for j in level])
+            n_prev = len(by_level[d - 1]) if d else 1
+            if d == 0:
+                gather = None
+            elif len(parents) == n_prev and np.array_equal(parents, np.arange(n_prev)):
+                gather = Ellipsis  # the whole previous level, in order
+            elif np.array_equal(parents, np.arange(parents[0], parents[0] + len(parents))):
+                gather = slice(int(parents[0]), int(parents[0]) + len(parents))
+            else:
+                gather = parents
+            start = len(joints)
+            joints.extend(level)
+            xyz = np.array([j.xyz for j in level])  # (n, 3)
+            self.levels.append((slice(start, len(joints)), gather, xyz,
+                                None if not xyz.any() else xyz[:, :, None]))  # (n, 3, 1); None: at the parent
+        wanted = {slot[l][0] for l in self.links if l != base} if rotations else set()
+        self.need_rot = [(d + 1 < len(self.levels)) or (d in wanted) for d in range(len(self.levels))]
+        self.slot = {l: slot[l] for l in self.links}
+        movable = [j.type in ("revolute", "continuous") and j.name in index for j in joints]
+        self.qidx = np.array([index[j.name] if m else 0 for j, m in zip(joints, movable)], dtype=np.intp)
+        self.fixed = np.array([not m for m in movable])
+        if not self.fixed.any():
+            self.fixed = None
+        K = np.zeros((len(joints), 3, 3))
+        for i, (j, m) in enumerate(zip(joints, movable)):
+            if m:
+                k = j.axis
+                K[i] = [[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]]
+        self.K, self.KK = K, K @ K
+        rot = np.array([j.rot for j in joints]).reshape(len(joints), 3, 3)
+        self.rot = None if np.array_equal(rot, np.broadcast_to(np.eye(3), rot.shape)) else rot
+        self.eye = np.eye(3)
+
+    def run(self, a: np.ndarray):
+        """Level arrays for angles ``a`` (..., len(names)): lists of R (..., n, 3, 3)
+        (None where not needed) and p (..., n, 3), one entry per level."""
+        shape = a.shape[:-1]
+        q = a[..., self.qidx]
+        if self.fixed is not None:
+            q[..., self.fixed] = 0.0
+        s = np.sin(q)[..., None, None]
+        c = np.cos(q)[..., None, None]
+        L = self.eye + s * self.K + (1.0 - c) * self.KK  # axis_angle_matrix of every joint
+        if self.rot is not None:
+            L = self.rot @ L
+        Rs, ps = [], []
+        R = p = None
+        for (sl, gather, xyz, xyz_col), need in zip(self.levels, self.need_rot):
+            if gather is None:  # children of the base (identity pose)
+                p = np.broadcast_to(xyz, shape + xyz.shape)
+                R = L[..., sl, :, :] if need else None
+            else:
+                Rp, pp = (R, p) if gather is Ellipsis else (R[..., gather, :, :], p[..., gather, :])
+                p = pp if xyz_col is None else pp + (Rp @ xyz_col)[..., 0]
+                R = Rp @ L[..., sl, :, :] if need else None
+            Rs.append(R)
+            ps.append(p)
+        return Rs, ps
+
+    def poses(self, a: np.ndarray) -> dict:
+        """{link: (R (..., 3, 3), p (..., 3))} like :meth:`PepperModel.fk`."""
+        Rs, ps = self.run(a)
+        shape = a.shape[:-1]
+        out = {}
+        for l in self.links:
+            d, k = self.slot[l]
+            if d < 0:
+                out[l] = (np.broadcast_to(np.eye(3), shape + (3, 3)), np.zeros(shape + (3,)))
+            else:
+                out[l] = (Rs[d][..., k, :, :] if Rs[d] is not None else None, np.array(ps[d][..., k, :]))
+        return out
+
+
 @functools.lru_cache(maxsize=4)
 def load_model(path: str | None = None) -> PepperModel:
     """Parse the URDF once (cached)."""
@@ -187,37 +297,74 @@ def efforts() -> np.ndarray:
     return load_model().limits(CONTROLLED_JOINTS)[3].copy()
 
 
-def _angle_dict(angles12) -> dict:
+def _angles12(angles12) -> np.ndarray:
     a = np.asarray(angles12, dtype=np.float64)
-    if a.shape[-1] != len(CONTROLLED_JOINTS):
+    if a.shape[-1:] != (len(CONTROLLED_JOINTS),):
         raise ValueError(f"angles12 must have a last dimension of 12, got {a.shape}")
+    return a
+
+
+def _angle_dict(angles12) -> dict:
+    a = _angles12(angles12)
     return {n: a[..., i] for i, n in enumerate(CONTROLLED_JOINTS)}
+
+
+@functools.lru_cache(maxsize=64)
+def _program(links: tuple, rotations: bool = True) -> _FKProgram:
+    return _FKProgram(load_model(), links, base="torso", rotations=rotations)
 
 
 def link_poses(angles12, links) -> dict:
     """Torso-frame poses {link: (R (...,3,3), p (...,3))} for the given URDF links."""
-    return load_model().fk(_angle_dict(angles12), list(links), base="torso")
+    links = tuple(links)
+    a = _angles12(angles12)
+    try:
+        prog = _program(links)
+    except NotImplementedError:  # not compilable: generic tree walk
+        return load_model().fk(_angle_dict(a), list(links), base="torso")
+    return prog.poses(a)
 
 
 def arm_keypoints(angles12) -> dict:
     """Torso-frame positions (..., 3) of the keypoints in :data:`KEYPOINT_LINKS`:
     L/R Shoulder, Elbow, Wrist, Hand, Thumb, plus Neck and HeadTop."""
-    poses = link_poses(angles12, KEYPOINT_LINKS.values())
-    return {k: poses[l][1] for k, l in KEYPOINT_LINKS.items()}
+    prog = _program(tuple(KEYPOINT_LINKS.values()), rotations=False)
+    _, ps = prog.run(_angles12(angles12))
+    out = {}
+    for k, l in KEYPOINT_LINKS.items():
+        d, i = prog.slot[l]
+        out[k] = np.array(ps[d][..., i, :])
+    return out
 
 
-def _unit(v: np.ndarray) -> np.ndarray:
-    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
+_LIMB_LINKS = ("LShoulder", "RShoulder", "LElbow", "RElbow", "l_wrist", "r_wrist")
+
+
+@functools.lru_cache(maxsize=1)
+def _limb_program():
+    """FK program of the shoulders, elbows and wrists with, per level used, the slots of
+    (L, R) as a slice (or index array)."""
+    prog = _program(_LIMB_LINKS, rotations=False)
+    out = []
+    for l, r in zip(_LIMB_LINKS[0::2], _LIMB_LINKS[1::2]):
+        (dl, kl), (dr, kr) = prog.slot[l], prog.slot[r]
+        assert dl == dr, "L/R chains of different depth"
+        out.append((dl, slice(kl, kl + 2) if kr == kl + 1 else np.array([kl, kr])))
+    return prog, out
 
 
 def limb_directions(angles12) -> np.ndarray:
     """Unit vectors (..., 4, 3) in the Torso frame: [L upper arm (shoulder->elbow),
     L forearm (elbow->wrist), R upper arm, R forearm]."""
-    k = arm_keypoints(angles12)
-    return np.stack([
-        _unit(k["LElbow"] - k["LShoulder"]), _unit(k["LWrist"] - k["LElbow"]),
-        _unit(k["RElbow"] - k["RShoulder"]), _unit(k["RWrist"] - k["RElbow"]),
-    ], axis=-2)
+    a = _angles12(angles12)
+    prog, ((ds, ks), (de, ke), (dw, kw)) = _limb_program()
+    _, ps = prog.run(a)
+    sh, el, wr = ps[ds][..., ks, :], ps[de][..., ke, :], ps[dw][..., kw, :]  # (..., 2 (L, R), 3)
+    v = np.empty(a.shape[:-1] + (2, 2, 3))
+    np.subtract(el, sh, out=v[..., 0, :])
+    np.subtract(wr, el, out=v[..., 1, :])
+    n = np.sqrt(np.add.reduce(v * v, axis=-1, keepdims=True))
+    return (v / np.maximum(n, 1e-12)).reshape(a.shape[:-1] + (4, 3))
 
 
 def head_rotation(angles12) -> np.ndarray:
