@@ -22,13 +22,12 @@ import pybullet as p
 
 import hri_envs  # noqa: F401  (registers the envs)
 from hri_envs.robots.base import CONTROLLED_JOINTS
-from hri_envs.robots.pepper_sim import PHYSICS_DT, SUBSTEPS
+from hri_envs.robots.pepper_sim import SUBSTEPS, setup_physics
 
 
 def bare_loop(steps: int) -> float:
     client = p.connect(p.DIRECT)
-    p.setTimeStep(PHYSICS_DT, physicsClientId=client)
-    p.setGravity(0, 0, -9.81, physicsClientId=client)
+    setup_physics(client)  # the env's physics settings (time step, solver iterations, gravity)
     urdf = str(resources.files("hri_envs") / "assets" / "pepper.urdf")
     robot = p.loadURDF(urdf, useFixedBase=True, physicsClientId=client)
     names = CONTROLLED_JOINTS

@@ -22,6 +22,22 @@ from .rotations import expmap_to_rotmat, rotation_between
 from .skeleton import DATA_TO_SUITE, FOOT_JOINTS, NUM_JOINTS, OFFSETS_MM_DATA, PARENTS, PELVIS, THORAX
 
 
+def _tree_levels() -> list[tuple[np.ndarray, np.ndarray]]:
+    """Joints grouped by depth in the tree, (joints, their parents) per level, so FK takes
+    ~8 vectorised steps instead of 31 (the per-step forecasts are short, overhead-bound)."""
+    depth = [0] * NUM_JOINTS
+    for i in range(1, NUM_JOINTS):
+        depth[i] = depth[PARENTS[i]] + 1
+    levels = []
+    for d in range(1, max(depth) + 1):
+        joints = np.array([i for i in range(NUM_JOINTS) if depth[i] == d])
+        levels.append((joints, np.array([PARENTS[i] for i in joints])))
+    return levels
+
+
+_LEVELS = _tree_levels()
+
+
 def _as_frames(angles: np.ndarray) -> tuple[np.ndarray, bool]:
     angles = np.asarray(angles, dtype=np.float64)
     if angles.shape[-1] != 99:
@@ -69,10 +85,10 @@ def forward_kinematics(angles: np.ndarray, root_rotation: np.ndarray | None = No
     pos = np.zeros((n, NUM_JOINTS, 3))
     # The root's own columns are increments, not an orientation: identity unless given.
     glob[:, 0] = np.eye(3) if root_rotation is None else np.asarray(root_rotation).reshape(n, 3, 3)
-    for i in range(1, NUM_JOINTS):
-        p = PARENTS[i]
-        pos[:, i] = OFFSETS_MM_DATA[i] @ glob[:, p] + pos[:, p]
-        glob[:, i] = local[:, i] @ glob[:, p]
+    for joints, parents in _LEVELS:
+        parent_glob = glob[:, parents]
+        pos[:, joints] = np.einsum("jk,tjkl->tjl", OFFSETS_MM_DATA[joints], parent_glob) + pos[:, parents]
+        glob[:, joints] = local[:, joints] @ parent_glob
     pos = pos @ DATA_TO_SUITE.T / 1000.0
     if root_position is not None:
         pos = pos + np.asarray(root_position, dtype=np.float64).reshape(n, 1, 3)

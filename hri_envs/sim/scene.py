@@ -21,10 +21,10 @@ class Scene:
         self.client = p.connect(p.GUI if gui else p.DIRECT)
         self.distance = float(distance)
         setup_physics(self.client)
-        floor_col = p.createCollisionShape(p.GEOM_BOX, halfExtents=[4, 4, 0.01], physicsClientId=self.client)
         floor_vis = p.createVisualShape(p.GEOM_BOX, halfExtents=[4, 4, 0.01], rgbaColor=[0.82, 0.82, 0.78, 1],
                                         physicsClientId=self.client)
-        self.floor = p.createMultiBody(0, floor_col, floor_vis, basePosition=[0, 0, -0.01], physicsClientId=self.client)
+        # Visual only: the base is fixed and the actor kinematic, so nothing needs to touch it.
+        self.floor = p.createMultiBody(0, -1, floor_vis, basePosition=[0, 0, -0.01], physicsClientId=self.client)
         # Backdrops behind each body, so a white robot stands out in renders (visual only).
         wall = p.createVisualShape(p.GEOM_BOX, halfExtents=[0.02, 4, 1.5], rgbaColor=[0.55, 0.63, 0.72, 1],
                                    physicsClientId=self.client)
