@@ -31,6 +31,14 @@ Representations (``representation=``):
 
 Action: a Box in [-1, 1]^12, absolute position targets mapped linearly onto Pepper's limits
 (:func:`action_to_angles`, :func:`angles_to_action`) in ``CONTROLLED_JOINTS`` order.
+
+Observation source (``observation_source=``): ``"mocap"`` (default) observes the clip's true
+frames; ``"camera"`` observes what the robot's camera shows, through
+:class:`hri_envs.perception.SimulatedPerception` (render the head camera at a fixed head pose,
+detect BODY_25 keypoints, lift them with the depth image, convert them to exp-map frames):
+every observed frame, the warmup frames before step 0 included (the actor is posed and
+perceived frame by frame at reset), reaches ``history`` and the forecaster that way. The
+target and the reward still come from the true frames.
 """
 
 from __future__ import annotations
@@ -52,6 +60,7 @@ from ..robots.pepper_model import limits as _pepper_limits
 
 FPS = 25
 REPRESENTATIONS = ("pepper", "positions", "expmap")
+OBSERVATION_SOURCES = ("mocap", "camera")
 POSITION_BOUND = 2.5
 EXPMAP_TRANSLATION_SCALE = 100.0  # mm per frame -> ~[-1, 1]
 EXPMAP_BOUND = 3.0
@@ -86,9 +95,13 @@ class PepperHRIEnv(gym.Env):
                  mirror: bool = True, horizon_ms: float | None = None, distance: float = 2.0,
                  episode_steps: int = 200, predictor_history_len: int = 50, action_labels: bool = False,
                  observed_s: float | None = None, render_mode: str | None = None, render_forecast: bool = True,
-                 render_size: tuple[int, int] = (480, 320)):
+                 render_size: tuple[int, int] = (480, 320), observation_source: str = "mocap"):
         if representation not in REPRESENTATIONS:
             raise ValueError(f"representation={representation!r}: expected one of {REPRESENTATIONS}")
+        if observation_source not in OBSERVATION_SOURCES:
+            raise ValueError(f"observation_source={observation_source!r}: expected one of {OBSERVATION_SOURCES}")
+        self.observation_source = observation_source
+        self._perception = None  # built with the scene (camera source only)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode={render_mode!r}: expected one of {self.metadata['render_modes']} or None")
         for name, value in (("history_len", history_len), ("forecast_len", forecast_len),
@@ -165,9 +178,14 @@ class PepperHRIEnv(gym.Env):
         self._step = 0
         self._t = self.warmup - 1
         self._label = [clip.action] if (self.action_labels and clip.action in ACTIONS) else None
-        # What the robot believes it has seen: true frames while observed, its forecasts after.
-        self._belief = deque((clip.angles[i] for i in range(self._t + 1)), maxlen=max(self.warmup, 1))
-        self._history = deque((self._repr[i] for i in range(self._t - self.history_len + 1, self._t + 1)),
+        seen, seen_repr = clip.angles, self._repr
+        if self.observation_source == "camera":
+            self._scene.robot.reset_pose(self._targets[self._t + self.horizon])  # its arms may be in view
+            seen = self._perceive_warmup()
+            seen_repr = self.encode(seen)
+        # What the robot believes it has seen: observed frames while observed, its forecasts after.
+        self._belief = deque((seen[i] for i in range(self._t + 1)), maxlen=max(self.warmup, 1))
+        self._history = deque((seen_repr[i] for i in range(self._t - self.history_len + 1, self._t + 1)),
                               maxlen=self.history_len)
         if self.forecaster is not None and hasattr(self.forecaster, "reset") and hasattr(self.forecaster, "observe"):
             self.forecaster.reset(1)
@@ -195,9 +213,15 @@ class PepperHRIEnv(gym.Env):
         self._step += 1
         self._t += 1
         observed = self.is_observed()
-        new_frame = self._clip.angles[self._t] if observed else self._forecast_frames[0]
+        mocap = observed and self.observation_source == "mocap"
+        if mocap:
+            new_frame = self._clip.angles[self._t]
+        elif observed:  # through the camera
+            new_frame = self._perception(self._actor_joints[self._t]).frame.astype(np.float32)
+        else:
+            new_frame = self._forecast_frames[0]
         self._belief.append(new_frame)
-        self._history.append(self._repr[self._t] if observed else self.encode(new_frame[None])[0])
+        self._history.append(self._repr[self._t] if mocap else self.encode(new_frame[None])[0])
         if self.forecaster is not None and hasattr(self.forecaster, "observe"):
             self.forecaster.observe(np.asarray(new_frame, np.float32)[None])
         self._forecast_frames = self._run_forecaster()
@@ -219,6 +243,7 @@ class PepperHRIEnv(gym.Env):
         if self._scene is not None:
             self._scene.close()
             self._scene = None
+            self._perception = None
         self._clip = None
 
     # ----------------------------------------------------------------- internals
@@ -235,6 +260,16 @@ class PepperHRIEnv(gym.Env):
         self._actor_joints = actor
         self._repr = angles_to_action(self._targets).astype(np.float32) if self.representation == "pepper" \
             else self.encode(clip.angles)
+
+    def _perceive_warmup(self) -> np.ndarray:
+        """Camera source: the warmup frames 0..t as the robot perceives them, (t + 1, 99)."""
+        if self._perception is None:
+            from ..perception import SimulatedPerception
+
+            self._perception = SimulatedPerception(self._scene)
+        # The detector's noise is drawn from the env's RNG, so reset(seed=...) fixes it too.
+        self._perception.reset(seed=int(self.np_random.integers(2**31 - 1)))
+        return np.stack([self._perception(self._actor_joints[i]).frame for i in range(self._t + 1)]).astype(np.float32)
 
     def _run_forecaster(self) -> np.ndarray | None:
         if self.forecaster is None:

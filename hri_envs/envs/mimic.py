@@ -35,7 +35,8 @@ class PepperMimicEnv(PepperHRIEnv):
     (10), ``representation`` ("pepper" | "positions" | "expmap"), ``mirror`` (True),
     ``horizon_ms`` (0 here), ``distance`` (2.0 m), ``episode_steps``, ``predictor_history_len``
     (50 frames fed to the forecaster), ``action_labels`` (False: forecasters get no action
-    label, as on a real robot), ``render_mode`` ("rgb_array" | "human"), ``render_forecast``.
+    label, as on a real robot), ``render_mode`` ("rgb_array" | "human"), ``render_forecast``,
+    ``observation_source`` ("mocap" | "camera": the history through the robot's camera, :mod:`hri_envs.perception`).
     """
 
     default_horizon_ms = 0.0

@@ -1,0 +1,181 @@
+"""The perception path (hri_envs.perception): latency, 3D error, and what it costs the retarget agent.
+
+    python benchmarks/perception.py [--stride N] [--episodes E] [--episode-steps S] [--png PATH] [--profile]
+
+Runs on one core (the process is pinned to one CPU and numpy's thread pools are set to
+one thread before numpy loads). For every 5th frame of the six generated actions (seeds
+0 and 1, 240 frames by default) the replayed person is posed in the scene at the default
+2.0 m, CameraDepth is rendered at 320 x 240 (TinyRenderer) and the frame goes through the
+simulated detector, the lifting and the conversion (:class:`SimulatedPerception`):
+
+* latency per frame, wall clock and CPU, without the render (detect + lift + convert) and
+  with it (full 320 x 240 frames; and, on half the frames, rendering only the person's
+  window as the envs do, which gives the same frames);
+* the 3D reconstruction error: the mean per-joint position error (mm) of the 14 evaluated
+  joints (the Human3.6M joints the BODY_25 keypoints stand for, thorax corrected) against
+  the mocap truth, over the joints that were reconstructed (their share is printed as
+  coverage), with the clean detector (no pixel noise, no dropouts) and the noisy one (the
+  env's default: 2 px noise, 2 % dropouts); also the error of the converted exp-map frame's
+  FK (bone lengths of the dataset's skeleton, placed at the estimated pelvis);
+* the tracking reward of the retarget agent (``agents.RetargetAgent``) on PepperMimic-v0
+  with ``observation_source="camera"`` against ``"mocap"``, same seeds.
+
+The last line is ``frame_ms=<a> mpjpe_mm_clean=<b> mpjpe_mm_noisy=<c>``: ``a`` is the
+mean wall-clock latency per frame *including* the render.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import argparse  # noqa: E402
+import cProfile  # noqa: E402
+import pstats  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+
+def pin_to_one_core() -> str:
+    try:
+        cpu = sorted(os.sched_getaffinity(0))[-1]
+        os.sched_setaffinity(0, {cpu})
+        return f"pinned to CPU {cpu}"
+    except (AttributeError, OSError):
+        return "not pinned (no sched_setaffinity)"
+
+
+def frames(per_clip_stride: int, seeds=(0, 1)):
+    from hri_envs.motion import SYNTHETIC_ACTIONS, in_place_joints, synthetic_clip
+
+    return np.concatenate([in_place_joints(synthetic_clip(a, seed=s).angles)[::per_clip_stride]
+                           for a in SYNTHETIC_ACTIONS for s in seeds])
+
+
+def run_pipeline(scene, poses, detector, seed=0, roi_margin=None):
+    from hri_envs.motion import forward_kinematics
+    from hri_envs.perception import SimulatedPerception, reconstruction_errors
+    from hri_envs.perception.conversion import root_rotation_data
+    from hri_envs.perception.keypoints import EVALUATED_H36M
+
+    per = SimulatedPerception(scene, detector=detector, seed=seed, keep_images=False, roi_margin=roi_margin)
+    idx = list(EVALUATED_H36M)
+    errors, fk_errors, wall, cpu, parts, in_view = [], [], [], [], [], []
+    for joints in poses:
+        w0, c0 = time.perf_counter(), time.process_time()
+        res = per(joints)
+        wall.append(time.perf_counter() - w0)
+        cpu.append(time.process_time() - c0)
+        parts.append(res.timings_ms)
+        errors.append(reconstruction_errors(res))
+        conv = res.conversion
+        fk = forward_kinematics(res.frame, root_rotation=root_rotation_data(conv.root_rotation),
+                                root_position=conv.root_position)
+        fk_errors.append(np.linalg.norm(fk[idx] - res.truth_world[idx], axis=1))
+        uv, _ = per.camera.project(res.truth_world[idx])
+        in_view.append(per.camera.in_image(uv))
+    render = np.array([p["render"] for p in parts])
+    rest = np.array([p["detect"] + p["lift"] + p["convert"] for p in parts])
+    return dict(errors=np.array(errors) * 1000.0, fk_errors=np.array(fk_errors) * 1000.0,
+                wall_ms=np.array(wall) * 1000.0, cpu_ms=np.array(cpu) * 1000.0, render_ms=render, rest_ms=rest,
+                parts={k: np.mean([p[k] for p in parts]) for k in parts[0]}, in_view=np.array(in_view))
+
+
+def tracking_reward(source: str, episodes: int, steps: int) -> tuple[float, float]:
+    import gymnasium as gym
+
+    from agents import RetargetAgent
+
+    env = gym.make("hri_envs/PepperMimic-v0", observation_source=source, episode_steps=steps)
+    agent = RetargetAgent(env)
+    per_episode = []
+    t0 = time.perf_counter()
+    for ep in range(episodes):
+        obs, _ = env.reset(seed=ep)
+        rewards, done = [], False
+        while not done:
+            action, _ = agent.predict(obs)
+            obs, r, term, trunc, _ = env.step(action)
+            rewards.append(r)
+            done = term or trunc
+        per_episode.append(np.mean(rewards))
+    env.close()
+    return float(np.mean(per_episode)), time.perf_counter() - t0
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--stride", type=int, default=5, help="every n-th frame of each generated clip (200 frames)")
+    parser.add_argument("--episodes", type=int, default=3, help="episodes per observation source for the reward")
+    parser.add_argument("--episode-steps", type=int, default=200)
+    parser.add_argument("--png", default=None, help="save one camera image with the detected keypoints drawn")
+    parser.add_argument("--profile", action="store_true", help="print where a frame's time goes")
+    args = parser.parse_args()
+
+    print(pin_to_one_core(), "| load average", " ".join(f"{x:.2f}" for x in os.getloadavg()))
+    from hri_envs.perception import PERCEPTION_CAMERA, PERCEPTION_HEAD, SimulatedDetector
+    from hri_envs.perception.pipeline import ROI_MARGIN
+    from hri_envs.perception.keypoints import EVALUATED_NAMES
+    from hri_envs.sim.scene import Scene
+
+    scene = Scene(distance=2.0)
+    poses = frames(args.stride)
+    run_pipeline(scene, poses[:5], SimulatedDetector.clean())  # warm up
+    print(f"{len(poses)} frames, {PERCEPTION_CAMERA} at HeadPitch {PERCEPTION_HEAD[1]} rad, 320 x 240, distance 2.0 m")
+    results = {}
+    for name, det in (("clean", SimulatedDetector.clean()), ("noisy", SimulatedDetector())):
+        results[name] = r = run_pipeline(scene, poses, det)
+        e = r["errors"]
+        print(f"[{name}] MPJPE {np.nanmean(e):.1f} mm over the reconstructed joints (coverage "
+              f"{np.isfinite(e).mean():.3f}; median {np.nanmedian(e):.1f}, 90th pct {np.nanpercentile(e, 90):.1f}); "
+              f"the converted frame's FK: {np.nanmean(np.where(np.isfinite(e), r['fk_errors'], np.nan)):.1f} mm "
+              f"over the same joints, {np.mean(r['fk_errors']):.1f} mm over all 14 (unseen ones held)")
+        print(f"[{name}] per joint (mm): " + ", ".join(f"{n} {v:.0f}" for n, v in zip(EVALUATED_NAMES, np.nanmean(e, 0))))
+    r = results["clean"]
+    print(f"evaluated joints inside the image: {r['in_view'].mean():.3f} of joints, {r['in_view'].all(1).mean():.3f} "
+          "of frames")
+    wall, cpu, rest, render = r["wall_ms"], r["cpu_ms"], r["rest_ms"], r["render_ms"]
+    print("latency per frame (ms), mean / median: "
+          f"without render {rest.mean():.2f} / {np.median(rest):.2f} "
+          f"(detect {r['parts']['detect']:.2f}, lift {r['parts']['lift']:.2f}, convert {r['parts']['convert']:.2f}); "
+          f"render {render.mean():.2f} / {np.median(render):.2f}; "
+          f"total wall {wall.mean():.2f} / {np.median(wall):.2f} = {1000.0 / wall.mean():.1f} frames/s; "
+          f"total CPU {cpu.mean():.2f} = {1000.0 / cpu.mean():.1f} frames/s")
+    roi = run_pipeline(scene, poses[::2], SimulatedDetector.clean(), roi_margin=ROI_MARGIN)
+    print(f"  rendering only the person's window (+{ROI_MARGIN} px, what the envs do; same frames): render "
+          f"{roi['render_ms'].mean():.2f}, total wall {roi['wall_ms'].mean():.2f} = "
+          f"{1000.0 / roi['wall_ms'].mean():.1f} frames/s, CPU {roi['cpu_ms'].mean():.2f} = "
+          f"{1000.0 / roi['cpu_ms'].mean():.1f} frames/s")
+    if args.png:
+        import imageio.v3 as iio
+
+        from hri_envs.motion import in_place_joints, synthetic_clip
+        from hri_envs.perception import SimulatedPerception, draw_keypoints, h36m_to_body25
+
+        per = SimulatedPerception(scene, seed=0, roi_margin=None)
+        res = per(in_place_joints(synthetic_clip("reaching", seed=0).angles)[60])
+        uv, _ = per.camera.project(h36m_to_body25(res.truth_world))
+        img = draw_keypoints(res.rgb, res.keypoints2d, truth_uv=uv)
+        iio.imwrite(args.png, np.kron(img, np.ones((2, 2, 1), np.uint8)))
+        print(f"saved {args.png} (keypoints of the noisy detector; white crosses: the true keypoints)")
+    if args.profile:
+        prof = cProfile.Profile()
+        prof.enable()
+        run_pipeline(scene, poses[:60], SimulatedDetector())
+        prof.disable()
+        pstats.Stats(prof).sort_stats("tottime").print_stats(15)
+    scene.close()
+    rewards = {}
+    for source in ("mocap", "camera"):
+        rewards[source], took = tracking_reward(source, args.episodes, args.episode_steps)
+        print(f"retarget agent on PepperMimic-v0, observation_source={source!r}: mean reward {rewards[source]:.3f} "
+              f"({args.episodes} episodes x {args.episode_steps} steps, seeds 0..{args.episodes - 1}; {took:.1f} s)")
+    print(f"frame_ms={wall.mean():.2f} mpjpe_mm_clean={np.nanmean(results['clean']['errors']):.1f} "
+          f"mpjpe_mm_noisy={np.nanmean(results['noisy']['errors']):.1f}")
+
+
+if __name__ == "__main__":
+    main()

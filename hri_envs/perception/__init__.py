@@ -1,0 +1,39 @@
+"""Perception: the paper's deployment path from the robot's camera to the forecaster.
+
+    camera image -> BODY_25 keypoints (OpenPose, or the simulated detector)
+                 -> + depth -> 3D keypoints (lifting)
+                 -> the 32-joint exp-map frame of the dataset (conversion) -> forecaster
+
+Modules: :mod:`.keypoints` (BODY_25 and its correspondence to Human3.6M, written down once),
+:mod:`.camera` (pinhole model of Pepper's head cameras), :mod:`.detector` (simulated 2D
+detector), :mod:`.openpose_json` (OpenPose JSON files and a live directory source),
+:mod:`.lifting` (2D + depth -> 3D), :mod:`.conversion` (3D -> exp-map), :mod:`.pipeline`
+(all of it in one object; what ``observation_source="camera"`` envs run), :mod:`.draw`.
+
+numpy only; pybullet is imported inside the functions that render.
+
+    >>> from hri_envs.perception import PerceptionPipeline, PinholeCamera, OpenPoseDirectory
+    >>> pipe = PerceptionPipeline(PinholeCamera(fx, fy, cx, cy, w, h, position, rotation))
+    >>> result = pipe.process(read_openpose_json("000000000042_keypoints.json"), depth)
+    >>> result.frame            # (99,) exp-map frame for a forecaster
+"""
+
+from .camera import PERCEPTION_CAMERA, PERCEPTION_HEAD, PinholeCamera, render_rgbd
+from .conversion import NEUTRAL_FRAME, ConversionResult, ExpmapConverter, body25_to_h36m
+from .detector import SimulatedDetector
+from .draw import draw_keypoints
+from .keypoints import (BODY25_LIMBS, BODY25_NAMES, BODY25_TO_H36M, EVALUATED, EVALUATED_H36M, EVALUATED_NAMES,
+                        Keypoints2D, Keypoints3D, h36m_to_body25)
+from .lifting import SURFACE_TO_CENTRE_M, lift
+from .openpose_json import OpenPoseDirectory, OpenPoseFormatError, dumps_openpose, parse_openpose, read_openpose_json
+from .pipeline import (ACTOR_SURFACE_TO_CENTRE_M, PerceptionPipeline, PerceptionResult, SimulatedPerception,
+                       reconstruction_errors)
+
+__all__ = [
+    "ACTOR_SURFACE_TO_CENTRE_M", "BODY25_LIMBS", "BODY25_NAMES", "BODY25_TO_H36M", "ConversionResult",
+    "EVALUATED", "EVALUATED_H36M", "EVALUATED_NAMES", "ExpmapConverter", "Keypoints2D", "Keypoints3D",
+    "NEUTRAL_FRAME", "OpenPoseDirectory", "OpenPoseFormatError", "PERCEPTION_CAMERA", "PERCEPTION_HEAD",
+    "PerceptionPipeline", "PerceptionResult", "PinholeCamera", "SURFACE_TO_CENTRE_M", "SimulatedDetector",
+    "SimulatedPerception", "body25_to_h36m", "draw_keypoints", "dumps_openpose", "h36m_to_body25", "lift", "parse_openpose",
+    "read_openpose_json", "reconstruction_errors", "render_rgbd",
+]

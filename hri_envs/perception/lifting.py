@@ -1,0 +1,190 @@
+"""2D keypoints + a metric depth image -> 3D keypoints in the world (robot) frame.
+
+For each keypoint found with at least ``min_confidence`` (those below it, but found, only
+take part in step 4):
+
+1. **Depth, robust to holes.** The depths in a ``window`` x ``window`` patch around the
+   keypoint's pixel are gathered; values outside the camera's valid range (holes, NaN, the
+   far-plane background) are dropped; the rest are split into depth clusters (sorted
+   depths, cut where consecutive ones are more than ``band`` apart) and the median of the
+   *largest* cluster is the keypoint's surface depth, clusters starting more than
+   ``BACKGROUND_GAP`` behind the nearest one (the background) left out: a keypoint near a
+   limb's edge also sees the wall behind it, one near a hand passing in front of the body
+   also sees the hand, and the body surface under most of the patch is the keypoint's. A
+   keypoint whose patch holds no valid depth is missing (NaN, confidence 0).
+2. **Surface -> joint centre.** The depth image measures the body's visible surface, which
+   lies in front of the joint centre by about the limb's radius ``r``. The point is pushed
+   back along the viewing ray by ``r`` (the ray's length grows by ``r``: planar depth
+   ``z -> z + r / |(x/z, y/z, 1)|``). ``surface_offset`` gives ``r`` per keypoint:
+   :data:`SURFACE_TO_CENTRE_M` (adult half-thicknesses, for a real person) by default; the
+   simulated pipeline uses the replayed actor's, measured
+   (:data:`hri_envs.perception.pipeline.ACTOR_SURFACE_TO_CENTRE_M`).
+3. **Back-projection** through the pinhole model to the world frame.
+4. **Plausibility** (``check=True``). A trunk keypoint (Neck, shoulders, MidHip, hips) more
+   than ``TRUNK_DEPTH_SPREAD`` off the trunk's median depth is dropped. Down each limb
+   (shoulder -> elbow -> wrist, hip -> knee -> ankle) a keypoint whose distance to the
+   previous one is off the Human3.6M bone length by more than ``BONE_TOLERANCE`` (its
+   depth came from something else: the wall behind a thin limb, an occluder in front), or
+   that was seen in 2D but not trusted in depth (confidence under ``min_confidence``: the
+   detector's "hidden" keypoints), is placed on its viewing ray at the bone length from the
+   previous keypoint, with half its 2D confidence. Of the two such points, a hidden keypoint
+   takes the far one when what hides it is the trunk (the surface its patch saw is within
+   ``TRUNK_SURFACE_M`` of the trunk keypoints' depth), else the nearer one that is not in
+   front of that surface (the occluder), a
+   seen one the one nearer the depth it measured unless that was behind both (the
+   background), any other the one nearer the camera (limbs are more often in front of the
+   body than behind it).
+
+Confidence is carried through: the 3D confidence is the 2D one times the share of the
+patch that supported the depth (an edge keypoint, half on the background, gets half).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..motion.skeleton import BONE_LENGTHS_M
+from .camera import PinholeCamera
+from .keypoints import (BODY25_TO_H36M, KP, L_ANKLE, L_ELBOW, L_HIP, L_KNEE, L_SHOULDER, L_WRIST, MID_HIP, NECK,
+                        NUM_KEYPOINTS, R_ANKLE, R_ELBOW, R_HIP, R_KNEE, R_SHOULDER, R_WRIST, Keypoints2D, Keypoints3D)
+
+#: Approximate depth of an adult's joint centre behind the skin facing the camera (m), per
+#: BODY_25 keypoint (frontal view): half the limb's thickness at the joint.
+SURFACE_TO_CENTRE_M = np.zeros(NUM_KEYPOINTS)
+for _names, _r in ((("MidHip",), 0.10), (("Neck",), 0.07), (("RHip", "LHip"), 0.09),
+                   (("RShoulder", "LShoulder"), 0.05), (("RElbow", "LElbow"), 0.035),
+                   (("RWrist", "LWrist"), 0.025), (("RKnee", "LKnee"), 0.05), (("RAnkle", "LAnkle"), 0.035),
+                   (("Nose",), 0.0), (("REye", "LEye", "REar", "LEar"), 0.0),
+                   (("LBigToe", "LSmallToe", "LHeel", "RBigToe", "RSmallToe", "RHeel"), 0.02)):
+    for _n in _names:
+        SURFACE_TO_CENTRE_M[KP[_n]] = _r
+
+DEFAULT_WINDOW = 5
+DEFAULT_BAND = 0.15
+DEFAULT_MIN_CONFIDENCE = 0.3
+#: A depth cluster starting this far (m) behind the patch's nearest is background.
+BACKGROUND_GAP = 0.5
+TRUNK = (NECK, R_SHOULDER, L_SHOULDER, MID_HIP, R_HIP, L_HIP)
+TRUNK_DEPTH_SPREAD = 0.4
+#: How far in front of the trunk keypoints' median depth the trunk's surface may be (m).
+TRUNK_SURFACE_M = 0.2
+LIMBS = ((R_SHOULDER, R_ELBOW, R_WRIST), (L_SHOULDER, L_ELBOW, L_WRIST), (R_HIP, R_KNEE, R_ANKLE),
+         (L_HIP, L_KNEE, L_ANKLE))
+BONE_TOLERANCE = 0.3
+#: Human3.6M length (m) of the bone ending at each limb keypoint.
+LIMB_BONE_M = {kp: float(BONE_LENGTHS_M[BODY25_TO_H36M[kp]]) for chain in LIMBS for kp in chain[1:]}
+COMPLETED_CONFIDENCE_SCALE = 0.5
+
+
+def sample_depth(depth: np.ndarray, uv: np.ndarray, valid_range: tuple[float, float], window: int = DEFAULT_WINDOW,
+                 band: float = DEFAULT_BAND) -> tuple[np.ndarray, np.ndarray]:
+    """Robust surface depth at pixels ``uv`` (N, 2): (N,) depths (NaN where none) and the
+    (N,) share of the patch that supported each (see the module doc)."""
+    uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
+    h, w = depth.shape
+    r = window // 2
+    offs = np.arange(-r, r + 1)
+    centre = np.rint(np.nan_to_num(uv, nan=-1e6)).astype(np.int64)
+    cols = centre[:, 0, None, None] + offs[None, None, :]
+    rows = centre[:, 1, None, None] + offs[None, :, None]
+    inside = (cols >= 0) & (cols < w) & (rows >= 0) & (rows < h)
+    patch = depth[np.clip(rows, 0, h - 1), np.clip(cols, 0, w - 1)].astype(np.float64)
+    lo, hi = valid_range
+    ok = inside & np.isfinite(patch) & (patch > lo) & (patch < hi - 1e-3)
+    vals = np.sort(np.where(ok, patch, np.inf).reshape(len(uv), -1), axis=1)  # invalid last
+    n = ok.reshape(len(uv), -1).sum(axis=1)
+    out = np.full(len(uv), np.nan)
+    support = np.zeros(len(uv))
+    for i in np.nonzero(n)[0]:
+        v = vals[i, :n[i]]
+        # clusters: runs of the sorted depths without a gap wider than ``band``
+        starts = np.r_[0, np.nonzero(np.diff(v) > band)[0] + 1]
+        sizes = np.diff(np.r_[starts, len(v)])
+        sizes = np.where(v[starts] <= v[0] + BACKGROUND_GAP, sizes, 0)  # not the background
+        k = int(np.argmax(sizes))  # the largest; on a tie, the nearest
+        c = v[starts[k]:starts[k] + sizes[k]]
+        out[i] = c[len(c) // 2] if len(c) % 2 else 0.5 * (c[len(c) // 2 - 1] + c[len(c) // 2])
+        support[i] = len(c) / vals.shape[1]
+    return out, support
+
+
+def _on_ray_at(camera: PinholeCamera, uv: np.ndarray, anchor: np.ndarray, length: float,
+              measured: float = np.nan, hidden: bool = False, behind_trunk: bool = False) -> np.ndarray:
+    """The point on the viewing ray of pixel ``uv`` at ``length`` from ``anchor`` (the ray's
+    closest point to ``anchor`` when it passes further away). Of the two such points: for a
+    ``hidden`` keypoint, the far one if it is ``behind_trunk``, else the nearest one not in
+    front of the ``measured`` range along the ray (the occluder's surface); for a seen one whose depth was implausible, the one nearest the
+    measured range unless that lies behind both (the background); else the one nearer the
+    camera."""
+    d = camera.rays(uv) @ camera.optical_rotation.T
+    d = d / np.linalg.norm(d)
+    a = anchor - camera.position
+    b = float(d @ a)
+    disc = b * b - (float(a @ a) - length * length)
+    roots = (b - np.sqrt(disc), b + np.sqrt(disc)) if disc > 0 else (b, b)
+    t = roots[0]
+    if np.isfinite(measured):
+        if hidden:
+            t = roots[1] if behind_trunk or roots[0] < measured else roots[0]
+        elif measured <= roots[1]:  # (behind both, the patch saw the background: keep the near one)
+            t = min(roots, key=lambda r: abs(r - measured))
+    return camera.position + max(t, camera.near) * d
+
+
+def check_plausibility(points: np.ndarray, conf: np.ndarray, keypoints: Keypoints2D, camera: PinholeCamera,
+                       measured: np.ndarray, hidden: np.ndarray) -> None:
+    """Step 4 of the module doc, in place on ``points`` (25, 3) and ``conf`` (25,);
+    ``measured`` (25,): the range along each keypoint's ray of the surface its depth patch
+    saw (NaN: none), ``hidden`` (25,): seen in 2D but under the confidence threshold."""
+    trunk = [k for k in TRUNK if conf[k] > 0]
+    trunk_z = np.nan
+    if trunk:
+        z = camera.to_optical(points[trunk])[:, 2]
+        trunk_z = float(np.median(z))
+        far = np.abs(z - trunk_z) > TRUNK_DEPTH_SPREAD
+        for k in np.asarray(trunk)[far]:
+            points[k], conf[k] = np.nan, 0.0
+    for chain in LIMBS:
+        for parent, kp in zip(chain[:-1], chain[1:]):
+            if conf[parent] <= 0:
+                continue
+            length = LIMB_BONE_M[kp]
+            if conf[kp] > 0 and abs(np.linalg.norm(points[kp] - points[parent]) - length) <= BONE_TOLERANCE * length:
+                continue
+            if keypoints.confidence[kp] > 0:
+                ray = np.linalg.norm(camera.rays(keypoints.xy[kp]))
+                # hidden by the trunk itself (its surface is what the patch saw): behind it
+                behind = bool(hidden[kp] and measured[kp] / ray > trunk_z - TRUNK_SURFACE_M)
+                points[kp] = _on_ray_at(camera, keypoints.xy[kp], points[parent], length, measured[kp], hidden[kp],
+                                        behind)
+                conf[kp] = COMPLETED_CONFIDENCE_SCALE * keypoints.confidence[kp]
+            else:
+                points[kp], conf[kp] = np.nan, 0.0
+
+
+def lift(keypoints: Keypoints2D, depth: np.ndarray, camera: PinholeCamera, surface_offset=None,
+         window: int = DEFAULT_WINDOW, band: float = DEFAULT_BAND,
+         min_confidence: float = DEFAULT_MIN_CONFIDENCE, check: bool = True) -> Keypoints3D:
+    """BODY_25 image keypoints + a planar metric depth image (H, W) of ``camera`` -> 3D
+    keypoints in the world frame (see the module doc). ``surface_offset``: None (the
+    adult table :data:`SURFACE_TO_CENTRE_M`), a scalar, or (25,) metres."""
+    offset = SURFACE_TO_CENTRE_M if surface_offset is None else np.broadcast_to(
+        np.asarray(surface_offset, dtype=np.float64), (NUM_KEYPOINTS,))
+    found = keypoints.confidence > 0
+    use = keypoints.confidence >= min_confidence
+    points = np.full((NUM_KEYPOINTS, 3), np.nan)
+    conf = np.zeros(NUM_KEYPOINTS)
+    measured = np.full(NUM_KEYPOINTS, np.nan)
+    if keypoints.person and found.any():
+        idx = np.nonzero(found)[0]
+        uv = keypoints.xy[idx]
+        z, support = sample_depth(depth, uv, camera.valid_range, window, band)
+        ray_len = np.linalg.norm(camera.rays(uv), axis=-1)
+        measured[idx] = z * ray_len
+        z = z + offset[idx] / ray_len
+        good = np.isfinite(z) & use[idx]
+        points[idx[good]] = camera.back_project(uv[good], z[good])
+        conf[idx[good]] = keypoints.confidence[idx[good]] * support[good]
+        if check:
+            check_plausibility(points, conf, keypoints, camera, measured, found & ~use)
+    return Keypoints3D(points, conf, person=bool(np.any(conf > 0)), name=keypoints.name)

@@ -1,0 +1,213 @@
+"""The deployment path in one object: image keypoints + depth -> 3D -> exp-map frame.
+
+:class:`PerceptionPipeline` is the part a real robot runs: it takes BODY_25 keypoints (from
+OpenPose's JSON, :mod:`.openpose_json`, or any detector) and the registered metric depth
+image, lifts them (:func:`.lifting.lift`) and converts them (:class:`.conversion.ExpmapConverter`)
+into the 99-column frame a forecaster reads.
+
+:class:`SimulatedPerception` is what the envs call once per observed frame with
+``observation_source="camera"``: it poses the replayed person, renders the robot's camera,
+runs the simulated detector (:class:`.detector.SimulatedDetector`) on it and then the
+pipeline above.
+
+Camera choice. One RGB-D frame is rendered from **CameraDepth** (Pepper's 3D sensor, in the
+eyes, 58 x 45 deg) at the fixed head pose :data:`.camera.PERCEPTION_HEAD`: colour and
+depth on one pixel grid, as a depth sensor's colour stream registered to its depth (OpenNI
+"depth registration") delivers them. CameraTop (the forehead RGB camera OpenPose usually
+runs on) has a narrower 44 deg vertical view, which at 2 m loses the feet of a standing
+person more often (97.6 vs 97.1 % of the evaluated joints in view over the generated
+motion, 80 vs 73 % of frames fully in view); registering CameraDepth into CameraTop would
+also cost a second render. On a real Pepper, run OpenPose on the image the depth is
+registered to and pass that camera's :class:`~.camera.PinholeCamera`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .camera import DEFAULT_SIZE, PERCEPTION_CAMERA, PERCEPTION_HEAD, PinholeCamera, person_roi, render_rgbd
+from .conversion import ConversionResult, ExpmapConverter
+from .detector import SimulatedDetector
+from .keypoints import NUM_KEYPOINTS, Keypoints2D, Keypoints3D, h36m_to_body25
+from .lifting import DEFAULT_BAND, DEFAULT_MIN_CONFIDENCE, DEFAULT_WINDOW, lift
+
+
+@dataclass
+class PerceptionResult:
+    """One perceived frame: the exp-map ``frame`` (99,) and everything on the way."""
+
+    frame: np.ndarray
+    keypoints2d: Keypoints2D
+    keypoints3d: Keypoints3D
+    conversion: ConversionResult
+    timings_ms: dict = field(default_factory=dict)
+    rgb: np.ndarray | None = None
+    depth: np.ndarray | None = None
+    truth_world: np.ndarray | None = None  # (32, 3) the true joints (simulation only)
+
+
+class PerceptionPipeline:
+    """BODY_25 keypoints + registered depth -> exp-map frames, for one ``camera``.
+
+    ``surface_offset``: surface -> joint-centre depth per keypoint (see :mod:`.lifting`);
+    ``window``, ``band``, ``min_confidence``: the lifting's; ``max_hold``: the converter's;
+    ``smoothing`` in [0, 1): weight of the previous estimate in an exponential moving
+    average of each 3D keypoint (0, the default, is off: no lag; a keypoint that was
+    missing restarts its average). Per-frame keypoint noise becomes exp-map noise that
+    velocity-based forecasters amplify; some smoothing trades it for lag.
+    """
+
+    def __init__(self, camera: PinholeCamera, surface_offset=None, window: int = DEFAULT_WINDOW,
+                 band: float = DEFAULT_BAND, min_confidence: float = DEFAULT_MIN_CONFIDENCE, max_hold: int = 25,
+                 smoothing: float = 0.0):
+        if not 0.0 <= smoothing < 1.0:
+            raise ValueError(f"smoothing must be in [0, 1), got {smoothing}")
+        self.camera = camera
+        self.surface_offset = surface_offset
+        self.window, self.band, self.min_confidence = int(window), float(band), float(min_confidence)
+        self.smoothing = float(smoothing)
+        self.converter = ExpmapConverter(max_hold=max_hold)
+        self.last: PerceptionResult | None = None
+        self._smoothed = None
+
+    def reset(self) -> None:
+        """Start a new stream (a new person or episode): forget held joints and the root."""
+        self.converter.reset()
+        self.last = None
+        self._smoothed = None
+
+    def _smooth(self, k3: Keypoints3D) -> Keypoints3D:
+        found = k3.found()
+        if self.smoothing <= 0.0:
+            return k3
+        prev = self._smoothed
+        points = k3.points.copy()
+        if prev is not None:
+            both = found & np.all(np.isfinite(prev), axis=1)
+            points[both] = self.smoothing * prev[both] + (1.0 - self.smoothing) * k3.points[both]
+        self._smoothed = np.where(found[:, None], points, np.nan)
+        return Keypoints3D(points, k3.confidence, k3.person, k3.name)
+
+    def process(self, keypoints: Keypoints2D, depth: np.ndarray) -> PerceptionResult:
+        t0 = time.perf_counter()
+        k3 = self._smooth(lift(keypoints, depth, self.camera, self.surface_offset, self.window, self.band,
+                               self.min_confidence))
+        t1 = time.perf_counter()
+        conv = self.converter(k3)
+        t2 = time.perf_counter()
+        self.last = PerceptionResult(conv.frame, keypoints, k3, conv,
+                                     {"lift": 1e3 * (t1 - t0), "convert": 1e3 * (t2 - t1)})
+        return self.last
+
+
+#: Surface -> joint-centre depth (m) of the simulated actor per BODY_25 keypoint: the median
+#: of (joint depth - lifted surface depth, the lifting's own window median) over every 5th
+#: frame of the six generated actions (seeds 0 and 1) at the default 2 m, measured with
+#: :func:`measure_surface_offsets` (a calibration, as one would calibrate against mocap).
+#: The stick actor's capsules are thinner than their radii at the joints (their caps start
+#: inside the joint), and the foot and thumb capsules stand in front of ankles and wrists.
+#: Keypoints with no Human3.6M source keep 0.
+ACTOR_SURFACE_TO_CENTRE_M = np.zeros(NUM_KEYPOINTS)
+ACTOR_SURFACE_TO_CENTRE_M[:15] = (0.0, 0.060, 0.034, 0.044, 0.086, 0.033, 0.044, 0.092, 0.035, 0.031, 0.031,
+                                  0.065, 0.030, 0.031, 0.065)
+
+
+def measure_surface_offsets(perception: "SimulatedPerception", frames_actor) -> np.ndarray:
+    """(25,) median surface -> joint-centre depths of the actor over ``frames_actor``
+    (T, 32, 3), the keypoints placed exactly (NaN for keypoints never seen)."""
+    from .lifting import sample_depth
+
+    cam = perception.camera
+    samples = []
+    for joints in frames_actor:
+        perception.scene.set_person(joints)
+        _, depth = perception.render()
+        src = h36m_to_body25(perception.scene.to_world(np.asarray(joints, dtype=np.float64)))
+        ok = np.all(np.isfinite(src), axis=1)
+        uv, z = cam.project(np.where(ok[:, None], src, 0.0))
+        ok &= cam.in_image(uv)
+        d, _ = sample_depth(depth, np.where(ok[:, None], uv, 0.0), cam.valid_range, perception.window,
+                            perception.band)
+        # the lifting adds r / |ray| to the planar depth: report r
+        ray = np.linalg.norm(cam.rays(np.where(ok[:, None], uv, 0.0)), axis=-1)
+        samples.append(np.where(ok, (z - d) * ray, np.nan))
+    samples = np.array(samples)
+    out = np.full(NUM_KEYPOINTS, np.nan)
+    seen = np.isfinite(samples).any(axis=0)
+    out[seen] = np.nanmedian(samples[:, seen], axis=0)
+    return out
+
+
+#: Pixels around the person's projected joints that :class:`SimulatedPerception` renders.
+ROI_MARGIN = 24
+
+
+class SimulatedPerception(PerceptionPipeline):
+    """The robot's perception in a :class:`hri_envs.sim.scene.Scene`: render, detect, lift,
+    convert (see the module doc for the camera).
+
+    ``detector``: a :class:`~.detector.SimulatedDetector` (default: its noisy defaults);
+    ``seed``: of the detector's noise (re-seeded by :meth:`reset` with a seed);
+    ``keep_images``: keep the last RGB-D frame on the result (for drawing);
+    ``roi_margin``: render only the window around the person's projected joints, this
+    many pixels wider on every side (default :data:`ROI_MARGIN`: wider than the actor's
+    limbs and the lifting's window at any distance the envs use); its pixels are those of
+    the full render, at about half the cost, and the rest of the image stays black and at
+    the far plane, where neither the detector nor the lifting looks. None renders full frames.
+    """
+
+    def __init__(self, scene, camera: str = PERCEPTION_CAMERA, width: int = DEFAULT_SIZE[0],
+                 height: int = DEFAULT_SIZE[1], head=PERCEPTION_HEAD, detector: SimulatedDetector | None = None,
+                 seed: int | None = None, keep_images: bool = True, roi_margin: int | None = ROI_MARGIN, **kwargs):
+        cam = PinholeCamera.from_pepper(camera, width, height, head_yaw=head[0], head_pitch=head[1])
+        kwargs.setdefault("surface_offset", ACTOR_SURFACE_TO_CENTRE_M)
+        super().__init__(cam, **kwargs)
+        self.scene = scene
+        self.detector = SimulatedDetector() if detector is None else detector
+        self.rng = np.random.default_rng(seed)
+        self.keep_images = bool(keep_images)
+        self.roi_margin = roi_margin
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset()
+        if seed is not None:
+            self.rng = np.random.default_rng(seed)
+
+    def render(self, segmentation: bool = False, joints_world: np.ndarray | None = None):
+        """The camera's RGB-D frame; with ``joints_world`` and a ``roi_margin``, only around them."""
+        roi = None
+        if joints_world is not None and self.roi_margin is not None:
+            roi = person_roi(self.camera, joints_world, self.roi_margin)
+        return render_rgbd(self.scene.client, self.camera, segmentation=segmentation, roi=roi)
+
+    def __call__(self, joints_actor: np.ndarray) -> PerceptionResult:
+        """Pose the person at ``joints_actor`` (32, 3) (the actor's frame), perceive it."""
+        t0 = time.perf_counter()
+        self.scene.set_person(joints_actor)
+        truth = self.scene.to_world(np.asarray(joints_actor, dtype=np.float64))
+        rgb, depth = self.render(joints_world=truth)
+        t1 = time.perf_counter()
+        k2 = self.detector.detect(truth, self.camera, depth, self.rng)
+        t2 = time.perf_counter()
+        res = self.process(k2, depth)
+        res.timings_ms = {"render": 1e3 * (t1 - t0), "detect": 1e3 * (t2 - t1), **res.timings_ms}
+        res.truth_world = truth
+        if self.keep_images:
+            res.rgb, res.depth = rgb, depth
+        return res
+
+
+def reconstruction_errors(result: PerceptionResult) -> np.ndarray:
+    """(14,) per-joint 3D errors (m) of the reconstructed Human3.6M joints against the truth
+    (simulation only), NaN where a joint was not reconstructed; in ``EVALUATED`` order."""
+    from .keypoints import EVALUATED_H36M
+
+    idx = list(EVALUATED_H36M)
+    return np.linalg.norm(result.conversion.targets[idx] - result.truth_world[idx], axis=1)
+
+
+__all__ = ["PerceptionPipeline", "PerceptionResult", "SimulatedPerception", "ACTOR_SURFACE_TO_CENTRE_M", "measure_surface_offsets",
+           "reconstruction_errors", "h36m_to_body25"]
