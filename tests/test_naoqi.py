@@ -1,0 +1,729 @@
+"""The NAOqi bridge over the real protocol: a fake Pepper served with libqi on 127.0.0.1.
+
+The fake (:mod:`hri_envs.robots.fake_naoqi`) registers Python objects as ``ALMotion``,
+``ALVideoDevice`` and ``ALBasicAwareness`` on a standalone ``qi.Session``; the bridge
+connects to it over TCP like to a robot. Tests that need libqi skip when ``qi`` is not
+installed (the ``robot`` extra); the sim-side tests of ``agents.demonstrate`` always run.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import logging
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hri_envs.robots import pepper_model as pm
+from hri_envs.robots.base import CONTROLLED_JOINTS
+from hri_envs.robots.naoqi_camera import K_BGR, K_DEPTH, K_RGB, decode_image, encode_image
+
+ROOT = Path(__file__).resolve().parents[1]
+try:
+    import qi  # noqa: F401
+    HAVE_QI = True
+except ImportError:
+    HAVE_QI = False
+needs_qi = pytest.mark.skipif(not HAVE_QI, reason="libqi's Python bindings (pip install qi, the 'robot' extra) "
+                                                   "are not installed")
+LOWER, UPPER, _ = pm.limits()
+
+
+class FakeClock:
+    """Virtual time: ``sleep`` advances ``now``; nothing waits on the wall clock."""
+
+    def __init__(self, start: float = 1000.0):
+        self.t = float(start)
+        self.slept: list[float] = []
+
+    def now(self) -> float:
+        return self.t
+
+    def sleep(self, seconds: float) -> None:
+        self.slept.append(seconds)
+        self.t += max(0.0, seconds)
+
+
+@pytest.fixture
+def fake():
+    from hri_envs.robots.fake_naoqi import FakePepper
+
+    server = FakePepper()
+    yield server
+    server.close()
+
+
+def _bridge(url, **kwargs):
+    from hri_envs.robots.naoqi import NaoqiPepper
+
+    kwargs.setdefault("clock", FakeClock())
+    kwargs.setdefault("connect_timeout", 3.0)
+    return NaoqiPepper(url, **kwargs)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+# ----------------------------------------------------------------------------- light imports
+def test_bridge_modules_import_without_qi():
+    code = ("import sys, hri_envs, hri_envs.robots, hri_envs.robots.naoqi, hri_envs.robots.naoqi_camera, "
+            "hri_envs.robots.fake_naoqi; print('qi' in sys.modules, 'pybullet' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["False", "False"]
+
+
+def test_url_normalisation():
+    from hri_envs.robots.naoqi import normalize_url
+
+    assert normalize_url("192.168.1.10") == "tcp://192.168.1.10:9559"
+    assert normalize_url("pepper.local:9503") == "tcp://pepper.local:9503"
+    assert normalize_url("tcp://10.0.0.2:9559") == "tcp://10.0.0.2:9559"
+    for bad in ("http://10.0.0.2", "tcp://", "a b", "tcp://h:99999"):
+        with pytest.raises(ValueError):
+            normalize_url(bad)
+
+
+# ----------------------------------------------------------------------------- commands
+@needs_qi
+def test_start_commands_and_rest_in_order(fake):
+    robot = _bridge(fake.url, speed_fraction=0.35)
+    rng = np.random.default_rng(0)
+    sent = []
+    for k in range(8):
+        targets = rng.uniform(LOWER - 0.5, UPPER + 0.5)  # some beyond the limits on purpose
+        targets[k % 12] = np.nan if k == 5 else targets[k % 12]
+        sent.append(robot.command(targets))
+    q, v = robot.joint_state()
+    robot.close()
+    robot.close()  # idempotent
+
+    methods = fake.methods()
+    assert methods[:4] == ["ALMotion.wakeUp", "ALMotion.setStiffnesses", "ALMotion.robotIsWakeUp",
+                           "ALBasicAwareness.pauseAwareness"]
+    assert methods[-2:] == ["ALBasicAwareness.resumeAwareness", "ALMotion.rest"]
+    stiff = fake.calls[1]
+    assert stiff.args == (list(CONTROLLED_JOINTS), 1.0)
+    # every command is preceded by the awake check
+    body = methods[4:-3]
+    assert body == ["ALMotion.robotIsWakeUp", "ALMotion.setAngles"] * 8
+
+    commands = fake.commands()
+    assert len(commands) == 8
+    for call, ours in zip(commands, sent):
+        names, angles, fraction = call.args
+        assert names == list(CONTROLLED_JOINTS)
+        assert fraction == pytest.approx(0.35)
+        np.testing.assert_allclose(angles, ours, rtol=0, atol=1e-12)     # in order, as sent
+        assert np.all(np.asarray(angles) >= LOWER - 1e-12) and np.all(np.asarray(angles) <= UPPER + 1e-12)
+    # a NaN entry holds the previous target
+    assert commands[5].args[1][5] == pytest.approx(commands[4].args[1][5])
+    assert q.shape == v.shape == (12,)
+    assert fake.calls[-3].method == "getAngles" and fake.calls[-3].args == (list(CONTROLLED_JOINTS), True)
+
+
+@needs_qi
+def test_speed_fraction_is_validated_and_configurable(fake):
+    from hri_envs.robots.naoqi import NaoqiPepper
+
+    for bad in (0.0, -0.1, 1.5, float("nan")):
+        with pytest.raises(ValueError):
+            NaoqiPepper(fake.url, speed_fraction=bad)
+    robot = _bridge(fake.url, speed_fraction=0.1)
+    robot.command(pm.STAND_INIT)
+    robot.speed_fraction = 0.6
+    robot.command(pm.STAND_INIT)
+    with pytest.raises(ValueError):
+        robot.speed_fraction = 2.0
+    robot.close()
+    assert [c.args[2] for c in fake.commands()] == pytest.approx([0.1, 0.6])
+
+
+@needs_qi
+def test_pacing_on_the_injected_clock(fake):
+    clock = FakeClock()
+    robot = _bridge(fake.url, clock=clock)
+    wall = time.monotonic()
+    for _ in range(50):
+        robot.command(pm.STAND_INIT)
+    times = np.array([c.time for c in robot.commands]) - 1000.0
+    np.testing.assert_allclose(times, np.arange(50) / 25.0, atol=1e-9)   # exactly on the 25 Hz grid
+    assert sum(clock.slept) == pytest.approx(49 / 25.0)
+    assert time.monotonic() - wall < 1.5  # virtual sleeps: 2 s of commands without waiting 2 s
+
+    # A stalled loop (0.1 s of work between commands) gets no burst of catch-up commands.
+    robot.commands.clear()
+    for _ in range(5):
+        clock.t += 0.1
+        robot.command(pm.STAND_INIT)
+    gaps = np.diff([c.time for c in robot.commands])
+    assert np.all(gaps >= 1 / 25.0 - 1e-9)
+    # Back to a fast loop: the grid resumes at 25 Hz.
+    robot.commands.clear()
+    for _ in range(5):
+        robot.command(pm.STAND_INIT)
+    np.testing.assert_allclose(np.diff([c.time for c in robot.commands]), 1 / 25.0, atol=1e-9)
+    robot.close()
+
+
+@needs_qi
+def test_velocities_come_from_the_clock(fake):
+    clock = FakeClock()
+    robot = _bridge(fake.url, clock=clock, speed_fraction=1.0)
+    q0, v0 = robot.joint_state()
+    assert np.all(v0 == 0)
+    target = q0.copy()
+    target[2] -= 1.0
+    robot.command(target)
+    time.sleep(0.05)          # the fake robot moves in real time ...
+    clock.t += 0.5            # ... and the bridge's clock says 0.5 s passed
+    q1, v1 = robot.joint_state()
+    np.testing.assert_allclose(v1, (q1 - q0) / 0.5, atol=1e-9)
+    assert v1[2] < 0
+    robot.close()
+
+
+# ----------------------------------------------------------------------------- safety
+@needs_qi
+def test_refuses_a_robot_that_is_not_awake(fake):
+    from hri_envs.robots.naoqi import RobotNotAwakeError
+
+    with pytest.raises(RobotNotAwakeError, match="not awake"):
+        _bridge(fake.url, wake_up=False)
+    assert "ALMotion.setAngles" not in fake.methods()
+    assert "ALMotion.wakeUp" not in fake.methods()
+
+    # Awake at start, then it goes to rest by itself (chest button, fall manager ...).
+    robot = _bridge(fake.url)
+    robot.command(pm.STAND_INIT)
+    fake.motion.rest()
+    n = len(fake.commands())
+    with pytest.raises(RobotNotAwakeError, match="no longer awake"):
+        robot.command(pm.STAND_INIT)
+    assert len(fake.commands()) == n
+    robot.close()
+
+
+@needs_qi
+def test_unreachable_robot_gives_a_clear_error_quickly():
+    from hri_envs.robots.naoqi import NaoqiPepper, RobotUnreachableError
+
+    port = _free_port()  # nothing listens there
+    start = time.monotonic()
+    with pytest.raises(RobotUnreachableError, match=f"tcp://127.0.0.1:{port}"):
+        NaoqiPepper(f"tcp://127.0.0.1:{port}", connect_timeout=2.0)
+    assert time.monotonic() - start < 2.5
+
+    # Something that accepts TCP but never speaks NAOqi: the timeout applies.
+    with socket.socket() as silent:
+        silent.bind(("127.0.0.1", 0))
+        silent.listen(1)
+        url = "tcp://127.0.0.1:%d" % silent.getsockname()[1]
+        start = time.monotonic()
+        with pytest.raises(RobotUnreachableError, match="within 0.5 s"):
+            NaoqiPepper(url, connect_timeout=0.5)
+        assert time.monotonic() - start < 3.0
+
+
+@needs_qi
+def test_dropped_connection_raises_and_sends_nothing_more(fake, caplog):
+    from hri_envs.robots.fake_naoqi import FakePepper
+    from hri_envs.robots.naoqi import ConnectionLostError
+
+    robot = _bridge(fake.url)
+    for _ in range(3):
+        robot.command(pm.STAND_INIT)
+    port = fake.port
+    fake.drop()
+    with pytest.raises(ConnectionLostError, match="lost the connection"):
+        for _ in range(50):  # the drop is noticed at the latest on the next call
+            robot.command(pm.STAND_INIT)
+            time.sleep(0.02)
+    # A robot coming back at the same address hears nothing from this bridge.
+    with FakePepper(port=port, awake=True) as again:
+        for _ in range(3):
+            with pytest.raises(ConnectionLostError):
+                robot.command(pm.STAND_INIT)
+        with pytest.raises(ConnectionLostError):
+            robot.joint_state()
+        with caplog.at_level(logging.ERROR, logger="hri_envs.robots.naoqi"):
+            robot.close()  # no exception; says the robot could not be rested
+        assert again.calls == []
+    assert "could not be put to rest" in caplog.text
+
+
+@needs_qi
+def test_sigint_in_a_loop_ends_in_rest(fake):
+    from hri_envs.robots.naoqi import NaoqiPepper
+
+    with pytest.raises(KeyboardInterrupt):
+        with NaoqiPepper(fake.url, clock=FakeClock()) as robot:
+            for k in range(100):
+                robot.command(pm.STAND_INIT)
+                if k == 3:
+                    signal.raise_signal(signal.SIGINT)  # Ctrl-C, through the default handler
+    methods = fake.methods()
+    assert methods[-1] == "ALMotion.rest"
+    assert len(fake.commands()) == 4
+    assert not fake.awake
+
+
+@needs_qi
+def test_dry_run_logs_instead_of_sending(fake, caplog):
+    with caplog.at_level(logging.INFO, logger="hri_envs.robots.naoqi"):
+        robot = _bridge(fake.url, dry_run=True)
+        out = robot.command(UPPER + 1.0)
+        q, _ = robot.joint_state()
+        robot.close()
+    np.testing.assert_allclose(out, UPPER)
+    assert [c.sent for c in robot.commands] == [False]
+    assert "dry run: setAngles" in caplog.text
+    # Read-only on the robot: no wake-up, no stiffness, no command, no rest.
+    assert set(fake.methods()) <= {"ALMotion.robotIsWakeUp", "ALMotion.getAngles"}
+
+    offline = _bridge(None, dry_run=True)  # nothing contacted at all
+    offline.command(pm.STAND_INIT + 0.1)
+    np.testing.assert_allclose(offline.joint_state()[0], offline.clamp(pm.STAND_INIT + 0.1))
+    offline.close()
+
+
+# ----------------------------------------------------------------------------- camera
+def test_image_containers_decode():
+    rng = np.random.default_rng(1)
+    rgb = rng.integers(0, 256, (240, 320, 3), dtype=np.uint8)
+    img = decode_image(encode_image(rgb, timestamp=12.5))
+    assert img.data.dtype == np.uint8 and img.data.shape == (240, 320, 3)
+    np.testing.assert_array_equal(img.data, rgb)
+    assert img.timestamp == pytest.approx(12.5)
+    np.testing.assert_array_equal(decode_image(encode_image(rgb, colorspace=K_BGR)).data, rgb)
+
+    mm = rng.integers(1, 8000, (240, 320)).astype(np.uint16)
+    mm[0, :5] = 0
+    depth = decode_image(encode_image(mm, colorspace=K_DEPTH)).data
+    assert depth.dtype == np.float32 and depth.shape == (240, 320)
+    assert np.all(np.isnan(depth[0, :5]))
+    np.testing.assert_allclose(depth[1:], mm[1:] / 1000.0, rtol=1e-6)
+
+    bad = encode_image(rgb)
+    bad[6] = bad[6][:-1]
+    with pytest.raises(ValueError, match="bytes"):
+        decode_image(bad)
+    with pytest.raises(TypeError, match="bytes-like"):
+        decode_image(bad[:6] + ["b'\\x00'"])
+    with pytest.raises(ValueError, match="colour space"):
+        decode_image([2, 2, 3, 99, 0, 0, bytes(12)])
+    with pytest.raises(ValueError, match="no image"):
+        decode_image(None)
+    assert K_RGB == 11 and K_DEPTH == 17
+
+
+@needs_qi
+def test_fake_camera_images_come_out_as_arrays(fake):
+    from hri_envs.robots.naoqi_camera import DEPTH_CAMERA, TOP_CAMERA, NaoqiCamera
+
+    rng = np.random.default_rng(2)
+    rgb = rng.integers(0, 256, (240, 320, 3), dtype=np.uint8)
+    mm = rng.integers(400, 6000, (240, 320)).astype(np.uint16)
+    mm[10:20, 30:40] = 0
+    fake.set_image(TOP_CAMERA, rgb)
+    fake.set_image(DEPTH_CAMERA, mm)
+    robot = _bridge(fake.url, dry_run=True)
+    with NaoqiCamera(robot) as camera:
+        top, depth = camera.rgb(), camera.depth()
+        both = camera.read()
+    robot.close()
+    np.testing.assert_array_equal(top.data, rgb)
+    np.testing.assert_array_equal(both[0], rgb)
+    assert depth.data.dtype == np.float32 and depth.data.shape == (240, 320)
+    assert np.isnan(depth.data[10:20, 30:40]).all()
+    ok = mm > 0
+    np.testing.assert_allclose(depth.data[ok], mm[ok] / 1000.0, rtol=1e-6)
+    assert top.camera == TOP_CAMERA and depth.camera == DEPTH_CAMERA
+    assert top.fov[0] == pytest.approx(math.radians(56.3), abs=1e-3)
+    subs = [c for c in fake.calls if c.method == "subscribeCamera"]
+    assert [(c.args[1], c.args[2], c.args[3]) for c in subs] == [(0, 1, 11), (2, 1, 17)]  # top RGB, depth, kQVGA
+    assert [c.method for c in fake.calls].count("unsubscribe") == 2
+
+
+perception_lifting = importlib.util.find_spec("hri_envs.perception.lifting") is not None
+
+
+@needs_qi
+@pytest.mark.skipif(not perception_lifting, reason="the perception pipeline (hri_envs.perception) is not there yet")
+def test_fake_camera_depth_runs_through_the_perception_pipeline(fake):
+    """Keypoints of a person at 2 m + the robot's depth image (served over NAOqi, uint16 mm)
+    -> the perception pipeline's lifting -> the person's 3D joints."""
+    from hri_envs.motion import in_place_joints, synthetic_clip
+    from hri_envs.perception.camera import PinholeCamera
+    from hri_envs.perception.keypoints import EVALUATED, Keypoints2D, h36m_to_body25
+    from hri_envs.perception.lifting import lift
+    from hri_envs.robots.naoqi_camera import DEPTH_CAMERA, NaoqiCamera
+
+    camera = PinholeCamera.from_pepper()
+    actor = in_place_joints(synthetic_clip("waving", 0, duration=1.0).angles)[10]
+    joints = actor @ np.diag([-1.0, -1.0, 1.0]) + np.array([2.0, 0.0, 0.0])  # facing the robot at 2 m
+    body = h36m_to_body25(joints)
+    uv, z = camera.project(np.nan_to_num(body))
+    # What a depth sensor sees: the wall at 4 m, and a small patch of the body's depth at each joint.
+    mm = np.full((240, 320), 4000, dtype=np.uint16)
+    for i in EVALUATED:
+        c, r = np.rint(uv[i]).astype(int)
+        mm[r - 3: r + 4, c - 3: c + 4] = np.uint16(round(z[i] * 1000))
+    fake.set_image(DEPTH_CAMERA, mm)
+    robot = _bridge(fake.url, dry_run=True)
+    with NaoqiCamera(robot, rgb=False) as cam:
+        depth = cam.depth().data
+    robot.close()
+    conf = np.zeros(25)
+    conf[list(EVALUATED)] = 0.9
+    kp = Keypoints2D(np.where(conf[:, None] > 0, uv, 0.0), conf)
+    lifted = lift(kp, depth, camera, surface_offset=0.0)
+    err = np.linalg.norm(lifted.points[list(EVALUATED)] - body[list(EVALUATED)], axis=1)
+    assert np.all(err < 0.003), err   # 1 mm depth quantisation on the wire
+    conversion = importlib.util.find_spec("hri_envs.perception.conversion")
+    if conversion is not None:
+        from hri_envs.perception import conversion as conv
+
+        to_expmap = getattr(conv, "body25_to_expmap", None) or getattr(conv, "keypoints_to_expmap", None)
+        if to_expmap is not None:
+            frame = np.asarray(to_expmap(lifted))
+            assert frame.shape[-1] == 99 and np.all(np.isfinite(frame))
+
+
+perception_pipeline = importlib.util.find_spec("hri_envs.perception.pipeline") is not None
+needs_perception = pytest.mark.skipif(not perception_pipeline,
+                                      reason="the perception pipeline (hri_envs.perception) is not there yet")
+
+
+def _person_scene(head=(0.0, 0.17)):
+    """A rendered person at 2 m: (top RGB, depth-camera depth (m), truth BODY_25 (25, 3), the
+    top camera, the depth camera), both cameras at ``head`` with the fake's fields of view."""
+    from hri_envs.motion import in_place_joints, synthetic_clip
+    from hri_envs.perception import h36m_to_body25, render_rgbd
+    from hri_envs.robots.naoqi_camera import pepper_camera
+    from hri_envs.sim.scene import Scene
+
+    scene = Scene()
+    try:
+        actor = in_place_joints(synthetic_clip("waving", 0, duration=1.0).angles)[12]
+        scene.set_person(actor)
+        scene.robot.reset_pose(np.r_[head, np.zeros(10)])
+        top = pepper_camera("CameraTop", 320, 240, *head, fov=(0.9826, 0.7627))
+        depth_cam = pepper_camera("CameraDepth", 320, 240, *head, fov=(1.0123, 0.7854))
+        rgb, _ = render_rgbd(scene.client, top)
+        _, depth = render_rgbd(scene.client, depth_cam)
+        body = h36m_to_body25(scene.to_world(actor))
+    finally:
+        scene.close()
+    return rgb, depth, body, top, depth_cam
+
+
+def _openpose_json(path: Path, camera, body) -> None:
+    """What a perfect OpenPose writes for ``body`` seen by ``camera``."""
+    import json
+
+    from hri_envs.perception import EVALUATED
+
+    uv, _ = camera.project(np.nan_to_num(body))
+    conf = np.zeros(25)
+    conf[list(EVALUATED)] = 0.9
+    flat = np.concatenate([np.where(conf[:, None] > 0, uv, 0.0), conf[:, None]], axis=1).reshape(-1)
+    path.write_text(json.dumps({"version": 1.3, "people": [{"person_id": [-1], "pose_keypoints_2d": flat.tolist()}]}))
+
+
+@needs_perception
+def test_depth_registration_matches_the_camera_models():
+    from hri_envs.robots.naoqi_camera import pepper_camera, register_depth
+
+    top = pepper_camera("CameraTop", 320, 240, 0.1, 0.17)
+    depth_cam = pepper_camera("CameraDepth", 320, 240, 0.1, 0.17)
+    depth = np.random.default_rng(3).uniform(0.8, 4.0, (240, 320)).astype(np.float32)
+    depth[:20, :20] = np.nan
+    rows, cols = np.nonzero(np.isfinite(depth))
+    points = depth_cam.back_project(np.stack([cols, rows], -1).astype(float), depth[rows, cols].astype(float))
+    uv, z = top.project(points)
+    u, v = np.rint(uv[:, 0]).astype(int), np.rint(uv[:, 1]).astype(int)
+    inside = (u >= 0) & (u < 320) & (v >= 0) & (v < 240)
+    ref = np.full(320 * 240, np.inf)
+    np.minimum.at(ref, v[inside] * 320 + u[inside], z[inside])
+    ref = np.where(np.isfinite(ref), ref, np.nan).reshape(240, 320)
+    exact = register_depth(depth, depth_cam, top, splat=False)
+    np.testing.assert_allclose(exact, ref, atol=1e-5, equal_nan=True)
+    splat = register_depth(depth, depth_cam, top)
+    assert np.isnan(splat).mean() < np.isnan(exact).mean()  # the splat fills holes
+
+
+@needs_qi
+@needs_perception
+def test_camera_source_through_the_pipeline(fake, tmp_path):
+    """Rendered RGB-D served by the fake's ALVideoDevice + OpenPose JSON in a directory ->
+    CameraFeed (MJPEG stream, registered depth) -> PerceptionPipeline -> an exp-map frame."""
+    import io
+    import urllib.request
+
+    from PIL import Image
+
+    from agents.demonstrate import CameraPerson
+    from hri_envs.perception import ACTOR_SURFACE_TO_CENTRE_M, EVALUATED
+
+    rgb, depth, body, top, _ = _person_scene()
+    fake.set_joint("HeadPitch", 0.17)
+    fake.set_joint("HeadYaw", 0.0)
+    fake.set_image(0, rgb)
+    fake.set_image(2, np.round(depth * 1000).clip(0, 65535).astype(np.uint16))
+    robot = _bridge(fake.url, dry_run=True)
+    (tmp_path / "000000000007_keypoints.json").write_text('{"people": []}')  # an earlier run's file: skipped
+    person = CameraPerson(tmp_path, robot, stream_port=0, surface_offset=ACTOR_SURFACE_TO_CENTRE_M)
+    try:
+        _openpose_json(tmp_path / "000000000008_keypoints.json", top, body)
+        frame, deadline = None, time.monotonic() + 10
+        while frame is None and time.monotonic() < deadline:
+            frame = person.read()
+            time.sleep(0.02)
+        assert frame is not None and frame.shape == (99,) and np.all(np.isfinite(frame))
+        lifted = person.last_result.keypoints3d.points[list(EVALUATED)]
+        err = np.linalg.norm(lifted - body[list(EVALUATED)], axis=1)
+        assert np.all(err < 0.03), err
+        assert person.read() is None  # no new keypoints: nothing new perceived
+        jpeg = urllib.request.urlopen(person.stream_url.replace("top.mjpg", "top.jpg"), timeout=5).read()
+        served = np.asarray(Image.open(io.BytesIO(jpeg)).convert("RGB"), dtype=np.int64)
+        assert served.shape == rgb.shape and np.abs(served - rgb).mean() < 5  # JPEG, lossy
+        with urllib.request.urlopen(person.stream_url, timeout=5) as stream:
+            assert stream.headers["Content-Type"].startswith("multipart/x-mixed-replace")
+            assert stream.read(7) == b"--frame"
+    finally:
+        person.close()
+        robot.close()
+
+
+@needs_qi
+@needs_perception
+def test_demonstrate_camera_source_against_the_fake(fake, tmp_path):
+    """``--source camera`` end to end: OpenPose files keep coming, the robot mimics with its
+    head held at the perception pose, then rests."""
+    import threading
+
+    from agents import demonstrate
+    from hri_envs.perception import PERCEPTION_HEAD
+
+    rgb, depth, body, top, _ = _person_scene()
+    fake.set_image(0, rgb)
+    fake.set_image(2, np.round(depth * 1000).clip(0, 65535).astype(np.uint16))
+    stop = threading.Event()
+
+    def openpose():
+        k = 0
+        while not stop.is_set():
+            _openpose_json(tmp_path / f"{k:012d}_keypoints.json", top, body)
+            k += 1
+            stop.wait(0.06)
+
+    writer = threading.Thread(target=openpose, daemon=True)
+    writer.start()
+    restore = _restore_sigterm()
+    try:
+        result = demonstrate.main(["--robot", fake.url, "--agent", "forecast_retarget", "--predictor",
+                                   "constant_velocity", "--source", "camera", "--keypoints-dir", str(tmp_path),
+                                   "--stream-port", "0", "--duration", "0.6", "--blind-after", "0.3",
+                                   "--countdown", "0", "--settle", "0"])
+    finally:
+        stop.set()
+        writer.join()
+        restore()
+    commands = fake.commands()
+    assert len(commands) == 15 and result["steps"] == 15
+    heads = np.array([c.args[1][:2] for c in commands])
+    np.testing.assert_allclose(heads, np.broadcast_to(PERCEPTION_HEAD, heads.shape), atol=1e-9)
+    arms = np.array([c.args[1][2:] for c in commands])
+    assert np.all(np.isfinite(arms))
+    assert fake.methods()[-1] == "ALMotion.rest"
+
+
+# ----------------------------------------------------------------------------- demonstrate
+def _restore_sigterm():
+    previous = signal.getsignal(signal.SIGTERM)
+    return lambda: signal.signal(signal.SIGTERM, previous)
+
+
+@needs_qi
+def test_demonstrate_against_the_fake_robot(fake, capsys):
+    from agents import demonstrate
+
+    restore = _restore_sigterm()
+    try:
+        result = demonstrate.main(["--robot", fake.url, "--agent", "forecast_retarget", "--predictor",
+                                   "constant_velocity", "--duration", "1.0", "--blind-after", "0.6",
+                                   "--countdown", "0", "--settle", "0.2", "--speed-fraction", "0.3"])
+    finally:
+        restore()
+    methods = fake.methods()
+    assert methods[0] == "ALMotion.wakeUp" and methods[-1] == "ALMotion.rest"
+    commands = fake.commands()
+    assert len(commands) == 5 + 25  # settle + 1 s at 25 Hz
+    assert all(c.args[0] == list(CONTROLLED_JOINTS) and c.args[2] == pytest.approx(0.3) for c in commands)
+    assert result["steps"] == 25 and result["observed_steps"] == 15
+    assert 0.0 <= result["observed_reward"] <= 1.0 and 0.0 <= result["blind_reward"] <= 1.0
+    assert capsys.readouterr().out.strip().splitlines()[-1].startswith("steps=25 observed_reward=")
+    span = commands[-1].time - commands[0].time
+    assert span > 0.5 * 29 / 25.0  # paced (loosely: this is not a rate test)
+
+
+@needs_qi
+def test_demonstrate_sigint_ends_in_rest(fake):
+    env = dict(os.environ, PYTHONPATH=str(ROOT), MPLBACKEND="Agg")
+    cmd = [sys.executable, "-m", "agents.demonstrate", "--robot", fake.url, "--agent", "forecast_retarget",
+           "--predictor", "constant_velocity", "--duration", "60", "--countdown", "0", "--settle", "0"]
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 40
+        while len(fake.commands()) < 10:
+            assert proc.poll() is None, proc.stdout.read()
+            assert time.monotonic() < deadline, "the demonstration never started commanding"
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, out
+    methods = fake.methods()
+    assert methods[-1] == "ALMotion.rest", methods[-5:]
+    assert "interrupted" in out
+    assert not fake.awake
+
+
+@needs_qi
+def test_demonstrate_stops_on_a_dropped_connection(fake):
+    import threading
+
+    from agents import demonstrate
+
+    at_drop = []
+
+    def drop_after(n):
+        deadline = time.monotonic() + 30
+        while len(fake.commands()) < n and time.monotonic() < deadline:
+            time.sleep(0.01)
+        fake.drop()
+        at_drop.append(len(fake.commands()))
+
+    dropper = threading.Thread(target=drop_after, args=(8,), daemon=True)
+    dropper.start()
+    restore = _restore_sigterm()
+    try:
+        with pytest.raises(SystemExit, match="lost the connection"):
+            demonstrate.main(["--robot", fake.url, "--agent", "forecast_retarget", "--predictor", "constant_velocity",
+                              "--duration", "20", "--countdown", "0", "--settle", "0"])
+    finally:
+        restore()
+        dropper.join()
+    assert len(fake.commands()) == at_drop[0] >= 8
+
+
+@needs_qi
+def test_interrupted_wake_up_goes_back_to_rest(fake, monkeypatch):
+    from hri_envs.robots.naoqi import NaoqiPepper
+
+    def interrupted(self, *args, **kwargs):
+        raise KeyboardInterrupt  # Ctrl-C right after wakeUp, before the bridge is built
+
+    monkeypatch.setattr(NaoqiPepper, "_pause_awareness", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        NaoqiPepper(fake.url, clock=FakeClock())
+    assert fake.methods()[0] == "ALMotion.wakeUp" and fake.methods()[-1] == "ALMotion.rest"
+    assert "ALMotion.setAngles" not in fake.methods()
+
+
+@needs_qi
+def test_demonstrate_refuses_random_agent_on_a_robot(fake):
+    from agents import demonstrate
+
+    with pytest.raises(SystemExit, match="random"):
+        demonstrate.main(["--robot", fake.url, "--agent", "random", "--countdown", "0"])
+    assert fake.calls == []
+
+
+def test_demonstration_loop_is_blind_mimic_step_for_step():
+    """On the sim, the demonstration loop issues exactly PepperBlindMimic-v0's commands and rewards."""
+    import gymnasium as gym
+
+    import hri_envs  # noqa: F401
+    from agents.demonstrate import ClipPerson, Demonstration, SimRobot, build_env
+    from agents.scripted import ForecastRetargetAgent
+    from hri_envs.envs.base import action_to_angles
+    from hri_envs.motion import synthetic_clip
+
+    steps, blind = 40, 0.8
+    env = build_env("constant_velocity", blind)
+    clip = synthetic_clip("pointing", 2, duration=(env.warmup + steps + env.forecast_len + 1) / 25)
+
+    class Fixed:
+        def sample(self, rng, n):
+            return clip
+
+    genv = gym.make("hri_envs/PepperBlindMimic-v0", predictor="constant_velocity", motion=Fixed(), observed_s=blind,
+                    episode_steps=steps)
+    agent = ForecastRetargetAgent(genv)
+    obs, _ = genv.reset(seed=0)
+    actions, rewards = [], []
+    for _ in range(steps):
+        a, _ = agent.predict(obs)
+        actions.append(a)
+        obs, r, _, _, _ = genv.step(a)
+        rewards.append(r)
+    genv.close()
+    robot = SimRobot(ghost=False)
+    try:
+        demo = Demonstration(env, ForecastRetargetAgent(env), robot, ClipPerson(clip), blind, steps, settle_s=0)
+        result = demo.run()
+    finally:
+        robot.close()
+    np.testing.assert_allclose(np.array(demo.log["commanded"]), action_to_angles(np.array(actions)), atol=1e-9)
+    np.testing.assert_allclose(demo.log["reward"], rewards, atol=1e-9)
+    assert result["observed_steps"] == 20
+
+
+def test_demonstrate_sim_with_an_sb3_model(tmp_path, capsys):
+    """--model: an (untrained) PPO saved like agents.train saves it, on the sim, with a GIF."""
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+
+    import hri_envs  # noqa: F401
+    from agents import demonstrate
+
+    env = gym.make("hri_envs/PepperBlindMimic-v0", predictor="zero_velocity", history_len=5, forecast_len=4)
+    model = PPO("MultiInputPolicy", env, n_steps=16, batch_size=16, seed=0, device="cpu")
+    model.save(tmp_path / "model.zip")
+    env.close()
+    (tmp_path / "config.json").write_text('{"algo": "ppo", "env_kwargs": {"predictor": "zero_velocity", '
+                                          '"history_len": 5, "forecast_len": 4}}')
+    gif = tmp_path / "demo.gif"
+    restore = _restore_sigterm()
+    try:
+        result = demonstrate.main(["--robot", "sim", "--model", str(tmp_path), "--duration", "0.4",
+                                   "--blind-after", "0.2", "--gif", str(gif)])
+        with pytest.raises(SystemExit, match="does not match"):
+            _mismatch(tmp_path)
+    finally:
+        restore()
+    assert result["steps"] == 10 and gif.is_file() and gif.stat().st_size > 0
+    assert "steps=10" in capsys.readouterr().out
+
+
+def _mismatch(tmp_path):
+    """A config that disagrees with the saved model's observation space is refused."""
+    from agents import demonstrate
+
+    (tmp_path / "config.json").write_text('{"algo": "ppo", "env_kwargs": {"history_len": 7, "forecast_len": 4}}')
+    demonstrate.main(["--robot", "sim", "--model", str(tmp_path), "--predictor", "zero_velocity", "--duration", "0.4"])
