@@ -1,0 +1,125 @@
+"""Speed of the motion-GAN predictor: a training iteration, naive and streaming forecasts.
+
+::
+
+    python benchmarks/predictor_speed.py [--device cpu|cuda] [--threads N] [--repeats R]
+
+For the paper configuration (GRU 1024) and the shipped one (``small``, GRU 256), in one
+process, on random weights and synthetic frames (speed does not depend on the values):
+
+* ``train_iter_ms``: one training iteration, batch 16, 50 observed / 25 predicted frames,
+  discriminator step + generator step (the training code's :class:`predictors.train.Trainer`);
+* ``naive_forecast_ms``: ``predict`` on a 50-frame history (the fused ``nn.GRU`` encoder over
+  frames 0..48, then the 25-step decoder), batch 1 and batch 16;
+* ``streaming_forecast_ms``: ``observe`` of one new frame (one encoder step on the carried
+  state) + ``forecast(25)``, batch 1 and batch 16.
+
+Timings are medians over ``--repeats`` calls after warm-up, through the forecaster's public
+methods (normalisation included). The last line is the paper configuration at batch 1::
+
+    train_iter_ms=<a> naive_forecast_ms=<b> streaming_forecast_ms=<c> streaming_speedup=<b/c>
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from hri_envs.motion import normalization_stats  # noqa: E402
+from predictors.motion_gan.forecaster import GeneratorForecaster  # noqa: E402
+from predictors.motion_gan.model import build_generator, get_config  # noqa: E402
+from predictors.train import Trainer  # noqa: E402
+from predictors.windows import make_batch  # noqa: E402
+
+
+def _frames(n: int, length: int, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    t = np.arange(length)[None, :, None] / 25.0
+    w = 0.3 * np.sin(2 * np.pi * rng.uniform(0.3, 1.5, (n, 1, 99)) * t + rng.uniform(0, 6.3, (n, 1, 99)))
+    w[..., :3] = 0.0
+    return w.astype(np.float32)
+
+
+def _sync(device: torch.device) -> None:
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def _median_ms(fn, repeats: int, device: torch.device, warmup: int = 3) -> float:
+    for _ in range(warmup):
+        fn()
+    _sync(device)
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        _sync(device)
+        times.append(1000 * (time.perf_counter() - t0))
+    return statistics.median(times)
+
+
+def bench(config: str, device: torch.device, repeats: int, train_repeats: int) -> dict[str, float]:
+    stats = normalization_stats([_frames(8, 75, 1).reshape(-1, 99)])
+    dim = len(stats.used)
+    cfg = get_config(config, "motion_gan")
+    trainer = Trainer("motion_gan", cfg, dim, device, seed=0)
+    batch = make_batch(_frames(16, 75, 2), stats, ["walking"] * 16)
+    out = {"train_iter_ms": _median_ms(lambda: trainer.step(batch), train_repeats, device, warmup=2)}
+    torch.manual_seed(0)
+    fc = GeneratorForecaster(build_generator(cfg, dim), stats, device=device)
+    for b in (1, 16):
+        hist = _frames(b, 50, 3)
+        acts = ["walking"] * b
+        out[f"naive_b{b}"] = _median_ms(lambda: fc.predict(hist, 25, acts), repeats, device)
+        stream = _frames(b, 50 + 3 + repeats + 10, 4)
+        fc.reset(b, actions=acts)
+        fc.observe(stream[:, :50])
+        pos = [50]
+
+        def step():
+            fc.observe(stream[:, pos[0]])
+            pos[0] += 1
+            return fc.forecast(25)
+
+        out[f"stream_b{b}"] = _median_ms(step, repeats, device)
+        # same numbers, same frames: streaming over the history since reset equals predict on it
+        np.testing.assert_allclose(fc.forecast(25), fc.predict(stream[:, :pos[0]], 25, acts), atol=1e-3)
+    return out
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--device", default="cpu", choices=("cpu", "cuda"))
+    p.add_argument("--threads", type=int, default=None, help="torch.set_num_threads (default: torch's)")
+    p.add_argument("--repeats", type=int, default=30)
+    p.add_argument("--train-repeats", type=int, default=10)
+    args = p.parse_args(argv)
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    device = torch.device(args.device)
+    print(f"device={device} torch={torch.__version__} threads={torch.get_num_threads()}", flush=True)
+    results = {}
+    for config in ("small", "paper"):
+        r = bench(config, device, args.repeats, args.train_repeats)
+        results[config] = r
+        cfg = get_config(config)
+        print(f"[{config}: GRU {cfg.hidden}, discriminator {cfg.disc_hidden}] train_iter_ms={r['train_iter_ms']:.2f} | "
+              f"batch 1: naive {r['naive_b1']:.3f} ms, streaming {r['stream_b1']:.3f} ms "
+              f"({r['naive_b1'] / r['stream_b1']:.2f}x) | batch 16: naive {r['naive_b16']:.3f} ms, "
+              f"streaming {r['stream_b16']:.3f} ms ({r['naive_b16'] / r['stream_b16']:.2f}x)", flush=True)
+    r = results["paper"]
+    print(f"train_iter_ms={r['train_iter_ms']:.2f} naive_forecast_ms={r['naive_b1']:.3f} "
+          f"streaming_forecast_ms={r['stream_b1']:.3f} streaming_speedup={r['naive_b1'] / r['stream_b1']:.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
