@@ -212,3 +212,24 @@ def test_cli_resume_reproduces_the_straight_run(h36m_dir, tmp_path):
     for k in a["discriminator"]:
         assert torch.equal(a["discriminator"][k], b["discriminator"][k]), k
     assert (tmp_path / "b" / "best.pt").is_file() and (tmp_path / "b" / "val.jsonl").is_file()
+
+
+def test_torchrun_two_processes_on_cpu(h36m_dir, tmp_path):
+    """DistributedDataParallel with gloo: 2 CPU processes train a few iterations and write
+    one checkpoint (rank 0), with the iteration count of the run."""
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2",
+           "-m", "predictors.train", "--model", "motion_gan", "--data-dir", str(h36m_dir), "--out",
+           str(tmp_path / "ddp"), "--iterations", "3", "--val-every", "0", "--ckpt-every", "3",
+           "--no-final-eval", "--device", "cpu", "--threads", "1"]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env,
+                         cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    assert out.returncode == 0, out.stderr[-3000:]
+    ckpt = load_checkpoint(tmp_path / "ddp" / "checkpoint.pt")
+    assert ckpt["iteration"] == 3
+    args = (tmp_path / "ddp" / "args.json").read_text()
+    assert '"world_size": 2' in args
