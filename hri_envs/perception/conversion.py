@@ -57,7 +57,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..motion import skeleton as sk
-from ..motion.rotations import expmap_to_rotmat, rotation_between, rotmat_to_expmap
+from ..motion.rotations import axis_angle_rotmat, expmap_to_rotmat, rotation_between, rotmat_to_expmap
 from .keypoints import (BODY25_TO_H36M, L_SHOULDER, MID_HIP, NECK, NUM_KEYPOINTS, R_SHOULDER, Keypoints3D)
 
 _P = sk.DATA_TO_SUITE
@@ -108,6 +108,7 @@ def root_rotation_data(Q0: np.ndarray) -> np.ndarray:
     return _P.T @ Q0.T @ _P
 
 
+_Y_AXIS, _Z_AXIS = np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])
 _NEUTRAL_LOCAL = local_from_expmap(NEUTRAL_FRAME[3:].reshape(32, 3))
 _NEUTRAL_LOCAL[0] = np.eye(3)
 
@@ -166,16 +167,6 @@ def thorax_from_neck(neck, l_shoulder=None, r_shoulder=None, pelvis=None) -> np.
     return neck.copy() if u is None else neck + lift * u
 
 
-def _rot_y(theta: float) -> np.ndarray:
-    c, s = np.cos(theta), np.sin(theta)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
-def _rot_z(theta: float) -> np.ndarray:
-    c, s = np.cos(theta), np.sin(theta)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 def _swing(Q_parent: np.ndarray, L_ref: np.ndarray, rest: np.ndarray, u: np.ndarray) -> np.ndarray:
     """Global rotation of a bone: its reference local ``L_ref`` under ``Q_parent``, swung by
     the minimal rotation that puts its rest direction onto ``u`` (the twist of ``L_ref`` kept)."""
@@ -207,7 +198,7 @@ def _hinge(Q_parent: np.ndarray, rest: np.ndarray, u: np.ndarray, f: np.ndarray,
     z = sign * u
     Q_upper = np.column_stack([_cross(h, z), h, z])
     theta = float(np.arctan2(np.dot(c, h), np.dot(u, f)))
-    return Q_parent.T @ Q_upper, _rot_y(theta)
+    return Q_parent.T @ Q_upper, axis_angle_rotmat(_Y_AXIS, theta)
 
 
 def solve_rotations(X: np.ndarray, observed: np.ndarray, fallback: np.ndarray):
@@ -243,7 +234,7 @@ def solve_rotations(X: np.ndarray, observed: np.ndarray, fallback: np.ndarray):
     if across is not None:
         s = (Q11 @ bend).T @ across
         if np.hypot(s[0], s[1]) > 1e-6:
-            L[SPINE1] = bend @ _rot_z(np.arctan2(-s[0], s[1]))
+            L[SPINE1] = bend @ axis_angle_rotmat(_Z_AXIS, np.arctan2(-s[0], s[1]))
             solved[SPINE1] = True
     Q12 = Q11 @ L[SPINE1]
     Q = {SPINE1: Q12, sk.PELVIS: Q0}
