@@ -126,3 +126,16 @@ def write_json(path: str | os.PathLike, data: Any) -> None:
         json.dump(jsonable(data), fh, indent=2, sort_keys=False)
         fh.write("\n")
     os.replace(tmp, path)
+
+
+def run_cli(main: Callable[[], Any], prog: str) -> None:
+    """Run a command's ``main`` and turn a user error (a bad env kwarg, an unknown predictor
+    name, a missing file) into one line on stderr and exit code 2 instead of a traceback."""
+    import sys
+
+    try:
+        main()
+    except (ValueError, KeyError, FileNotFoundError) as exc:
+        message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+        print(f"{prog}: error: {message}", file=sys.stderr)
+        raise SystemExit(2) from None

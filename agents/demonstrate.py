@@ -680,4 +680,6 @@ def main(argv: list[str] | None = None) -> dict:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    from agents.common import run_cli
+
+    run_cli(lambda: main(sys.argv[1:]), "agents.demonstrate")

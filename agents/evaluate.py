@@ -141,4 +141,6 @@ def main(argv: list[str] | None = None) -> dict:
 
 
 if __name__ == "__main__":
-    main()
+    from agents.common import run_cli
+
+    run_cli(main, "agents.evaluate")

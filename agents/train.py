@@ -205,4 +205,6 @@ def main(argv: list[str] | None = None) -> Path:
 
 
 if __name__ == "__main__":
-    main()
+    from agents.common import run_cli
+
+    run_cli(main, "agents.train")
