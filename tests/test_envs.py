@@ -201,3 +201,21 @@ def test_blind_mimic_feeds_forecasts_after_the_prefix():
     truth = unwrapped._repr[unwrapped._t - 10: unwrapped._t + 1]
     assert not np.allclose(np.array(histories[-11:]), truth, atol=1e-3)
     env.close()
+
+
+def test_action_labels_reach_a_streaming_forecaster(h36m_dir):
+    from hri_envs.forecasting import Forecaster
+
+    class Spy(Forecaster):
+        def predict(self, history, horizon, actions=None):
+            self.seen = actions
+            return np.repeat(history[:, -1:], horizon, axis=1)
+
+    for labels in (True, False):
+        spy = Spy()
+        env = gym.make("hri_envs/PepperMimic-v0", motion="h36m", data_dir=str(h36m_dir), subjects=[11],
+                       predictor=spy, action_labels=labels, episode_steps=3)
+        env.reset(seed=0)
+        env.step(np.zeros(12))
+        assert spy.seen == ([env.unwrapped._clip.action] if labels else None)
+        env.close()

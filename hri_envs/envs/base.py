@@ -43,6 +43,7 @@ target and the reward still come from the true frames.
 
 from __future__ import annotations
 
+import inspect
 from collections import deque
 from typing import Any
 
@@ -188,7 +189,7 @@ class PepperHRIEnv(gym.Env):
         self._history = deque((seen_repr[i] for i in range(self._t - self.history_len + 1, self._t + 1)),
                               maxlen=self.history_len)
         if self.forecaster is not None and hasattr(self.forecaster, "reset") and hasattr(self.forecaster, "observe"):
-            self.forecaster.reset(1)
+            self._reset_forecaster()
             for frame in self._belief:
                 self.forecaster.observe(np.asarray(frame, np.float32)[None])
         self._forecast_frames = self._run_forecaster()
@@ -270,6 +271,14 @@ class PepperHRIEnv(gym.Env):
         # The detector's noise is drawn from the env's RNG, so reset(seed=...) fixes it too.
         self._perception.reset(seed=int(self.np_random.integers(2**31 - 1)))
         return np.stack([self._perception(self._actor_joints[i]).frame for i in range(self._t + 1)]).astype(np.float32)
+
+    def _reset_forecaster(self) -> None:
+        """Start the forecaster's stream; with ``action_labels``, pass the clip's label to a
+        streaming forecaster whose ``reset`` takes ``actions`` (the label of every stream)."""
+        if self._label is not None and "actions" in inspect.signature(self.forecaster.reset).parameters:
+            self.forecaster.reset(1, actions=self._label)
+        else:
+            self.forecaster.reset(1)
 
     def _run_forecaster(self) -> np.ndarray | None:
         if self.forecaster is None:

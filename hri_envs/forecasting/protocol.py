@@ -14,7 +14,8 @@ or indices into ACTIONS; None entries (or "unknown") mean "no label".
 
 Optional (streaming form, what an env calls once per step)::
 
-    reset(batch_size)            # start B new streams
+    reset(batch_size)            # start B new streams; an env with action labels calls
+                                 # reset(batch_size, actions=[...]) when reset takes `actions`
     observe(frames)              # frames (B, 99): append one frame to every stream
     forecast(horizon)            # -> (B, horizon, 99), from the frames observed so far
 
