@@ -32,7 +32,7 @@ __all__ = [
     "normalization_stats", "parse_actions", "parse_recording", "resolve_data_dir", "forward_kinematics",
     "in_place_joints", "integrate_root", "HORIZON_FRAMES", "HORIZONS_MS", "euler_error", "to_euler_columns",
     "euler_to_rotmat", "expmap_to_euler", "expmap_to_rotmat", "rotmat_to_euler", "rotmat_to_expmap", "skeleton",
-    "synthetic_clip", "SYNTHETIC_ACTIONS",
+    "synthetic_clip", "SYNTHETIC_ACTIONS", "SyntheticMotion",
 ]
 
 
