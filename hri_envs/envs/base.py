@@ -122,6 +122,9 @@ class PepperHRIEnv(gym.Env):
         self.horizon = int(round(horizon_ms * FPS / 1000.0))
         self.motion_source = make_motion_source(motion, data_dir=data_dir, subjects=subjects, actions=actions)
         self.forecaster = forecasting.make(predictor, **(predictor_kwargs or {})) if predictor is not None else None
+        # The streaming form (reset / observe / forecast) when the forecaster has it, else predict.
+        self._streaming = self.forecaster is not None and all(
+            callable(getattr(self.forecaster, m, None)) for m in ("reset", "observe", "forecast"))
         self.predictor_history_len = int(predictor_history_len)
         self.warmup = max(self.history_len, self.predictor_history_len if self.forecaster else 0)
         observed_s = self.default_observed_s if observed_s is None else observed_s
@@ -188,7 +191,7 @@ class PepperHRIEnv(gym.Env):
         self._belief = deque((seen[i] for i in range(self._t + 1)), maxlen=max(self.warmup, 1))
         self._history = deque((seen_repr[i] for i in range(self._t - self.history_len + 1, self._t + 1)),
                               maxlen=self.history_len)
-        if self.forecaster is not None and hasattr(self.forecaster, "reset") and hasattr(self.forecaster, "observe"):
+        if self._streaming:
             self._reset_forecaster()
             for frame in self._belief:
                 self.forecaster.observe(np.asarray(frame, np.float32)[None])
@@ -223,7 +226,7 @@ class PepperHRIEnv(gym.Env):
             new_frame = self._forecast_frames[0]
         self._belief.append(new_frame)
         self._history.append(self._repr[self._t] if mocap else self.encode(new_frame[None])[0])
-        if self.forecaster is not None and hasattr(self.forecaster, "observe"):
+        if self._streaming:
             self.forecaster.observe(np.asarray(new_frame, np.float32)[None])
         self._forecast_frames = self._run_forecaster()
         self._scene.set_person(self._actor_joints[self._t])
@@ -285,7 +288,7 @@ class PepperHRIEnv(gym.Env):
             return None
         if hasattr(self.forecaster, "bind_episode"):
             self.forecaster.bind_episode(self._clip, self._t)
-        if hasattr(self.forecaster, "forecast") and hasattr(self.forecaster, "observe"):
+        if self._streaming:
             frames = self.forecaster.forecast(self.forecast_len)
         else:
             history = np.asarray(self._belief, dtype=np.float32)[-self.predictor_history_len:][None]
