@@ -125,10 +125,15 @@ def expmap_to_euler(r: np.ndarray) -> np.ndarray:
 
 
 def axis_angle_rotmat(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """Rotation by ``angle`` about unit ``axis`` (broadcast): a readable helper for generators."""
+    """Rotation by ``angle`` (...,) about ``axis`` (..., 3; normalised here), broadcast.
+
+    Exact Rodrigues on the unit axis (no eps32 dilution, unlike :func:`expmap_to_rotmat`,
+    which follows the literature): what robot kinematics and generators want.
+    """
     axis = np.asarray(axis, dtype=np.float64)
-    axis = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
-    return expmap_to_rotmat(axis * np.asarray(angle, dtype=np.float64)[..., None])
+    K = skew(axis / np.linalg.norm(axis, axis=-1, keepdims=True))
+    angle = np.asarray(angle, dtype=np.float64)[..., None, None]
+    return np.eye(3) + np.sin(angle) * K + (1.0 - np.cos(angle)) * (K @ K)
 
 
 def rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..motion.rotations import axis_angle_rotmat
 from .base import CONTROLLED_JOINTS
 
 URDF_PATH = Path(__file__).resolve().parents[1] / "assets" / "pepper.urdf"
@@ -82,12 +83,7 @@ def rpy_matrix(rpy) -> np.ndarray:
 
 def axis_angle_matrix(axis: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Rotation about a fixed unit ``axis`` by angles ``q`` (...,) -> (..., 3, 3)."""
-    q = np.asarray(q, dtype=np.float64)
-    k = np.asarray(axis, dtype=np.float64)
-    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    s = np.sin(q)[..., None, None]
-    c = np.cos(q)[..., None, None]
-    return np.eye(3) + s * K + (1.0 - c) * (K @ K)
+    return axis_angle_rotmat(axis, q)
 
 
 class PepperModel:
