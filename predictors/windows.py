@@ -23,7 +23,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from hri_envs.forecasting import action_indices, action_names
-from hri_envs.motion import ACTIONS, H36MDataset, NormalizationStats, normalization_stats
+from hri_envs.motion import ACTIONS, H36MDataset, NormalizationStats
 
 FPS = 25
 SOURCE_LEN = 50
@@ -212,7 +212,7 @@ def unnormalize(normed: np.ndarray, stats: NormalizationStats) -> np.ndarray:
 def training_stats(dataset: H36MDataset) -> NormalizationStats:
     """The protocol's statistics over every 50 Hz frame of ``dataset``'s recordings (build the
     dataset with the training subjects, without the validation subject when it validates)."""
-    return normalization_stats(dataset.array(*key) for key in dataset.keys())
+    return dataset.normalization_stats()
 
 
 class TrainingWindows:
