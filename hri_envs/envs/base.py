@@ -211,7 +211,8 @@ class PepperHRIEnv(gym.Env):
             raise ValueError(f"action contains NaN or inf: {action}")
         self._scene.robot.command(action_to_angles(action))
         self._scene.step_physics()
-        angles, _ = self._scene.robot.joint_state()
+        state = self._scene.robot.joint_state()
+        angles = state[0]
         target = self._t + self.horizon
         reward, terms = tracking_reward(angles, self._targets[target], self._human_dirs[target])
         self._step += 1
@@ -234,7 +235,7 @@ class PepperHRIEnv(gym.Env):
         truncated = self._step >= self.episode_steps
         info = self._info()
         info.update({f"reward_{name}": value for name, value in terms.items()})
-        return self._observation(), float(reward), False, truncated, info
+        return self._observation(state), float(reward), False, truncated, info
 
     def render(self):
         if self.render_mode == "rgb_array":
@@ -299,11 +300,12 @@ class PepperHRIEnv(gym.Env):
                              f"expected (1, {self.forecast_len}, 99)")
         return frames[0]
 
-    def _observation(self) -> dict:
+    def _observation(self, robot_state=None) -> dict:
         obs = {"history": np.asarray(self._history, dtype=np.float32)}
         if self.forecaster is not None:
             obs["forecast"] = self.encode(self._forecast_frames)
-        angles, velocities = self._scene.robot.joint_state()
+        # The robot does not move between the reward and the observation: read it once a step.
+        angles, velocities = robot_state if robot_state is not None else self._scene.robot.joint_state()
         obs["robot"] = np.concatenate([angles_to_action(angles), np.clip(velocities / _VMAX, -1, 1)]).astype(np.float32)
         if self.observed_steps is not None:
             obs["observed"] = np.array([1.0 if self.is_observed() else 0.0], dtype=np.float32)
