@@ -20,10 +20,15 @@ CLI::
 
     python -m predictors.evaluate --data-dir DIR [--subject 5] --predictor NAME
         [--checkpoint PATH] [--actions walking,eating,smoking,discussion | all] [--json OUT.json]
+        [--windows N] [--stderr]
 
 ``--data-dir`` defaults to ``$HRI_H36M_DIR``; ``--actions`` defaults to the four actions of the
 literature's tables (walking, eating, smoking, discussion); ``--checkpoint`` is passed to
-``make`` as ``checkpoint=PATH``. Errors (bad data directory, unknown predictor or action) are one
+``make`` as ``checkpoint=PATH``. ``--windows N`` evaluates N windows per action instead of the
+protocol's 8 (the same seeded draw continued: the first 8 are the protocol's), ``--stderr`` adds
+the standard error over the windows to every cell; with 8 windows one action's mean moves by
+a few hundredths between checkpoints, so compare predictors on a few hundred windows, paired
+(:func:`paired_difference`). Errors (bad data directory, unknown predictor or action) are one
 line on stderr with exit code 2.
 """
 
@@ -45,7 +50,7 @@ from hri_envs.motion import (
     euler_error, parse_actions, resolve_data_dir,
 )
 
-from .windows import FPS, SOURCE_LEN, TARGET_LEN, TEST_SEED, test_windows
+from .windows import FPS, NUM_TEST_WINDOWS, SOURCE_LEN, TARGET_LEN, TEST_SEED, test_windows
 
 #: The four actions of the literature's tables; the CLI's default.
 DEFAULT_ACTIONS = ("walking", "eating", "smoking", "discussion")
@@ -62,9 +67,12 @@ class EvaluationResult:
             evaluated actions, in the requested order.
         missing: requested actions not evaluated because a sub-action is absent.
         per_frame: ``{action: (25,) array}``: the mean error at every predicted frame.
-        starts: ``{action: [8 starts]}``: the seeded draw used.
+        starts: ``{action: [N starts]}``: the seeded draw used.
         seconds: wall-clock time of the evaluation.
         actions: the requested actions, in order (evaluated and missing).
+        window_errors: ``{action: (N, 25) array}``: the error of every window at every frame
+            (what :meth:`standard_error` and :func:`paired_difference` use).
+        num_windows: windows per action (the protocol's 8 unless asked otherwise).
     """
 
     predictor: str
@@ -75,6 +83,8 @@ class EvaluationResult:
     starts: dict[str, list[int]] = field(default_factory=dict, repr=False)
     seconds: float = 0.0
     actions: tuple[str, ...] = ()
+    window_errors: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+    num_windows: int = NUM_TEST_WINDOWS
 
     def __iter__(self):
         """``results, missing = evaluate(...)``."""
@@ -88,6 +98,16 @@ class EvaluationResult:
             return None
         return {ms: float(np.mean([r[ms] for r in self.results.values()])) for ms in HORIZONS_MS}
 
+    def standard_error(self) -> dict[str, dict[int, float]]:
+        """``{action: {ms: se}}``, the standard error of each action's mean over its windows, plus
+        ``"average"``: that of the average row (actions independent: sqrt(sum se^2) / n)."""
+        out = {a: {ms: float(_sem(e[:, f])) for ms, f in zip(HORIZONS_MS, HORIZON_FRAMES)}
+               for a, e in self.window_errors.items()}
+        if out:
+            _, se = action_average(self.window_errors)
+            out["average"] = {ms: float(se[f]) for ms, f in zip(HORIZONS_MS, HORIZON_FRAMES)}
+        return out
+
     def to_json_dict(self) -> dict:
         """``{"predictor", "subject", "results": {action: {"80": e, ...}}, "missing"}``."""
         return {
@@ -95,23 +115,82 @@ class EvaluationResult:
             "subject": self.subject,
             "results": {a: {str(ms): float(e) for ms, e in r.items()} for a, r in self.results.items()},
             "missing": list(self.missing),
+            "num_windows": int(self.num_windows),
         }
 
-    def to_markdown(self, decimals: int = 3) -> str:
-        """The table: one row per requested action (missing ones say so), then the average."""
+    def to_markdown(self, decimals: int = 3, stderr: bool = False) -> str:
+        """The table: one row per requested action (missing ones say so), then the average.
+        ``stderr``: every cell as ``mean ± standard error`` over the windows."""
         order = list(self.actions) or [a for a in ACTIONS if a in self.results or a in self.missing]
+        se = self.standard_error() if stderr else {}
+
+        def cell(row: dict[int, float], key: str, ms: int) -> str:
+            text = f"{row[ms]:.{decimals}f}"
+            return f"{text} ± {se[key][ms]:.{decimals}f}" if key in se else text
+
         lines = ["| action | " + " | ".join(str(ms) for ms in HORIZONS_MS) + " |",
                  "|---|" + "---|" * len(HORIZONS_MS)]
         for a in order:
             if a in self.results:
-                cells = [f"{self.results[a][ms]:.{decimals}f}" for ms in HORIZONS_MS]
+                cells = [cell(self.results[a], a, ms) for ms in HORIZONS_MS]
             else:
                 cells = ["missing"] * len(HORIZONS_MS)
             lines.append(f"| {a} | " + " | ".join(cells) + " |")
         avg = self.average
         if avg is not None:
-            lines.append(f"| average ({len(self.results)}) | " + " | ".join(f"{avg[ms]:.{decimals}f}" for ms in HORIZONS_MS) + " |")
+            lines.append(f"| average ({len(self.results)}) | " + " | ".join(cell(avg, "average", ms) for ms in HORIZONS_MS) + " |")
         return "\n".join(lines)
+
+
+def _sem(x: np.ndarray) -> np.ndarray:
+    """Standard error of the mean over axis 0 (NaN with a single window)."""
+    x = np.asarray(x, dtype=np.float64)
+    if len(x) < 2:
+        return np.full(x.shape[1:], np.nan)
+    return x.std(axis=0, ddof=1) / np.sqrt(len(x))
+
+
+def action_average(per_window: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """``{action: (N, ...) per-window values}`` -> (mean over actions of the window means, its
+    standard error), treating actions as independent: ``sqrt(sum se_a^2) / n_actions``."""
+    if not per_window:
+        raise ValueError("action_average needs at least one action")
+    means = np.stack([np.asarray(v, dtype=np.float64).mean(axis=0) for v in per_window.values()])
+    ses = np.stack([_sem(v) for v in per_window.values()])
+    return means.mean(axis=0), np.sqrt(np.square(ses).sum(axis=0)) / len(per_window)
+
+
+def paired_difference(a: EvaluationResult, b: EvaluationResult,
+                      horizons_ms: Sequence[int] = (80, 160, 320, 400)) -> dict[str, Any]:
+    """``b - a`` on the same windows: per horizon and for the mean over ``horizons_ms``.
+
+    Both results must come from the same subject, actions and window draw (the same seed and
+    ``num_windows``). The difference of the action-averaged error is a mean over actions of
+    per-window differences, so its standard error comes from the paired per-window
+    differences (actions independent). Returns ``{"per_horizon": {ms: (diff, se)},
+    "mean": (diff, se), "per_frame": ((25,) diff, (25,) se), "num_windows": N, "actions": [...]}``;
+    negative = ``b`` is better.
+    """
+    if a.subject != b.subject or sorted(a.window_errors) != sorted(b.window_errors):
+        raise ValueError(f"paired_difference needs the same subject and actions: {a.predictor!r} has "
+                         f"S{a.subject} {sorted(a.window_errors)}, {b.predictor!r} S{b.subject} {sorted(b.window_errors)}")
+    for act in a.window_errors:
+        if a.starts.get(act) != b.starts.get(act):
+            raise ValueError(f"paired_difference needs the same windows: {act!r} was drawn differently "
+                             f"({a.predictor!r}: {len(a.starts.get(act, []))} windows, "
+                             f"{b.predictor!r}: {len(b.starts.get(act, []))})")
+    frames = dict(zip(HORIZONS_MS, HORIZON_FRAMES))
+    for ms in horizons_ms:
+        if ms not in frames:
+            raise ValueError(f"unknown horizon {ms} ms; known: {list(HORIZONS_MS)}")
+    acts = list(a.window_errors)
+    d = {act: b.window_errors[act].astype(np.float64) - a.window_errors[act] for act in acts}
+    diff, se = action_average(d)
+    per_h = {ms: (float(diff[frames[ms]]), float(se[frames[ms]])) for ms in horizons_ms}
+    cols = [frames[ms] for ms in horizons_ms]
+    m, m_se = action_average({act: v[:, cols].mean(axis=1) for act, v in d.items()})
+    return {"per_horizon": per_h, "mean": (float(m), float(m_se)), "num_windows": a.num_windows, "actions": acts,
+            "per_frame": (diff, se)}
 
 
 def _predictor_name(predictor: Any) -> str:
@@ -152,7 +231,8 @@ def predict_windows(predictor: Any, windows: np.ndarray, action: str, subject: i
 
 def evaluate(predictor: Any, data_dir: str | Path | None = None, subject: int = 5,
              actions: Sequence[str] | str = "all", stats: NormalizationStats | None = None, *,
-             seed: int = TEST_SEED, name: str | None = None) -> EvaluationResult:
+             seed: int = TEST_SEED, name: str | None = None,
+             num_windows: int = NUM_TEST_WINDOWS) -> EvaluationResult:
     """Run the benchmark on one subject.
 
     Args:
@@ -171,15 +251,19 @@ def evaluate(predictor: Any, data_dir: str | Path | None = None, subject: int = 
             decimals.
         seed: the test-draw seed (the protocol's 1234567890).
         name: the name reported for the predictor.
+        num_windows: windows per action: the protocol's 8, or more to compare predictors with
+            less variance (the same seeded draw continued; the first 8 are the protocol's).
 
     Returns:
         :class:`EvaluationResult` (``results`` {action: {ms: error}}, ``missing`` [actions]).
 
     Raises:
         DataNotFoundError: no data directory, or no recording of the subject at all.
-        ValueError: an unknown action, or a prediction of the wrong shape.
+        ValueError: an unknown action, a prediction of the wrong shape, or num_windows < 1.
     """
     t0 = time.perf_counter()
+    if int(num_windows) < 1:
+        raise ValueError(f"num_windows must be >= 1, got {num_windows}")
     wanted = tuple(dict.fromkeys(parse_actions(actions)))  # in order, without repeats
     dataset = _subject_dataset(data_dir, subject)
     if isinstance(predictor, str):
@@ -189,22 +273,24 @@ def evaluate(predictor: Any, data_dir: str | Path | None = None, subject: int = 
     results: dict[str, dict[int, float]] = {}
     per_frame: dict[str, np.ndarray] = {}
     starts_by_action: dict[str, list[int]] = {}
+    window_errors: dict[str, np.ndarray] = {}
     missing: list[str] = []
     for action in wanted:
         if not (dataset.has(subject, action, 1) and dataset.has(subject, action, 2)):
             missing.append(action)
             continue
-        windows, starts = test_windows(dataset, subject, action, seed=seed)
+        windows, starts = test_windows(dataset, subject, action, seed=seed, num_windows=num_windows)
         target = windows[:, SOURCE_LEN:]
         if stats is not None:
             target = stats.unnormalize(stats.normalize(target.astype(np.float64)))
         prediction = predict_windows(predictor, windows, action, subject, label)
-        errors = euler_error(prediction.astype(np.float32), target).mean(axis=0)
+        window_errors[action] = euler_error(prediction.astype(np.float32), target)
+        errors = window_errors[action].mean(axis=0)
         per_frame[action] = errors
         results[action] = {ms: float(errors[f]) for ms, f in zip(HORIZONS_MS, HORIZON_FRAMES)}
         starts_by_action[action] = starts
     return EvaluationResult(label, int(subject), results, missing, per_frame, starts_by_action,
-                            time.perf_counter() - t0, tuple(wanted))
+                            time.perf_counter() - t0, tuple(wanted), window_errors, int(num_windows))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -238,6 +324,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--checkpoint", default=None, help="passed to the predictor's factory as checkpoint=PATH")
     p.add_argument("--actions", default=",".join(DEFAULT_ACTIONS),
                    help="comma-separated action names or 'all' (default: walking,eating,smoking,discussion)")
+    p.add_argument("--windows", type=int, default=NUM_TEST_WINDOWS, metavar="N",
+                   help="windows per action (default 8, the protocol; more: the same seeded draw continued, "
+                        "for comparisons with less variance)")
+    p.add_argument("--stderr", action="store_true", help="print every cell as mean ± standard error over the windows")
     p.add_argument("--json", dest="json_out", default=None, metavar="OUT.json", help="also write the results as JSON")
     return p
 
@@ -249,17 +339,21 @@ def main(argv: Sequence[str] | None = None) -> int:
             actions = parse_actions(args.actions)
             if not actions:
                 raise ValueError("--actions is empty")
+            if args.windows < 1:
+                raise ValueError(f"--windows must be >= 1, got {args.windows}")
             resolve_data_dir(args.data_dir)
         except (ValueError, DataNotFoundError) as exc:
             raise _CliError(_one_line(exc)) from exc
         predictor = build_predictor(args.predictor, args.checkpoint)
         try:
-            res = evaluate(predictor, args.data_dir, subject=args.subject, actions=actions, name=args.predictor)
+            res = evaluate(predictor, args.data_dir, subject=args.subject, actions=actions, name=args.predictor,
+                           num_windows=args.windows)
         except (DataNotFoundError, ValueError) as exc:
             raise _CliError(_one_line(exc)) from exc
         print(f"Euler-angle error, Human3.6M subject {res.subject}, predictor {res.predictor} "
-              f"(mean over 8 seeded windows per action; {res.seconds:.2f} s)\n")
-        print(res.to_markdown())
+              f"(mean over {res.num_windows} seeded windows per action"
+              f"{'' if res.num_windows == NUM_TEST_WINDOWS else '; the protocol uses 8'}; {res.seconds:.2f} s)\n")
+        print(res.to_markdown(stderr=args.stderr))
         if res.missing:
             print(f"\nmissing (a sub-action is absent for S{res.subject}, not evaluated): {', '.join(res.missing)}")
         if args.json_out:

@@ -148,9 +148,12 @@ def plot_window(predictions: dict[str, np.ndarray], window: np.ndarray, out: str
 
 
 def plot_errors(per_frame: dict[str, dict[str, np.ndarray]], out: str | Path, *, title: str = "",
-                dpi: int = 130) -> Path:
-    """Error versus horizon: ``per_frame[action][predictor]`` is the (25,) mean error; one panel
-    per action, one line per predictor, markers at the reported horizons."""
+                dpi: int = 130, bands: dict[str, dict[str, np.ndarray]] | None = None,
+                ylabel: str = "Euler error (mean of 8)") -> Path:
+    """Error versus horizon: ``per_frame[panel][predictor]`` is the (25,) mean error; one panel
+    per key (an action), one line per predictor, markers at the reported horizons.
+    ``bands[panel][predictor]`` (25,) shades mean ± band (e.g. the standard error). A panel
+    whose values go below zero (differences) gets a zero line instead of a zero floor."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -166,15 +169,22 @@ def plot_errors(per_frame: dict[str, dict[str, np.ndarray]], out: str | Path, *,
         ax = axes[i // ncols][i % ncols]
         for k, (name, err) in enumerate(per_frame[action].items()):
             color = PREDICTOR_COLORS[k % len(PREDICTOR_COLORS)]
+            err = np.asarray(err)
             ax.plot(ms, err, color=color, lw=1.4, label=name)
-            ax.plot(ms[marks], np.asarray(err)[marks], "o", color=color, ms=3.5)
+            ax.plot(ms[marks], err[marks], "o", color=color, ms=3.5)
+            band = (bands or {}).get(action, {}).get(name)
+            if band is not None:
+                ax.fill_between(ms, err - band, err + band, color=color, alpha=0.2, lw=0)
         ax.set_title(action, fontsize=9)
         ax.set_xticks(HORIZONS_MS)
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
-        ax.set_ylim(bottom=0)
+        if min(float(np.min(e)) for e in per_frame[action].values()) < 0:
+            ax.axhline(0.0, color="black", lw=0.8)
+        else:
+            ax.set_ylim(bottom=0)
         if i % ncols == 0:
-            ax.set_ylabel("Euler error (mean of 8)", fontsize=8)
+            ax.set_ylabel(ylabel, fontsize=8)
         if i // ncols == nrows - 1:
             ax.set_xlabel("horizon (ms)", fontsize=8)
     for j in range(len(actions), nrows * ncols):

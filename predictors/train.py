@@ -166,7 +166,11 @@ class Trainer:
     def load_state_dict(self, data: dict[str, Any], path: str = "<checkpoint>") -> None:
         if data.get("model") != self.model:
             raise CheckpointError(f"checkpoint {path!r} was written by a {data.get('model')!r} run, not {self.model!r}")
-        check_config(path, dict(data.get("config", {})), self.cfg.to_dict())
+        try:
+            saved = ModelConfig.from_dict(dict(data.get("config", {}))).to_dict()
+        except (TypeError, ValueError) as exc:
+            raise CheckpointError(f"checkpoint {path!r}: unreadable config ({exc})") from exc
+        check_config(path, saved, self.cfg.to_dict())
         try:
             self.generator.load_state_dict(data["generator"])
             if self.discriminator is not None:
@@ -202,7 +206,7 @@ def _np_state_from_saved(saved: dict) -> dict:
 
 
 def validate(generator, stats: NormalizationStats, data_dir, subject: int, actions="all", use_labels: bool = True,
-             device="cpu"):
+             device="cpu", num_windows: int = 8):
     """The shared evaluator on ``generator``; returns the :class:`EvaluationResult`."""
     from .evaluate import evaluate
     from .motion_gan.forecaster import GeneratorForecaster
@@ -210,7 +214,7 @@ def validate(generator, stats: NormalizationStats, data_dir, subject: int, actio
     was_training = generator.training
     fc = GeneratorForecaster(generator, stats, device=device, use_labels=use_labels, name="generator")
     try:
-        return evaluate(fc, data_dir, subject=subject, actions=actions)
+        return evaluate(fc, data_dir, subject=subject, actions=actions, num_windows=num_windows)
     finally:
         generator.train(was_training)
 
@@ -237,6 +241,9 @@ def _parser() -> argparse.ArgumentParser:
     # extras (defaults are the issue's)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--val-every", type=int, default=1000, help="validate every K iterations (0: only at the end)")
+    p.add_argument("--val-windows", type=int, default=8, metavar="N",
+                   help="validation windows per action (default 8, the protocol's; the score of 8 moves by "
+                        "about 0.01 between neighbouring checkpoints, a few hundred give a steadier choice of best.pt)")
     p.add_argument("--ckpt-every", type=int, default=500, help="write RUN_DIR/checkpoint.pt every K iterations")
     p.add_argument("--lambda", dest="lam", type=float, default=None,
                    help="lambda of equation 3 (the generator loss is L2 + L_GAN / lambda); default: the config's")
@@ -281,6 +288,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if device.type == "cuda":
             torch.cuda.set_device(device)
     main_rank = rank == 0
+    if args.val_windows < 1:
+        raise SystemExit(f"predictors.train: error: --val-windows must be >= 1, got {args.val_windows}")
     overrides: dict[str, Any] = {}
     if args.lam is not None:
         if args.lam <= 0:
@@ -332,8 +341,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise CheckpointError(f"--init {args.init!r} holds a {init.get('model')!r} run, not {args.model!r}")
         keys = ("hidden", "encoder_velocity") if init.get("model") != args.model else (
             "hidden", "disc_hidden", "encoder_velocity", "conditional")
-        arch = {k: init["config"].get(k) for k in keys}
-        check_config(args.init, arch, {k: getattr(cfg, k) for k in arch})
+        # through the dataclass, so that fields added since the file was written read as their defaults
+        saved = ModelConfig.from_dict(dict(init["config"])).to_dict()
+        check_config(args.init, saved, {k: getattr(cfg, k) for k in keys})
         trainer.generator.load_state_dict(init["generator"])
         if trainer.discriminator is not None and init.get("discriminator") is not None:
             trainer.discriminator.load_state_dict(init["discriminator"])
@@ -362,8 +372,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     def run_validation() -> None:
         nonlocal best
         it = trainer.iteration
-        res = validate(trainer.generator, stats, args.data_dir, args.val_subject, "all", True, device)
-        res_nl = validate(trainer.generator, stats, args.data_dir, args.val_subject, "all", False, device)
+        res = validate(trainer.generator, stats, args.data_dir, args.val_subject, "all", True, device, args.val_windows)
+        res_nl = validate(trainer.generator, stats, args.data_dir, args.val_subject, "all", False, device,
+                          args.val_windows)
         s, s_nl = score(res), score(res_nl)
         s4 = score(res, VAL_ACTIONS_MAIN)
         if writer is not None:
@@ -378,7 +389,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if improved:
             best = {"score": s, "iteration": it}
             save_checkpoint(best_path, payload())
-        rec = {"iteration": it, "score_80_400": s, "score4_80_400": s4, "score_nolabel_80_400": s_nl,
+        rec = {"iteration": it, "val_windows": args.val_windows, "score_80_400": s, "score4_80_400": s4,
+               "score_nolabel_80_400": s_nl,
                "average": res.average, "average_nolabel": res_nl.average, "train_seconds": train_seconds,
                "best": improved}
         with open(out / "val.jsonl", "a") as fh:

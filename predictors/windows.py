@@ -5,7 +5,8 @@ Everything follows ``motion_prediction_protocol.md`` sections 2-4: recordings do
 last ``TARGET_LEN = 25`` to predict. In the sequence-to-sequence form the encoder reads frames
 0..48, the decoder's first input is frame 49 and its 25 outputs are compared with 50..74.
 
-* :func:`test_window_starts` / :func:`test_windows`: the seeded test draw (8 windows).
+* :func:`test_window_starts` / :func:`test_windows`: the seeded test draw (8 windows; more
+  on request: the same RandomState stream continued, so the first 8 are always the protocol's).
 * :class:`TrainingWindows`: random training windows from a numpy ``Generator``.
 * :func:`make_batch` / :class:`Batch`: windows -> normalised used-column encoder / decoder /
   target arrays plus one-hot labels, what a training step (or a validation pass) consumes.
@@ -90,28 +91,36 @@ _TEST_WINDOW_CACHE: dict[tuple, tuple[np.ndarray, tuple[int, ...]]] = {}
 _TEST_WINDOW_CACHE_SIZE = 512
 
 
-def _cut_test_windows(dataset: H36MDataset, subject: int, action: str, seed: int) -> tuple[np.ndarray, list[int]]:
+def _cut_test_windows(dataset: H36MDataset, subject: int, action: str, seed: int,
+                      num_windows: int) -> tuple[np.ndarray, list[int]]:
     subs = _subaction_clips(dataset, subject, action)
-    starts = test_window_starts(len(subs[0]), len(subs[1]), seed)
+    starts = test_window_starts(len(subs[0]), len(subs[1]), seed, num_windows)
     windows = np.stack([subs[i % 2][s:s + WINDOW_LEN] for i, s in enumerate(starts)]).astype(np.float32)
     return windows, starts
 
 
 def test_windows(dataset: H36MDataset, subject: int, action: str, seed: int = TEST_SEED,
-                 cache: bool = True) -> tuple[np.ndarray, list[int]]:
-    """The 8 test windows of (subject, action): ``(windows (8, 75, 99) float32, starts)``.
+                 cache: bool = True, num_windows: int = NUM_TEST_WINDOWS) -> tuple[np.ndarray, list[int]]:
+    """The test windows of (subject, action): ``(windows (N, 75, 99) float32, starts)``.
+
+    ``num_windows`` N is the protocol's 8 by default; a larger N continues the same seeded draw
+    (alternating sub-actions), so its first 8 windows are the protocol's and the rest lower the
+    variance of comparisons between predictors.
 
     ``dataset`` is an :class:`H36MDataset` that indexes the subject and action. Raises
     :class:`MissingRecordingError` when a sub-action is absent. With ``cache`` the result is
     kept in memory per (file paths, sizes, mtimes, seed), so repeated validation passes cost
     nothing; the cached array is read-only (copy it before writing).
     """
+    num_windows = int(num_windows)
+    if num_windows < 1:
+        raise ValueError(f"num_windows must be >= 1, got {num_windows}")
     if not cache:
-        return _cut_test_windows(dataset, subject, action, int(seed))
-    key = (_stat_key(dataset, subject, action), int(seed))
+        return _cut_test_windows(dataset, subject, action, int(seed), num_windows)
+    key = (_stat_key(dataset, subject, action), int(seed), num_windows)
     hit = _TEST_WINDOW_CACHE.get(key)
     if hit is None:
-        windows, starts = _cut_test_windows(dataset, subject, action, int(seed))
+        windows, starts = _cut_test_windows(dataset, subject, action, int(seed), num_windows)
         windows.setflags(write=False)
         if len(_TEST_WINDOW_CACHE) >= _TEST_WINDOW_CACHE_SIZE:
             _TEST_WINDOW_CACHE.pop(next(iter(_TEST_WINDOW_CACHE)))

@@ -10,7 +10,7 @@ import pytest
 
 from hri_envs.forecasting import ConstantVelocity, ZeroVelocity
 from hri_envs.motion import HORIZON_FRAMES, HORIZONS_MS, DataNotFoundError, normalization_stats
-from predictors.evaluate import evaluate
+from predictors.evaluate import evaluate, paired_difference
 
 # The protocol page's golden table (section 8): subject 11, zero-velocity, to 0.005.
 GOLDEN_S11_ZERO_VELOCITY = {
@@ -42,6 +42,14 @@ def test_golden_s11_zero_velocity(h36m_dir):
     np.testing.assert_allclose([res.average[ms] for ms in HORIZONS_MS], GOLDEN_S11_AVERAGE, atol=0.005)
     results, missing = res  # unpacks as (results, missing)
     assert results is res.results and missing == ["sittingdown"]
+
+
+def test_more_windows_keep_the_golden_eight(h36m_dir):
+    res = evaluate("zero_velocity", h36m_dir, subject=11, actions="walking", num_windows=64)
+    first8 = res.window_errors["walking"][:8].mean(axis=0)
+    np.testing.assert_allclose([first8[f] for f in HORIZON_FRAMES], GOLDEN_S11_ZERO_VELOCITY["walking"], atol=0.005)
+    se = res.standard_error()["walking"]
+    assert all(0 < se[ms] < 0.1 for ms in HORIZONS_MS)
 
 
 def test_oracle_scores_zero_on_real_data(h36m_dir):
@@ -149,6 +157,57 @@ def test_library_errors(generated_dir, tmp_path):
         evaluate(Wrong(), generated_dir, subject=5, actions="walking")
 
 
+# --- more windows than the protocol's 8: standard errors and paired differences -------------
+# On the generated recordings every window of sub-action 1 has zero-velocity error e1(t) and
+# every window of sub-action 2 has e2(t) (constant rates), and the draw alternates 1, 2, 1, ...
+
+
+def per_subaction_zero_velocity_error():
+    t = np.arange(25)
+    return [2 * (t + 1) * np.hypot(*RATES[sub]) for sub in (1, 2)]
+
+
+def test_more_windows_continue_the_protocol_draw(generated_dir):
+    protocol = evaluate(ZeroVelocity(), generated_dir, subject=5, actions="walking")
+    wide = evaluate(ZeroVelocity(), generated_dir, subject=5, actions="walking", num_windows=32)
+    assert wide.num_windows == 32 and len(wide.starts["walking"]) == 32
+    assert wide.starts["walking"][:8] == protocol.starts["walking"]
+    assert wide.window_errors["walking"].shape == (32, 25)
+    np.testing.assert_allclose(wide.window_errors["walking"][:8], protocol.window_errors["walking"], atol=1e-7)
+    e1, e2 = per_subaction_zero_velocity_error()
+    np.testing.assert_allclose(wide.window_errors["walking"][0::2], np.tile(e1, (16, 1)), atol=1e-5)
+    np.testing.assert_allclose(wide.window_errors["walking"][1::2], np.tile(e2, (16, 1)), atol=1e-5)
+    # standard error of a mean of 16 e1 and 16 e2: std (ddof 1) = |e1 - e2| / 2 * sqrt(32 / 31)
+    se = wide.standard_error()
+    for ms, frame in zip(HORIZONS_MS, HORIZON_FRAMES):
+        expected = abs(e1[frame] - e2[frame]) / 2 * np.sqrt(32 / 31) / np.sqrt(32)
+        assert se["walking"][ms] == pytest.approx(expected, rel=1e-4)
+        assert se["average"][ms] == pytest.approx(expected, rel=1e-4)  # one action
+    assert "± " in wide.to_markdown(stderr=True) and "± " not in wide.to_markdown()
+    with pytest.raises(ValueError, match="num_windows"):
+        evaluate(ZeroVelocity(), generated_dir, subject=5, actions="walking", num_windows=0)
+
+
+def test_paired_difference(generated_dir):
+    zv = evaluate(ZeroVelocity(), generated_dir, subject=5, actions="walking", num_windows=32)
+    cv = evaluate(ConstantVelocity(), generated_dir, subject=5, actions="walking", num_windows=32)
+    d = paired_difference(zv, cv, (80, 400))  # cv is exact here: cv - zv = -zv's error
+    e1, e2 = per_subaction_zero_velocity_error()
+    for ms in (80, 400):
+        frame = HORIZON_FRAMES[HORIZONS_MS.index(ms)]
+        diff, se = d["per_horizon"][ms]
+        assert diff == pytest.approx(-(e1[frame] + e2[frame]) / 2, abs=1e-4)
+        assert se == pytest.approx(abs(e1[frame] - e2[frame]) / 2 * np.sqrt(32 / 31) / np.sqrt(32), rel=1e-3)
+    assert d["mean"][0] == pytest.approx(np.mean([d["per_horizon"][ms][0] for ms in (80, 400)]), abs=1e-9)
+    same = paired_difference(zv, zv)
+    assert same["mean"] == (0.0, 0.0)
+    protocol = evaluate(ZeroVelocity(), generated_dir, subject=5, actions="walking")
+    with pytest.raises(ValueError, match="same windows"):
+        paired_difference(zv, protocol)
+    with pytest.raises(ValueError, match="unknown horizon"):
+        paired_difference(zv, cv, (80, 123))
+
+
 # --- the CLI -------------------------------------------------------------------------------
 
 
@@ -181,6 +240,20 @@ def test_cli_unknown_predictor_and_action(generated_dir, tmp_path):
     proc = run_cli("--data-dir", str(generated_dir), "--predictor", "zero_velocity", "--actions", "walking,flying",
                    env_extra=cache)
     assert_one_line_error(proc, "flying")
+
+
+def test_cli_windows_and_stderr(generated_dir, tmp_path):
+    cache = {"HRI_CACHE_DIR": str(tmp_path / "cache")}
+    proc = run_cli("--data-dir", str(generated_dir), "--predictor", "zero_velocity", "--actions", "walking",
+                   "--windows", "0", env_extra=cache)
+    assert_one_line_error(proc, "--windows")
+    proc = run_cli("--data-dir", str(generated_dir), "--predictor", "zero_velocity", "--actions", "walking",
+                   "--windows", "32", "--stderr", env_extra=cache)
+    assert proc.returncode == 0, proc.stderr
+    assert "32 seeded windows per action" in proc.stdout and "the protocol uses 8" in proc.stdout
+    e1, e2 = per_subaction_zero_velocity_error()
+    se80 = abs(e1[1] - e2[1]) / 2 * np.sqrt(32 / 31) / np.sqrt(32)
+    assert f"{(e1[1] + e2[1]) / 2:.3f} ± {se80:.3f}" in proc.stdout
 
 
 def test_cli_table_and_json(generated_dir, tmp_path):
@@ -218,3 +291,24 @@ def test_plot_writes_both_figures(generated_dir, tmp_path, capsys):
                     "--action", "walking", "--window", "8", "--out", str(out)])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "window" in err[0]
+
+
+def test_compare_predictors_example(generated_dir, tmp_path):
+    """examples/compare_predictors.py end to end on the generated recordings: constant velocity
+    is exact there, so its paired difference from zero-velocity is minus zero-velocity's error."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    out = tmp_path / "cmp" / "comparison"
+    env = dict(os.environ, HRI_CACHE_DIR=str(tmp_path / "cache"), MPLBACKEND="Agg")
+    proc = subprocess.run([sys.executable, os.path.join(root, "examples", "compare_predictors.py"),
+                           "--data-dir", str(generated_dir), "--subject", "5", "--actions", "walking",
+                           "--windows", "16", "--predictors", "zero_velocity", "constant_velocity",
+                           "--reference", "zero_velocity", "--out", str(out)],
+                          capture_output=True, text=True, env=env, timeout=120, cwd=root)
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(out.with_suffix(".json").read_text())
+    e1, e2 = per_subaction_zero_velocity_error()
+    diff, se = data["predictors"]["constant_velocity"]["vs_reference"]["per_horizon"]["400"]
+    assert diff == pytest.approx(-(e1[9] + e2[9]) / 2, abs=1e-4)
+    assert data["predictors"]["zero_velocity"]["motion_kept"]["400"] == 0.0
+    assert data["predictors"]["constant_velocity"]["motion_kept"]["400"] == pytest.approx(1.0, abs=1e-3)
+    assert out.with_suffix(".png").stat().st_size > 10_000 and "| constant_velocity |" in out.with_suffix(".md").read_text()

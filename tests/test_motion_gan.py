@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -204,7 +206,10 @@ def test_cli_resume_reproduces_the_straight_run(h36m_dir, tmp_path):
     assert main(common + ["--out", str(tmp_path / "b"), "--iterations", "2"]) == 0
     with pytest.raises(SystemExit, match="--resume"):
         main(common + ["--out", str(tmp_path / "b"), "--iterations", "4"])
-    assert main(common + ["--out", str(tmp_path / "b"), "--iterations", "4", "--resume"]) == 0
+    with pytest.raises(SystemExit, match="--val-windows"):
+        main(common + ["--out", str(tmp_path / "b"), "--iterations", "4", "--resume", "--val-windows", "0"])
+    # validation (here on 16 windows per action) draws nothing from the training RNG
+    assert main(common + ["--out", str(tmp_path / "b"), "--iterations", "4", "--resume", "--val-windows", "16"]) == 0
     a, b = (load_checkpoint(tmp_path / d / "checkpoint.pt") for d in "ab")
     assert a["iteration"] == b["iteration"] == 4
     for k in a["generator"]:
@@ -212,6 +217,27 @@ def test_cli_resume_reproduces_the_straight_run(h36m_dir, tmp_path):
     for k in a["discriminator"]:
         assert torch.equal(a["discriminator"][k], b["discriminator"][k]), k
     assert (tmp_path / "b" / "best.pt").is_file() and (tmp_path / "b" / "val.jsonl").is_file()
+    records = [json.loads(line) for line in (tmp_path / "b" / "val.jsonl").read_text().splitlines()]
+    assert [r["val_windows"] for r in records] == [8, 16] and records[-1]["iteration"] == 4
+
+
+def test_cli_init_starts_the_adversarial_phase_from_an_l2_generator(h36m_dir, tmp_path):
+    from predictors.train import main
+
+    common = ["--data-dir", str(h36m_dir), "--val-every", "0", "--no-final-eval", "--device", "cpu", "--threads", "1"]
+    assert main(["--model", "residual_sup", "--out", str(tmp_path / "l2"), "--iterations", "2"] + common) == 0
+    l2 = load_checkpoint(tmp_path / "l2" / "checkpoint.pt")
+    assert main(["--model", "motion_gan", "--out", str(tmp_path / "gan"), "--iterations", "1",
+                 "--init", str(tmp_path / "l2" / "checkpoint.pt")] + common) == 0
+    gan = load_checkpoint(tmp_path / "gan" / "checkpoint.pt")
+    assert gan["iteration"] == 1 and gan["model"] == "motion_gan"
+    assert gan["stats"] == l2["stats"]  # the L2 run's statistics travel with its generator
+    # started from the L2 weights and took one Adam step (at most lr = 1e-3 per weight), not a fresh init
+    steps = [float((l2["generator"][k] - gan["generator"][k]).abs().max()) for k in l2["generator"]]
+    assert 0 < max(steps) <= 1.1e-3, steps
+    with pytest.raises(CheckpointError, match="hidden"):  # the paper layout cannot start from small weights
+        main(["--model", "motion_gan", "--config", "paper", "--out", str(tmp_path / "paper"), "--iterations", "1",
+              "--init", str(tmp_path / "l2" / "checkpoint.pt")] + common)
 
 
 def test_torchrun_two_processes_on_cpu(h36m_dir, tmp_path):
