@@ -11,6 +11,7 @@ import pytest
 from hri_envs.forecasting import ConstantVelocity, ZeroVelocity
 from hri_envs.motion import HORIZON_FRAMES, HORIZONS_MS, DataNotFoundError, normalization_stats
 from predictors.evaluate import evaluate, paired_difference
+from recordings import write_recording
 
 # The protocol page's golden table (section 8): subject 11, zero-velocity, to 0.005.
 GOLDEN_S11_ZERO_VELOCITY = {
@@ -82,18 +83,13 @@ def rotating_recording(sub, seed):
     return frames
 
 
-def write_recording(path, frames):
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text("\n".join(",".join(f"{v:.7f}" for v in row) for row in frames) + "\n")
-
-
 @pytest.fixture()
 def generated_dir(tmp_path, monkeypatch):
     monkeypatch.setenv("HRI_CACHE_DIR", str(tmp_path / "cache"))
     root = tmp_path / "h36m"
     for sub in (1, 2):
-        write_recording(root / "S5" / f"walking_{sub}.txt", rotating_recording(sub, sub))
-    write_recording(root / "S5" / "eating_1.txt", rotating_recording(1, 7))  # eating_2 absent
+        write_recording(root / "S5" / f"walking_{sub}.txt", rotating_recording(sub, sub), decimals=7)
+    write_recording(root / "S5" / "eating_1.txt", rotating_recording(1, 7), decimals=7)  # eating_2 absent
     return root
 
 

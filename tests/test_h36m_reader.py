@@ -1,4 +1,3 @@
-import gzip
 import warnings
 
 import numpy as np
@@ -8,16 +7,7 @@ from hri_envs.motion import (
     DataNotFoundError, H36MDataset, MalformedRecordingError, MissingRecordingWarning, normalization_stats,
     parse_recording, resolve_data_dir,
 )
-
-
-def write_recording(path, frames, gz=False):
-    text = "\n".join(",".join(f"{v:.6f}" for v in row) for row in frames) + "\n"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if gz:
-        with gzip.open(path, "wt") as f:
-            f.write(text)
-    else:
-        path.write_text(text)
+from recordings import write_recording
 
 
 @pytest.fixture()

@@ -5,6 +5,7 @@ import pytest
 
 from hri_envs.motion import ACTIONS, H36MDataset, normalization_stats
 from predictors import windows as W
+from recordings import write_recording
 
 # (50 Hz lengths of sub-actions 1 and 2) -> starts, every row of the protocol page (section 8).
 S11_DRAWS = {
@@ -52,11 +53,6 @@ def test_seeded_draw_matches_protocol(subject, action):
 def test_seeded_draw_rejects_short_recordings():
     with pytest.raises(ValueError, match="too short"):
         W.test_window_starts(160, 900)
-
-
-def write_recording(path, frames):
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text("\n".join(",".join(f"{v:.6f}" for v in row) for row in frames) + "\n")
 
 
 @pytest.fixture()
