@@ -70,15 +70,15 @@ actions = list(ref.window_errors)
 # -- how much motion the forecasts keep ---------------------------------------------------------------
 dataset = H36MDataset(resolve_data_dir(args.data_dir), subjects=[args.subject], actions=parse_actions(args.actions),
                       warn_missing=False)
-used = None
+# the joint-rotation columns that move (the protocol's std rule, root position/orientation excluded)
+used = dataset.normalization_stats().used
+used = used[used >= 6]
 motion_kept = {}
 for label, build in builders.items():
     predictor = build()
     ratios = []
     for action in actions:
         windows, _ = test_windows(dataset, args.subject, action, num_windows=args.windows)
-        if used is None:  # the joint-rotation columns that move (root position/orientation excluded)
-            used = np.flatnonzero(windows.reshape(-1, 99)[:, 6:].std(axis=0) > 1e-4) + 6
         last = windows[:, SOURCE_LEN - 1, used]
         pred = predict_windows(predictor, windows, action, args.subject, label)[:, :, used]
         true = windows[:, SOURCE_LEN:, used]
