@@ -15,6 +15,9 @@ the discriminator keeps predictions from converging to a mean pose).
         --extra motion_gan_scratch=motion_gan:predictors/weights/motion_gan_scratch.pt \
         --reference residual_sup --out docs/results/predictor_comparison
 
+``--no-labels`` does the same with the action withheld (``predict(..., actions=None)``), as the
+envs' default, the camera path and a real robot call the predictors.
+
 Writes OUT.md, OUT.json and OUT.png (error versus horizon with standard-error bands, and the
 paired difference against the reference) when --out is given.
 """
@@ -44,6 +47,8 @@ parser.add_argument("--predictors", nargs="+", default=["zero_velocity", "residu
 parser.add_argument("--extra", nargs="*", default=[], metavar="LABEL=NAME:CHECKPOINT",
                     help="more predictors built as make(NAME, checkpoint=CHECKPOINT), reported as LABEL")
 parser.add_argument("--reference", default="residual_sup", help="the predictor the differences are taken against")
+parser.add_argument("--no-labels", action="store_true",
+                    help="do not tell the predictors the action (predict(..., actions=None)), as in the envs' default")
 parser.add_argument("--out", default=None, help="write OUT.md, OUT.json and OUT.png")
 args = parser.parse_args()
 
@@ -62,7 +67,7 @@ if args.reference not in builders:
 results = {}
 for label, build in builders.items():
     results[label] = evaluate(build(), args.data_dir, subject=args.subject, actions=args.actions,
-                              name=label, num_windows=args.windows)
+                              name=label, num_windows=args.windows, action_labels=not args.no_labels)
     print(f"evaluated {label} on {args.windows} windows per action ({results[label].seconds:.1f} s)")
 ref = results[args.reference]
 actions = list(ref.window_errors)
@@ -80,7 +85,7 @@ for label, build in builders.items():
     for action in actions:
         windows, _ = test_windows(dataset, args.subject, action, num_windows=args.windows)
         last = windows[:, SOURCE_LEN - 1, used]
-        pred = predict_windows(predictor, windows, action, args.subject, label)[:, :, used]
+        pred = predict_windows(predictor, windows, action, args.subject, label, not args.no_labels)[:, :, used]
         true = windows[:, SOURCE_LEN:, used]
         moved_pred = np.linalg.norm(pred - last[:, None], axis=-1).mean(axis=0)
         moved_true = np.linalg.norm(true - last[:, None], axis=-1).mean(axis=0)
@@ -91,7 +96,8 @@ for label, build in builders.items():
 # -- the tables ----------------------------------------------------------------------------------------
 n_act = len(actions)
 lines = [f"S{args.subject}, {n_act} actions, {args.windows} windows per action (the protocol's seeded draw "
-         f"continued; the first 8 are the protocol's). Euler-angle error, mean ± standard error.", "",
+         f"continued; the first 8 are the protocol's){', without action labels' if args.no_labels else ''}. "
+         "Euler-angle error, mean ± standard error.", "",
          "| predictor | " + " | ".join(f"{ms} ms" for ms in HORIZONS_MS) + " | mean 80-400 |",
          "|---|" + "---|" * (len(HORIZONS_MS) + 1)]
 summary = {}
@@ -140,8 +146,10 @@ if args.out:
                 out.with_suffix(".png"), bands={avg_panel: {k: v[1] for k, v in average.items()},
                                                 diff_panel: {k: v[1] for k, v in diffs.items()}},
                 ylabel=f"Euler error ({args.windows} windows/action)",
-                title=f"S{args.subject}: mean ± standard error over {args.windows} windows per action")
+                title=f"S{args.subject}: mean ± standard error over {args.windows} windows per action"
+                      + (", no action labels" if args.no_labels else ""))
     out.with_suffix(".json").write_text(json.dumps({"subject": args.subject, "windows": args.windows,
                                                     "actions": actions, "reference": args.reference,
+                                                    "action_labels": not args.no_labels,
                                                     "predictors": summary}, indent=2) + "\n")
     print(f"wrote {out.with_suffix('.md')}, {out.with_suffix('.json')} and {out.with_suffix('.png')}")

@@ -161,8 +161,11 @@ def action_average(per_window: dict[str, np.ndarray]) -> tuple[np.ndarray, np.nd
 
 
 def paired_difference(a: EvaluationResult, b: EvaluationResult,
-                      horizons_ms: Sequence[int] = (80, 160, 320, 400)) -> dict[str, Any]:
+                      horizons_ms: Sequence[int] = (80, 160, 320, 400), windows: slice | None = None) -> dict[str, Any]:
     """``b - a`` on the same windows: per horizon and for the mean over ``horizons_ms``.
+
+    ``windows`` picks each action's windows by position in the draw, e.g. ``slice(64, None)``
+    for the windows that a checkpoint choice on the first 64 never saw (default: all).
 
     Both results must come from the same subject, actions and window draw (the same seed and
     ``num_windows``). The difference of the action-averaged error is a mean over actions of
@@ -184,12 +187,16 @@ def paired_difference(a: EvaluationResult, b: EvaluationResult,
         if ms not in frames:
             raise ValueError(f"unknown horizon {ms} ms; known: {list(HORIZONS_MS)}")
     acts = list(a.window_errors)
-    d = {act: b.window_errors[act].astype(np.float64) - a.window_errors[act] for act in acts}
+    pick = slice(None) if windows is None else windows
+    d = {act: b.window_errors[act][pick].astype(np.float64) - a.window_errors[act][pick] for act in acts}
+    if any(len(v) == 0 for v in d.values()):
+        raise ValueError(f"paired_difference: windows={windows!r} selects none of the {a.num_windows} windows")
     diff, se = action_average(d)
     per_h = {ms: (float(diff[frames[ms]]), float(se[frames[ms]])) for ms in horizons_ms}
     cols = [frames[ms] for ms in horizons_ms]
     m, m_se = action_average({act: v[:, cols].mean(axis=1) for act, v in d.items()})
-    return {"per_horizon": per_h, "mean": (float(m), float(m_se)), "num_windows": a.num_windows, "actions": acts,
+    return {"per_horizon": per_h, "mean": (float(m), float(m_se)), "num_windows": len(next(iter(d.values()))),
+            "actions": acts,
             "per_frame": (diff, se)}
 
 
@@ -209,8 +216,9 @@ def _subject_dataset(data_dir, subject: int) -> H36MDataset:
 
 
 def predict_windows(predictor: Any, windows: np.ndarray, action: str, subject: int | None = None,
-                    label: str | None = None) -> np.ndarray:
-    """The protocol's call on (B, 75, 99) windows: ``predict(frames 0..49, 25, [action] * B)``.
+                    label: str | None = None, action_labels: bool = True) -> np.ndarray:
+    """The protocol's call on (B, 75, 99) windows: ``predict(frames 0..49, 25, [action] * B)``
+    (``actions=None`` with ``action_labels=False``: the action unknown, as in the envs' default).
 
     Privileged forecasters (``privileged = True``) are first bound to the windows with
     ``bind_episode(clips, 49)``. Returns the (B, 25, 99) prediction; a wrong shape raises
@@ -221,7 +229,8 @@ def predict_windows(predictor: Any, windows: np.ndarray, action: str, subject: i
     if getattr(predictor, "privileged", False) and callable(getattr(predictor, "bind_episode", None)):
         predictor.bind_episode([MotionClip(w, fps=FPS, action=action, subject=subject) for w in windows],
                                [SOURCE_LEN - 1] * len(windows))
-    prediction = np.asarray(predictor.predict(history, TARGET_LEN, actions=[action] * len(windows)))
+    labels = [action] * len(windows) if action_labels else None
+    prediction = np.asarray(predictor.predict(history, TARGET_LEN, actions=labels))
     expected = (len(windows), TARGET_LEN, windows.shape[-1])
     if prediction.shape != expected:
         raise ValueError(f"predictor {label or _predictor_name(predictor)!r} returned shape {prediction.shape} "
@@ -232,7 +241,7 @@ def predict_windows(predictor: Any, windows: np.ndarray, action: str, subject: i
 def evaluate(predictor: Any, data_dir: str | Path | None = None, subject: int = 5,
              actions: Sequence[str] | str = "all", stats: NormalizationStats | None = None, *,
              seed: int = TEST_SEED, name: str | None = None,
-             num_windows: int = NUM_TEST_WINDOWS) -> EvaluationResult:
+             num_windows: int = NUM_TEST_WINDOWS, action_labels: bool = True) -> EvaluationResult:
     """Run the benchmark on one subject.
 
     Args:
@@ -253,6 +262,9 @@ def evaluate(predictor: Any, data_dir: str | Path | None = None, subject: int = 
         name: the name reported for the predictor.
         num_windows: windows per action: the protocol's 8, or more to compare predictors with
             less variance (the same seeded draw continued; the first 8 are the protocol's).
+        action_labels: give the predictor each window's action (the protocol); False calls
+            ``predict(..., actions=None)``, the cost of not knowing the action (a robot, the
+            camera path and the envs' default do not know it).
 
     Returns:
         :class:`EvaluationResult` (``results`` {action: {ms: error}}, ``missing`` [actions]).
@@ -283,7 +295,7 @@ def evaluate(predictor: Any, data_dir: str | Path | None = None, subject: int = 
         target = windows[:, SOURCE_LEN:]
         if stats is not None:
             target = stats.unnormalize(stats.normalize(target.astype(np.float64)))
-        prediction = predict_windows(predictor, windows, action, subject, label)
+        prediction = predict_windows(predictor, windows, action, subject, label, action_labels)
         window_errors[action] = euler_error(prediction.astype(np.float32), target)
         errors = window_errors[action].mean(axis=0)
         per_frame[action] = errors
@@ -327,6 +339,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--windows", type=int, default=NUM_TEST_WINDOWS, metavar="N",
                    help="windows per action (default 8, the protocol; more: the same seeded draw continued, "
                         "for comparisons with less variance)")
+    p.add_argument("--no-labels", action="store_true",
+                   help="do not tell the predictor the action (predict(..., actions=None))")
     p.add_argument("--stderr", action="store_true", help="print every cell as mean ± standard error over the windows")
     p.add_argument("--json", dest="json_out", default=None, metavar="OUT.json", help="also write the results as JSON")
     return p
@@ -347,12 +361,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         predictor = build_predictor(args.predictor, args.checkpoint)
         try:
             res = evaluate(predictor, args.data_dir, subject=args.subject, actions=actions, name=args.predictor,
-                           num_windows=args.windows)
+                           num_windows=args.windows, action_labels=not args.no_labels)
         except (DataNotFoundError, ValueError) as exc:
             raise _CliError(_one_line(exc)) from exc
         print(f"Euler-angle error, Human3.6M subject {res.subject}, predictor {res.predictor} "
               f"(mean over {res.num_windows} seeded windows per action"
-              f"{'' if res.num_windows == NUM_TEST_WINDOWS else '; the protocol uses 8'}; {res.seconds:.2f} s)\n")
+              f"{'' if res.num_windows == NUM_TEST_WINDOWS else '; the protocol uses 8'}"
+              f"{'; without action labels' if args.no_labels else ''}; {res.seconds:.2f} s)\n")
         print(res.to_markdown(stderr=args.stderr))
         if res.missing:
             print(f"\nmissing (a sub-action is absent for S{res.subject}, not evaluated): {', '.join(res.missing)}")

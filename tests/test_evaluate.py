@@ -122,12 +122,17 @@ def test_predictor_receives_the_protocol_call(generated_dir):
 
     class Spy(ZeroVelocity):
         def predict(self, history, horizon, actions=None):
-            calls.append((history.shape, history.dtype, horizon, list(actions)))
+            calls.append((history.shape, history.dtype, horizon, None if actions is None else list(actions)))
             return super().predict(history, horizon, actions)
 
     evaluate(Spy(), generated_dir, subject=5, actions="walking")
     evaluate(Spy(), generated_dir, subject=5, actions="walking")  # the cached windows are reused
     assert calls == [((8, 50, 99), np.float32, 25, ["walking"] * 8)] * 2
+    calls.clear()
+    unlabelled = evaluate(Spy(), generated_dir, subject=5, actions="walking", action_labels=False)
+    assert calls == [((8, 50, 99), np.float32, 25, None)]
+    assert unlabelled.results["walking"] == evaluate(ZeroVelocity(), generated_dir, subject=5,
+                                                     actions="walking").results["walking"]
 
 
 def test_missing_action_is_reported_not_raised(generated_dir):
@@ -202,6 +207,18 @@ def test_paired_difference(generated_dir):
         paired_difference(zv, protocol)
     with pytest.raises(ValueError, match="unknown horizon"):
         paired_difference(zv, cv, (80, 123))
+    # a subset of the windows: the draw alternates sub-actions, so every second window is sub-action 1
+    frame = HORIZON_FRAMES[HORIZONS_MS.index(400)]
+    held_out = paired_difference(zv, cv, (400,), windows=slice(8, None))
+    assert held_out["num_windows"] == 24
+    assert held_out["per_horizon"][400][0] == pytest.approx(-(e1[frame] + e2[frame]) / 2, abs=1e-4)
+    assert held_out["per_horizon"][400][1] == pytest.approx(
+        abs(e1[frame] - e2[frame]) / 2 * np.sqrt(24 / 23) / np.sqrt(24), rel=1e-3)
+    first_sub = paired_difference(zv, cv, (400,), windows=slice(0, None, 2))
+    assert first_sub["per_horizon"][400][0] == pytest.approx(-e1[frame], abs=1e-4)
+    assert first_sub["per_horizon"][400][1] == pytest.approx(0.0, abs=1e-6)
+    with pytest.raises(ValueError, match="selects none"):
+        paired_difference(zv, cv, windows=slice(32, None))
 
 
 # --- the CLI -------------------------------------------------------------------------------
@@ -250,6 +267,9 @@ def test_cli_windows_and_stderr(generated_dir, tmp_path):
     e1, e2 = per_subaction_zero_velocity_error()
     se80 = abs(e1[1] - e2[1]) / 2 * np.sqrt(32 / 31) / np.sqrt(32)
     assert f"{(e1[1] + e2[1]) / 2:.3f} ± {se80:.3f}" in proc.stdout
+    proc = run_cli("--data-dir", str(generated_dir), "--predictor", "zero_velocity", "--actions", "walking",
+                   "--no-labels", env_extra=cache)
+    assert proc.returncode == 0 and "without action labels" in proc.stdout, proc.stderr
 
 
 def test_cli_table_and_json(generated_dir, tmp_path):

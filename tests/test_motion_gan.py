@@ -259,3 +259,40 @@ def test_torchrun_two_processes_on_cpu(h36m_dir, tmp_path):
     assert ckpt["iteration"] == 3
     args = (tmp_path / "ddp" / "args.json").read_text()
     assert '"world_size": 2' in args
+
+
+def test_adversarial_ablation_pairs_the_runs(h36m_dir, tmp_path):
+    """examples/adversarial_ablation.py: with the adversarial weight vanishing (lambda 1e12) the
+    motion_gan run follows the residual_sup run (same start, seed and batches), so the paired
+    difference is zero; a second call reuses the finished runs instead of training again."""
+    import os
+    import subprocess
+    import sys
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    out = tmp_path / "ablation"
+    cmd = [sys.executable, os.path.join(root, "examples", "adversarial_ablation.py"), "--data-dir", str(h36m_dir),
+           "--init", str(WEIGHTS_DIR / "residual_sup.pt"), "--seeds", "0", "1", "--iterations", "2",
+           "--val-every", "1", "--val-windows", "1", "--eval-windows", "2", "--lambda", "1e12",
+           "--runs", str(tmp_path / "runs"), "--out", str(out)]
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    first = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env, cwd=root)
+    assert first.returncode == 0, first.stderr[-3000:]
+    assert "4 of 4 runs to train" in first.stdout
+    data = json.loads(out.with_suffix(".json").read_text())
+    assert [r["seed"] for r in data["seeds"]] == [0, 1]
+    for r in data["seeds"]:
+        assert abs(r["difference"][0]) < 1e-5 and abs(r["difference_held_out"][0]) < 1e-5, r
+        assert r["mean_80_400"]["residual_sup"] == pytest.approx(r["mean_80_400"]["motion_gan"], abs=1e-5)
+        assert 0.1 < r["mean_80_400"]["residual_sup"] < 2.0
+    assert first.stdout.strip().splitlines()[-1].startswith("adversarial_minus_l2=")
+    assert "seeds=2" in first.stdout.strip().splitlines()[-1]
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env, cwd=root)
+    assert again.returncode == 0, again.stderr[-3000:]
+    assert "0 of 4 runs to train" in again.stdout
+    bad = subprocess.run(cmd[:2] + ["--init", str(tmp_path / "missing.pt")], capture_output=True, text=True,
+                         timeout=60, env=env, cwd=root)
+    assert bad.returncode == 2 and "missing.pt" in bad.stderr
+    no_held_out = subprocess.run(cmd + ["--eval-windows", "1"], capture_output=True, text=True, timeout=60, env=env,
+                                 cwd=root)
+    assert no_held_out.returncode == 2 and "--eval-windows (1) must exceed --val-windows (1)" in no_held_out.stderr
