@@ -95,6 +95,17 @@ def test_url_normalisation():
             normalize_url(bad)
 
 
+def test_link_errors_are_told_from_method_errors():
+    """libqi's messages for a dropped link (seen from the fake robot: "Service removed" when the
+    link drops under an in-flight call) mark the connection lost; a method's own error does not."""
+    from hri_envs.robots.naoqi import _transport_error
+
+    for text in ("Service removed", "Socket is not connected", "the session is disconnected"):
+        assert _transport_error(RuntimeError(text)), text
+    for text in ("ALMotion::setAngles: unknown joint name 'Knee'", "stiffness must be in [0, 1]"):
+        assert not _transport_error(RuntimeError(text)), text
+
+
 # ----------------------------------------------------------------------------- commands
 @needs_qi
 def test_start_commands_and_rest_in_order(fake):
@@ -234,6 +245,24 @@ def test_unreachable_robot_gives_a_clear_error_quickly():
         with pytest.raises(RobotUnreachableError, match="within 0.5 s"):
             NaoqiPepper(url, connect_timeout=0.5)
         assert time.monotonic() - start < 3.0
+
+
+@needs_qi
+def test_a_method_error_is_not_a_lost_connection(fake):
+    """The robot's method raising (here the fake's setAngles with mismatched lists) gives a
+    NaoqiError naming the method and the robot's message; the link stays up and usable."""
+    from hri_envs.robots.naoqi import LINK_GRACE, ConnectionLostError, NaoqiError
+
+    robot = _bridge(fake.url)
+    start = time.monotonic()
+    with pytest.raises(NaoqiError, match="setAngles failed on the robot: .*1 names but 2 angles") as info:
+        robot.call(robot._motion, "setAngles", ["HeadYaw"], [0.1, 0.2], 0.1)
+    assert not isinstance(info.value, ConnectionLostError)
+    assert LINK_GRACE * 0.9 <= time.monotonic() - start < LINK_GRACE + 3.0  # it waited for a drop to show
+    assert robot.connected
+    robot.command(pm.STAND_INIT)
+    assert fake.methods()[-1] == "ALMotion.setAngles"
+    robot.close()
 
 
 @needs_qi

@@ -36,8 +36,10 @@ What happens, in order:
 * **Close** (``close()``, leaving a ``with`` block, Ctrl-C there, or interpreter exit):
   ``ALMotion.rest()`` (unless ``rest_on_close=False``), then the session is closed. A
   Ctrl-C that arrives while closing is held back until the rest command has gone out.
-* **A dropped connection** (the session's ``disconnected`` signal, a transport error or no
-  answer within ``call_timeout``) raises :class:`ConnectionLostError`; from then on the
+* **A dropped connection** (the session's ``disconnected`` signal, a transport error, a call
+  failing while the session goes down within ``LINK_GRACE`` s, or no answer within
+  ``call_timeout``) raises :class:`ConnectionLostError`; a method's own error on a link that
+  stays up raises :class:`NaoqiError`. From then on the
   bridge sends nothing more (every later call raises the same error at once, it never
   reconnects by itself).
 * **Dry run** (``dry_run=True``): commands are clamped, paced and logged
@@ -80,6 +82,9 @@ CONTROL_HZ = 25.0
 DEFAULT_SPEED_FRACTION = 0.2
 #: Seconds allowed for wakeUp / rest (they block on the robot until the posture is reached).
 POSTURE_TIMEOUT = 30.0
+#: Seconds a failed call waits for the session to report a drop before calling it the method's
+#: own error (a drop can fail the call in flight a moment before the session notices).
+LINK_GRACE = 0.5
 
 INSTALL_HINT = ("the NAOqi bridge needs libqi's Python bindings: pip install 'hri-envs[robot]' "
                 "(or pip install qi==3.1.5)")
@@ -192,9 +197,11 @@ def _sigint_deferred():
 
 
 def _transport_error(error: BaseException) -> bool:
-    """Whether a libqi error is about the link rather than the called method."""
+    """Whether a libqi error is about the link rather than the called method. ("Service
+    removed": the service went away under an in-flight call, which is how a dropped link
+    can reach a call before the session's ``disconnected`` signal does.)"""
     text = str(error).lower()
-    return any(k in text for k in ("not connected", "disconnected", "connection", "socket"))
+    return any(k in text for k in ("not connected", "disconnected", "connection", "socket", "service removed"))
 
 
 def connect_session(url: str, timeout: float = 5.0):
@@ -362,12 +369,24 @@ class NaoqiPepper(Robot):
                     future.cancel()
                 self._lost = self._lost or f"no answer to {name} within {timeout:g} s"
                 raise self._lost_error() from None
-            if self._lost is not None or not self._session.isConnected() or _transport_error(e):
+            if _transport_error(e) or self._link_went_down():
                 # (a service whose socket is gone while the session still stands, e.g. NAOqi
                 # restarting on the robot, is as lost as the session itself)
                 self._lost = self._lost or f"disconnected during {name} ({e})"
                 raise self._lost_error() from None
             raise NaoqiError(f"{name} failed on the robot: {e}") from None
+
+    def _link_went_down(self, grace: float = LINK_GRACE) -> bool:
+        """After a failed call: whether the link is down, or goes down within ``grace`` s. A drop
+        can fail an in-flight call (with messages like "The call request could not be handled.")
+        a moment before the session notices; a method's own error leaves the session up."""
+        deadline = time.monotonic() + grace
+        while True:
+            if self._lost is not None or not self._session.isConnected():
+                return True
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.01)
 
     def _motion_call(self, method: str, *args, timeout: float | None = None):
         return self.call(self._motion, method, *args, timeout=timeout)
