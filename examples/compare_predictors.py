@@ -51,6 +51,7 @@ parser.add_argument("--no-labels", action="store_true",
                     help="do not tell the predictors the action (predict(..., actions=None)), as in the envs' default")
 parser.add_argument("--out", default=None, help="write OUT.md, OUT.json and OUT.png")
 args = parser.parse_args()
+action_labels = not args.no_labels
 
 # -- the predictors ------------------------------------------------------------------------------
 builders = {name: (lambda n=name: make(n)) for name in args.predictors}
@@ -67,7 +68,7 @@ if args.reference not in builders:
 results = {}
 for label, build in builders.items():
     results[label] = evaluate(build(), args.data_dir, subject=args.subject, actions=args.actions,
-                              name=label, num_windows=args.windows, action_labels=not args.no_labels)
+                              name=label, num_windows=args.windows, action_labels=action_labels)
     print(f"evaluated {label} on {args.windows} windows per action ({results[label].seconds:.1f} s)")
 ref = results[args.reference]
 actions = list(ref.window_errors)
@@ -85,7 +86,7 @@ for label, build in builders.items():
     for action in actions:
         windows, _ = test_windows(dataset, args.subject, action, num_windows=args.windows)
         last = windows[:, SOURCE_LEN - 1, used]
-        pred = predict_windows(predictor, windows, action, args.subject, label, not args.no_labels)[:, :, used]
+        pred = predict_windows(predictor, windows, action, args.subject, label, action_labels)[:, :, used]
         true = windows[:, SOURCE_LEN:, used]
         moved_pred = np.linalg.norm(pred - last[:, None], axis=-1).mean(axis=0)
         moved_true = np.linalg.norm(true - last[:, None], axis=-1).mean(axis=0)
@@ -150,6 +151,6 @@ if args.out:
                       + (", no action labels" if args.no_labels else ""))
     out.with_suffix(".json").write_text(json.dumps({"subject": args.subject, "windows": args.windows,
                                                     "actions": actions, "reference": args.reference,
-                                                    "action_labels": not args.no_labels,
+                                                    "action_labels": action_labels,
                                                     "predictors": summary}, indent=2) + "\n")
     print(f"wrote {out.with_suffix('.md')}, {out.with_suffix('.json')} and {out.with_suffix('.png')}")
