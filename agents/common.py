@@ -55,12 +55,26 @@ def _ensure_registered() -> None:
         pass
 
 
+def check_env_id(env_id: str) -> None:
+    """A ValueError naming the registered ids when ``env_id`` is not one of them."""
+    import gymnasium as gym
+
+    _ensure_registered()
+    if env_id not in gym.registry:
+        import difflib
+
+        ids = sorted(k for k in gym.registry if k.startswith("hri_envs/"))
+        close = difflib.get_close_matches(env_id, ids, n=1)
+        raise ValueError(f"unknown env id {env_id!r}" + (f"; did you mean {close[0]!r}?" if close else "") +
+                         f" (hri_envs ids: {', '.join(ids)})")
+
+
 def make_env(env_id: str, env_kwargs: dict | None = None, seed: int | None = None, monitor: bool = True,
              threads: int | None = 1):
     """One env (registered ids resolve in any process), Monitor-wrapped, seeded on first reset."""
     import gymnasium as gym
 
-    _ensure_registered()
+    check_env_id(env_id)
     if threads:
         limit_threads(threads)
     env = gym.make(env_id, **(env_kwargs or {}))
@@ -95,6 +109,9 @@ def make_vec_env(env_id: str, n_envs: int = 1, seed: int | None = None, env_kwar
     fns: list[Callable[[], Any]] = [EnvFactory(env_id, env_kwargs, None if seed is None else seed + i)
                                     for i in range(n_envs)]
     if vec == "subproc" and n_envs > 1:
+        # One env made here first: a bad id, keyword, predictor or data directory is then one
+        # line from this process instead of every worker's traceback.
+        make_env(env_id, env_kwargs, None, monitor=False).close()
         venv = SubprocVecEnv(fns)
     else:
         venv = DummyVecEnv(fns)
@@ -130,12 +147,18 @@ def write_json(path: str | os.PathLike, data: Any) -> None:
 
 def run_cli(main: Callable[[], Any], prog: str) -> None:
     """Run a command's ``main`` and turn a user error (a bad env kwarg, an unknown predictor
-    name, a missing file) into one line on stderr and exit code 2 instead of a traceback."""
+    name, a missing file) into one line on stderr and exit code 2 instead of a traceback
+    (``HRI_DEBUG=1`` re-raises it)."""
     import sys
+
+    import gymnasium
 
     try:
         main()
-    except (ValueError, KeyError, FileNotFoundError) as exc:
+    except (ValueError, KeyError, TypeError, FileNotFoundError, gymnasium.error.Error) as exc:
+        if os.environ.get("HRI_DEBUG"):
+            raise
         message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-        print(f"{prog}: error: {message}", file=sys.stderr)
+        print(f"{prog}: error: {message} (HRI_DEBUG=1 shows the traceback)" if isinstance(exc, TypeError)
+              else f"{prog}: error: {message}", file=sys.stderr)
         raise SystemExit(2) from None

@@ -38,20 +38,20 @@ The last line printed is ``steps=<n> observed_reward=<r|nan> blind_reward=<r|nan
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import signal
 import sys
 import time
 from collections import deque
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
+from .common import NONE_WORDS
+from .run_config import load_model as load_run_model
+
 FPS = 25
 DEFAULT_GIF = Path("outputs/demonstrate/demonstrate.gif")
-NONE_WORDS = ("none", "null", "")
 NEVER_BLIND_S = 1e7
 
 
@@ -229,35 +229,10 @@ class RealRobot:
 
 
 # ----------------------------------------------------------------------------- agent / model
-def _model_path(path: str) -> Path:
-    p = Path(path)
-    if p.is_dir():
-        p = p / "model.zip"
-    if not p.is_file() and p.with_suffix(".zip").is_file():
-        p = p.with_suffix(".zip")
-    if not p.is_file():
-        raise SystemExit(f"--model {path}: no such model file")
-    return p
-
-
 def load_model(path: str):
-    """An SB3 model (PPO, else SAC) and the env kwargs it was trained with ({} without a config.json)."""
-    from stable_baselines3 import PPO, SAC
-
-    p = _model_path(path)
-    config = {}
-    if (p.parent / "config.json").is_file():
-        with open(p.parent / "config.json") as fh:
-            config = json.load(fh)
-    algo = str(config.get("algo", "")).lower()
-    order = [{"ppo": PPO, "sac": SAC}[algo]] if algo in ("ppo", "sac") else [PPO, SAC]
-    error = None
-    for cls in order:
-        try:
-            return cls.load(p, device="cpu"), dict(config.get("env_kwargs") or {})
-        except Exception as e:  # not this algorithm: try the next
-            error = e
-    raise SystemExit(f"cannot load {p} as PPO or SAC: {error}")
+    """An SB3 model and the env kwargs it was trained with ({} without a config.json)."""
+    model, config = load_run_model(path)
+    return model, dict(config.get("env_kwargs") or {})
 
 
 #: env kwargs that shape the observation (the rest of a training config does not matter here).
@@ -561,6 +536,13 @@ def main(argv: list[str] | None = None) -> dict:
     if args.source == "camera" and not real:
         raise SystemExit("--source camera needs a real robot (its depth camera): --robot tcp://HOST:9559. In "
                          "simulation the perception pipeline runs in the envs (observation_source='camera')")
+    if args.gui:
+        from hri_envs.sim.display import NoDisplayError, require_display
+
+        try:
+            require_display("--gui", "drop --gui (the run writes a GIF instead)")
+        except NoDisplayError as exc:
+            raise ValueError(str(exc)) from None  # one line and exit code 2 (run_cli)
     _stop_on_sigterm()
     if real:  # the bridge's log: connection, wake-up, rest (and every command in a dry run)
         import logging

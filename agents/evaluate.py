@@ -26,7 +26,13 @@ from pathlib import Path
 import numpy as np
 
 from .common import env_kwargs_with_predictor, limit_threads, make_vec_env, parse_json, write_json
+from .run_config import check_observation, load_model, model_file, read_config
 from .scripted import AGENTS, make_agent
+
+
+def _describe(env_kwargs: dict) -> str:
+    shown = {k: v for k, v in env_kwargs.items() if k != "render_mode"}
+    return "its default kwargs" if not shown else "kwargs " + json.dumps(shown, default=str)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -50,30 +56,6 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _model_config(model_path: Path) -> dict:
-    cfg = model_path.parent / "config.json"
-    if cfg.is_file():
-        with open(cfg) as fh:
-            return json.load(fh)
-    return {}
-
-
-def load_model(path: str | Path, algo: str | None = None, device: str = "cpu"):
-    from stable_baselines3 import PPO, SAC
-
-    path = Path(path)
-    algo = algo or _model_config(path).get("algo")
-    classes = {"ppo": PPO, "sac": SAC}
-    order = [algo] if algo else ["ppo", "sac"]
-    error = None
-    for name in order:
-        try:
-            return classes[name].load(path, device=device)
-        except Exception as exc:  # wrong class: try the next one
-            error = exc
-    raise SystemExit(f"cannot load {path} as {' or '.join(order)}: {error}")
-
-
 def evaluate(args: argparse.Namespace) -> dict:
     from stable_baselines3.common.evaluation import evaluate_policy
 
@@ -83,10 +65,8 @@ def evaluate(args: argparse.Namespace) -> dict:
     base_kwargs: dict = {}
     model = None
     if args.model:
-        model_path = Path(args.model)
-        if not model_path.is_file():
-            raise SystemExit(f"--model {model_path}: no such file")
-        base_kwargs = dict(_model_config(model_path).get("env_kwargs", {}))
+        model_path = model_file(args.model)
+        base_kwargs = dict(read_config(model_path.parent).get("env_kwargs", {}))
     env_kwargs = {**base_kwargs, **parse_json(args.env_kwargs, "--env-kwargs")}
     env_kwargs = env_kwargs_with_predictor(env_kwargs, args.predictor, parse_json(args.predictor_kwargs,
                                                                                   "--predictor-kwargs"))
@@ -96,7 +76,9 @@ def evaluate(args: argparse.Namespace) -> dict:
     venv = make_vec_env(args.env, 1, args.seed, env_kwargs, vec="dummy")
     try:
         if args.model:
-            model = load_model(args.model, args.algo)
+            model, _ = load_model(model_path, args.algo)
+            check_observation(model.observation_space, venv.observation_space, str(model_path),
+                              f"{args.env} with {_describe(env_kwargs)}")
             agent = model
         else:
             agent = make_agent(args.agent, venv.envs[0], **({"seed": args.seed} if args.agent == "random" else {}))
@@ -127,6 +109,7 @@ def evaluate(args: argparse.Namespace) -> dict:
         imageio.mimsave(args.gif, [np.asarray(f)[..., :3] for f in frames],
                         duration=1000.0 * max(args.gif_every, 1) / 25.0, loop=0)
         result["gif"] = args.gif
+        print(f"wrote {args.gif} ({len(frames)} frames of the first episode)")
     if args.json:
         write_json(args.json, result)
     who = args.model or args.agent

@@ -17,18 +17,23 @@ arguments, resolved env/policy/algorithm kwargs, versions, wall time, steps/s),
 same episodes every time, deterministic actions), ``checkpoints/``, and TensorBoard logs in
 ``tb/``. Env ``i`` of the ``--n-envs`` training envs is seeded ``seed + i``; the evaluation
 env ``seed + 1000``.
+
+Faults: Ctrl-C or SIGTERM saves ``checkpoints/model_<steps>_steps.zip`` (and SAC's replay
+buffer) and sets the config's status to ``"interrupted"``; ``--resume`` continues the run in
+DIR from its latest checkpoint with the arguments saved in its config.json (``--timesteps``
+may raise the total), keeping the evaluation history and the best model's score. A directory
+that already holds a run is refused unless ``--resume`` or ``--overwrite`` is given.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 import platform
 import sys
 import time
 from pathlib import Path
 
-from .common import env_kwargs_with_predictor, jsonable, limit_threads, make_vec_env, parse_json, write_json
+from .common import env_kwargs_with_predictor, limit_threads, make_vec_env, parse_json, write_json
 
 ALGOS = ("ppo", "sac")
 EVAL_SEED_OFFSET = 1000
@@ -71,7 +76,81 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int, default=1, help="torch threads in the learner process")
     p.add_argument("--no-progress-bar", action="store_true")
     p.add_argument("--verbose", type=int, default=0)
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its latest checkpoint")
+    p.add_argument("--overwrite", action="store_true", help="replace a run already in --out")
     return p
+
+
+#: What a run writes into its directory (``--overwrite`` removes exactly these).
+RUN_FILES = ("config.json", "model.zip", "best_model.zip", "eval", "checkpoints", "tb")
+
+
+def latest_checkpoint(out: Path) -> tuple[Path, int] | None:
+    """(path, steps) of the newest ``checkpoints/model_<steps>_steps.zip`` in ``out``."""
+    import re
+
+    found = []
+    for path in (out / "checkpoints").glob("model_*_steps.zip"):
+        m = re.fullmatch(r"model_(\d+)_steps\.zip", path.name)
+        if m:
+            found.append((int(m.group(1)), path))
+    if not found:
+        return None
+    steps, path = max(found)
+    return path, steps
+
+
+def _prepare_directory(args: argparse.Namespace) -> argparse.Namespace:
+    """Refuse a used directory, clear it (--overwrite) or reload the run's arguments (--resume)."""
+    import shutil
+
+    from .run_config import read_config
+
+    out = Path(args.out)
+    config = read_config(out) if out.is_dir() else {}
+    used = [n for n in RUN_FILES if (out / n).exists()]
+    if args.resume and args.overwrite:
+        raise ValueError("--resume and --overwrite exclude each other")
+    if args.resume:
+        if not config:
+            raise ValueError(f"--resume: {out} holds no config.json of a run to continue")
+        if latest_checkpoint(out) is None:
+            raise ValueError(f"--resume: {out / 'checkpoints'} holds no model_<steps>_steps.zip to continue from")
+        saved = dict(config.get("args") or {})
+        keep = {"timesteps": max(int(args.timesteps), int(saved.get("timesteps", 0))), "resume": True,
+                "overwrite": False, "no_progress_bar": args.no_progress_bar, "out": args.out}
+        merged = {**vars(args), **saved, **keep}
+        return argparse.Namespace(**merged)
+    if used and not args.overwrite:
+        raise ValueError(f"{out} already holds a run ({', '.join(used)}; status {config.get('status', 'unknown')!r}): "
+                         f"pass --resume to continue it, --overwrite to replace it, or choose another --out")
+    for name in used:
+        path = out / name
+        shutil.rmtree(path) if path.is_dir() else path.unlink()
+    return args
+
+
+class _SignalToInterrupt:
+    """SIGTERM raises KeyboardInterrupt like Ctrl-C, so both save a checkpoint."""
+
+    def __enter__(self):
+        import signal
+
+        def handler(signum, frame):
+            raise KeyboardInterrupt
+
+        try:
+            self.previous = signal.signal(signal.SIGTERM, handler)
+        except ValueError:  # not the main thread
+            self.previous = None
+        return self
+
+    def __exit__(self, *exc):
+        import signal
+
+        if self.previous is not None:
+            signal.signal(signal.SIGTERM, self.previous)
+        return False
 
 
 def _progress_callback(total: int):
@@ -120,6 +199,22 @@ def _eval_callback(eval_env, out: Path, eval_freq: int, n_envs: int, episodes: i
                                     verbose=0)
 
 
+def _restore_evaluations(callback, out: Path) -> None:
+    """Give a resumed run's EvalCallback the earlier evaluations, so evaluations.npz keeps
+    them and best_model.zip is only replaced by a better score."""
+    import numpy as np
+
+    path = out / "eval" / "evaluations.npz"
+    if not path.is_file():
+        return
+    data = np.load(path)
+    callback.evaluations_timesteps = list(data["timesteps"])
+    callback.evaluations_results = [list(r) for r in data["results"]]
+    callback.evaluations_length = [list(r) for r in data["ep_lengths"]]
+    if len(data["results"]):
+        callback.best_mean_reward = float(np.max(np.mean(data["results"], axis=1)))
+
+
 def _versions() -> dict:
     import gymnasium
     import numpy
@@ -142,6 +237,7 @@ def train(args: argparse.Namespace) -> Path:
         raise SystemExit("--timesteps must be >= 1")
     if args.n_envs < 1:
         raise SystemExit("--n-envs must be >= 1")
+    args = _prepare_directory(args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     limit_threads(args.threads)
@@ -161,6 +257,13 @@ def train(args: argparse.Namespace) -> Path:
               "seeds": {"train_envs": [args.seed + i for i in range(args.n_envs)],
                         "eval_env": args.seed + EVAL_SEED_OFFSET, "algo": args.seed},
               "versions": _versions(), "status": "running"}
+    if args.resume:
+        from .run_config import read_config
+
+        previous = read_config(out)
+        config["command"] = previous.get("command", config["command"])
+        config["resumed"] = list(previous.get("resumed", [])) + [
+            " ".join([sys.executable, "-m", "agents.train", *sys.argv[1:]]) if sys.argv else "resume"]
     write_json(out / "config.json", config)
 
     venv = make_vec_env(args.env, args.n_envs, args.seed, env_kwargs, vec=args.vec)
@@ -173,27 +276,54 @@ def train(args: argparse.Namespace) -> Path:
                                             args.seed + EVAL_SEED_OFFSET))
         if args.checkpoint_freq > 0:
             callbacks.append(CheckpointCallback(save_freq=max(args.checkpoint_freq // args.n_envs, 1),
-                                                save_path=str(out / "checkpoints"), name_prefix="model"))
+                                                save_path=str(out / "checkpoints"), name_prefix="model",
+                                                save_replay_buffer=args.algo == "sac"))
         progress = False
         if not args.no_progress_bar:
             cb, progress = _progress_callback(args.timesteps)
             if cb is not None:
                 callbacks.append(cb)
         cls = {"ppo": PPO, "sac": SAC}[args.algo]
-        model = cls("MultiInputPolicy", venv, policy_kwargs=policy_kwargs, tensorboard_log=str(out / "tb"),
-                    seed=args.seed, device=args.device, verbose=args.verbose, **algo_kwargs)
+        if args.resume:
+            ckpt, steps = latest_checkpoint(out)
+            model = cls.load(ckpt, env=venv, device=args.device, tensorboard_log=str(out / "tb"))
+            buffer = ckpt.with_name(f"model_replay_buffer_{steps}_steps.pkl")
+            if args.algo == "sac" and buffer.is_file():
+                model.load_replay_buffer(buffer)
+            if args.eval_freq > 0:
+                _restore_evaluations(callbacks[0], out)
+            print(f"resumed {ckpt} at {model.num_timesteps} steps", flush=True)
+        else:
+            model = cls("MultiInputPolicy", venv, policy_kwargs=policy_kwargs, tensorboard_log=str(out / "tb"),
+                        seed=args.seed, device=args.device, verbose=args.verbose, **algo_kwargs)
         start = time.time()
-        model.learn(total_timesteps=args.timesteps, callback=CallbackList(callbacks), progress_bar=progress,
-                    tb_log_name=args.algo)
+        interrupted = False
+        try:
+            with _SignalToInterrupt():
+                model.learn(total_timesteps=max(args.timesteps - model.num_timesteps, 0),
+                            callback=CallbackList(callbacks), progress_bar=progress, tb_log_name=args.algo,
+                            reset_num_timesteps=not args.resume)
+        except KeyboardInterrupt:
+            interrupted = True
         wall = time.time() - start
-        model.save(out / "model.zip")
+        if interrupted:
+            ckpt = out / "checkpoints" / f"model_{model.num_timesteps}_steps.zip"
+            model.save(ckpt)
+            if args.algo == "sac":
+                model.save_replay_buffer(ckpt.with_name(f"model_replay_buffer_{model.num_timesteps}_steps.pkl"))
+        else:
+            model.save(out / "model.zip")
     finally:
         venv.close()
         if eval_env is not None:
             eval_env.close()
-    config.update({"status": "done", "timesteps_done": int(model.num_timesteps), "wall_s": round(wall, 1),
-                   "steps_per_s": round(model.num_timesteps / max(wall, 1e-9), 1)})
+    config.update({"status": "interrupted" if interrupted else "done", "timesteps_done": int(model.num_timesteps),
+                   "wall_s": round(wall, 1), "steps_per_s": round(model.num_timesteps / max(wall, 1e-9), 1)})
     write_json(out / "config.json", config)
+    if interrupted:
+        print(f"interrupted at {model.num_timesteps} steps: saved {ckpt}; continue with "
+              f"python -m agents.train --out {out} --timesteps {args.timesteps} --env {args.env} --resume", flush=True)
+        raise SystemExit(130)
     print(f"saved {out / 'model.zip'} after {model.num_timesteps} steps in {wall:.0f} s "
           f"({model.num_timesteps / max(wall, 1e-9):.0f} steps/s)")
     return out / "model.zip"

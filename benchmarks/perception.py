@@ -4,7 +4,7 @@
 
 Runs on one core (the process is pinned to one CPU and numpy's thread pools are set to
 one thread before numpy loads). For every 5th frame of the six generated actions (seeds
-0 and 1, 240 frames by default) the replayed person is posed in the scene at the default
+0 and 1: 6 x 2 x 200 / 5 = 480 frames by default) the replayed person is posed in the scene at the default
 2.0 m, CameraDepth is rendered at 320 x 240 (TinyRenderer) and the frame goes through the
 simulated detector, the lifting and the conversion (:class:`SimulatedPerception`):
 

@@ -1,4 +1,4 @@
-"""Speed of the motion-GAN predictor: a training iteration, naive and streaming forecasts.
+"""Speed of the learned predictors: a training iteration, naive and streaming forecasts.
 
 ::
 
@@ -14,10 +14,16 @@ process, on random weights and synthetic frames (speed does not depend on the va
 * ``streaming_forecast_ms``: ``observe`` of one new frame (one encoder step on the carried
   state) + ``forecast(25)``, batch 1 and batch 16.
 
-Timings are medians over ``--repeats`` calls after warm-up, through the forecaster's public
-methods (normalisation included). The last line is the paper configuration at batch 1::
+For ``dct_mlp`` (the shipped configuration, 48 blocks, random weights): one training
+iteration at its batch (128), and ``predict`` of 25 frames from a 50-frame history at batch 1
+and batch 64 (the cost of the whole call, and per forecast).
 
-    train_iter_ms=<a> naive_forecast_ms=<b> streaming_forecast_ms=<c> streaming_speedup=<b/c>
+Timings are medians over ``--repeats`` calls after warm-up, through the forecaster's public
+methods (normalisation included). The last line is the GRU paper configuration at batch 1,
+then dct_mlp::
+
+    train_iter_ms=<a> naive_forecast_ms=<b> streaming_forecast_ms=<c> streaming_speedup=<b/c> \
+        dct_mlp_b1_ms=<d> dct_mlp_b64_ms_per_forecast=<e>
 """
 
 from __future__ import annotations
@@ -95,6 +101,29 @@ def bench(config: str, device: torch.device, repeats: int, train_repeats: int) -
     return out
 
 
+def bench_dct_mlp(device: torch.device, repeats: int, train_repeats: int) -> dict[str, float]:
+    from predictors.architectures import architecture
+    from predictors.dct_mlp.forecaster import DCTMLPForecaster
+
+    stats = normalization_stats([_frames(8, 75, 1).reshape(-1, 99)])
+    dim = len(stats.used)
+    arch = architecture("dct_mlp")
+    cfg = arch.get_config("small")
+    trainer = Trainer("dct_mlp", cfg, dim, device, seed=0)
+    batch = make_batch(_frames(cfg.batch_size, 75, 2), stats)
+    out = {"train_iter_ms": _median_ms(lambda: trainer.step(batch), train_repeats, device, warmup=2),
+           "batch_size": cfg.batch_size, "blocks": cfg.blocks}
+    fc = DCTMLPForecaster.__new__(DCTMLPForecaster)  # random weights: no checkpoint needed for timing
+    GeneratorForecaster.__init__(fc, arch.build_generator(cfg, dim), stats, config=cfg, device=device,
+                                 streaming="window", use_labels=False, name="dct_mlp",
+                                 history_length=cfg.input_len)
+    fc._core = fc.generator.traced_core()
+    for b in (1, 64):
+        hist = _frames(b, 50, 3)
+        out[f"b{b}"] = _median_ms(lambda: fc.predict(hist, 25), repeats, device)
+    return out
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--device", default="cpu", choices=("cpu", "cuda"))
@@ -115,9 +144,14 @@ def main(argv=None) -> int:
               f"batch 1: naive {r['naive_b1']:.3f} ms, streaming {r['stream_b1']:.3f} ms "
               f"({r['naive_b1'] / r['stream_b1']:.2f}x) | batch 16: naive {r['naive_b16']:.3f} ms, "
               f"streaming {r['stream_b16']:.3f} ms ({r['naive_b16'] / r['stream_b16']:.2f}x)", flush=True)
+    d = bench_dct_mlp(device, args.repeats, args.train_repeats)
+    print(f"[dct_mlp: {d['blocks']} blocks] train_iter_ms={d['train_iter_ms']:.2f} (batch {d['batch_size']}) | "
+          f"predict 25 frames: batch 1 {d['b1']:.3f} ms, batch 64 {d['b64']:.3f} ms "
+          f"({d['b64'] / 64:.3f} ms per forecast)", flush=True)
     r = results["paper"]
     print(f"train_iter_ms={r['train_iter_ms']:.2f} naive_forecast_ms={r['naive_b1']:.3f} "
-          f"streaming_forecast_ms={r['stream_b1']:.3f} streaming_speedup={r['naive_b1'] / r['stream_b1']:.2f}")
+          f"streaming_forecast_ms={r['stream_b1']:.3f} streaming_speedup={r['naive_b1'] / r['stream_b1']:.2f} "
+          f"dct_mlp_b1_ms={d['b1']:.3f} dct_mlp_b64_ms_per_forecast={d['b64'] / 64:.3f}")
     return 0
 
 

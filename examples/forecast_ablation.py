@@ -203,7 +203,8 @@ def summarize(args) -> dict:
                      "mean": data["mean_reward"], "std": data["std_reward"], "weights": data.get("weights")})
     summary = {"env_id": ENV_ID, "train_subjects": TRAIN_SUBJECTS, "eval_subjects": EVAL_SUBJECTS,
                "eval_episodes": args.eval_episodes, "eval_seed": EVAL_SEED, "timesteps": args.timesteps,
-               "n_envs": args.n_envs, "rows": rows, "updated": time.strftime("%Y-%m-%dT%H:%M:%S")}
+               "n_envs": args.n_envs, "rows": rows, "updated": time.strftime("%Y-%m-%dT%H:%M:%S"),
+               "command": getattr(args, "command", None)}
     _write_table(args.out / "results.md", summary)
     (args.out / "results.json").write_text(json.dumps(summary, indent=2) + "\n")
     _plot(args.out / "learning_curves.png", curves, rows)
@@ -234,9 +235,9 @@ def _write_table(path: Path, summary: dict) -> None:
     weights = {r["arm"]: r["weights"] for r in summary["rows"] if r.get("weights")}
     if weights:
         lines += ["", "Forecaster weights used: " + "; ".join(f"{k}: {v}" for k, v in weights.items())]
-    lines += ["", f"Updated {summary['updated']}. Command (arms run independently and resumably; motion_gan last): "
-              f"`python examples/forecast_ablation.py --timesteps {summary['timesteps']} --n-envs {summary['n_envs']} "
-              f"--seeds 0 1 2 --copy-to docs/results`; PPO defaults of `agents/train.py` (n_steps 512 x 2 envs, "
+    command = summary.get("command") or "python examples/forecast_ablation.py"
+    lines += ["", f"Updated {summary['updated']}. Command (arms run independently and resumably): "
+              f"`{command}`; PPO defaults of `agents/train.py` (n_steps 512 x 2 envs, "
               f"batch 256, 10 epochs, lr 3e-4, gamma 0.95, GAE 0.9, log_std_init -1, conv features extractor, "
               f"pi/vf 128-128)."]
     path.write_text("\n".join(lines) + "\n")
@@ -285,10 +286,17 @@ def main(argv=None) -> dict:
     p.add_argument("--curve-episodes", type=int, default=5)
     p.add_argument("--checkpoint-freq", type=int, default=50_000)
     p.add_argument("--out", type=Path, default=ROOT / "outputs" / "ablation")
-    p.add_argument("--data-dir", default=os.environ.get("HRI_H36M_DIR") or "/work/shared/datasets/h3.6m")
+    p.add_argument("--data-dir", default=os.environ.get("HRI_H36M_DIR"),
+                   help="Human3.6M root (default: $HRI_H36M_DIR)")
     p.add_argument("--copy-to", default=None, help="copy results.md/json and the plot here (e.g. docs/results)")
     p.add_argument("--summarize-only", action="store_true")
     args = p.parse_args(argv)
+    if not args.data_dir and not args.summarize_only:
+        p.error("no Human3.6M directory: pass --data-dir DIR or set HRI_H36M_DIR")
+    import shlex
+
+    args.command = "python examples/forecast_ablation.py " + " ".join(
+        shlex.quote(a) for a in (sys.argv[1:] if argv is None else list(argv)))
     args.out = args.out.resolve()
     args.out.mkdir(parents=True, exist_ok=True)
     if args.summarize_only:

@@ -20,6 +20,7 @@ truncated file, which the source reports without stopping).
 from __future__ import annotations
 
 import argparse
+import shutil
 import tempfile
 import threading
 import time
@@ -131,6 +132,7 @@ def main() -> None:
         stop.set()
         if writer is not None:
             writer.join(timeout=5)
+            shutil.rmtree(directory, ignore_errors=True)  # the demo's simulated OpenPose output
 
 
 if __name__ == "__main__":

@@ -11,12 +11,14 @@ from gymnasium.envs.registration import register as _register
 
 __version__ = "0.1.0"
 
-#: id -> (entry point, max_episode_steps). The one place environments are registered.
+#: id -> entry point. The one place environments are registered. No ``max_episode_steps``:
+#: each env truncates itself after its ``episode_steps`` keyword (200, or 150 for the blind
+#: env), so a longer episode asked for is the episode played, not cut by a TimeLimit wrapper.
 ENVIRONMENTS = {
-    "hri_envs/PepperMimic-v0": ("hri_envs.envs.mimic:PepperMimicEnv", 200),
-    "hri_envs/PepperAnticipate-v0": ("hri_envs.envs.anticipate:PepperAnticipateEnv", 200),
-    "hri_envs/PepperBlindMimic-v0": ("hri_envs.envs.blind_mimic:PepperBlindMimicEnv", 150),
+    "hri_envs/PepperMimic-v0": "hri_envs.envs.mimic:PepperMimicEnv",
+    "hri_envs/PepperAnticipate-v0": "hri_envs.envs.anticipate:PepperAnticipateEnv",
+    "hri_envs/PepperBlindMimic-v0": "hri_envs.envs.blind_mimic:PepperBlindMimicEnv",
 }
 
-for _id, (_entry_point, _steps) in ENVIRONMENTS.items():
-    _register(id=_id, entry_point=_entry_point, max_episode_steps=_steps)
+for _id, _entry_point in ENVIRONMENTS.items():
+    _register(id=_id, entry_point=_entry_point)

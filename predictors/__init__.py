@@ -29,6 +29,8 @@ MODELS: dict[str, tuple[str, str]] = {
     "motion_gan": ("predictors.motion_gan:MotionGAN", "the seed paper's motion-GAN generator (checkpoint=PATH or shipped weights)"),
     "residual_sup": ("predictors.motion_gan:ResidualSup",
                      "residual GRU encoder-decoder, L2 loss only (Martinez et al. 2017, 'Residual sup.')"),
+    "dct_mlp": ("predictors.dct_mlp:DCTMLP",
+                "MLP over the trajectory's DCT coefficients (siMLPe-style), no action label"),
 }
 
 

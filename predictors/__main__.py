@@ -1,12 +1,15 @@
-"""``python -m predictors {evaluate,plot,list} ...``: the package's command lines.
-
-``evaluate`` and ``plot`` are :mod:`predictors.evaluate` and :mod:`predictors.plot` (same
-arguments); ``list`` prints every forecaster name the registry resolves, with its description.
-"""
+"""``python -m predictors {evaluate,plot,list} ...``: the package's command lines (``--help``
+lists them)."""
 
 from __future__ import annotations
 
 import sys
+
+COMMANDS = """
+  evaluate   the Human3.6M benchmark (python -m predictors.evaluate --help)
+  plot       Figure-3 stick figures and error-vs-horizon plots (python -m predictors.plot --help)
+  list       every forecaster name the registry resolves, with its description
+Training is python -m predictors.train --help."""
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -14,7 +17,7 @@ def main(argv: list[str] | None = None) -> int:
     usage = "usage: python -m predictors {evaluate,plot,list} [args ...]"
     if not argv or argv[0] in ("-h", "--help"):
         print(usage)
-        print(__doc__.strip().splitlines()[2] if len(__doc__.strip().splitlines()) > 2 else "")
+        print(COMMANDS)
         return 0 if argv else 2
     command, rest = argv[0], argv[1:]
     if command == "evaluate":

@@ -364,6 +364,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                            num_windows=args.windows, action_labels=not args.no_labels)
         except (DataNotFoundError, ValueError) as exc:
             raise _CliError(_one_line(exc)) from exc
+        if not res.results:
+            raise _CliError(f"nothing evaluated: every requested action ({', '.join(res.missing)}) lacks a "
+                            f"sub-action recording for S{res.subject} in the data directory")
         print(f"Euler-angle error, Human3.6M subject {res.subject}, predictor {res.predictor} "
               f"(mean over {res.num_windows} seeded windows per action"
               f"{'' if res.num_windows == NUM_TEST_WINDOWS else '; the protocol uses 8'}"

@@ -165,3 +165,81 @@ def test_scripted_agents_accept_a_vec_env():
     mean, _ = evaluate_policy(agent, venv, n_eval_episodes=1, warn=False)
     assert 0 < mean <= 10
     venv.close()
+
+
+def _train_args(out, timesteps=256, *extra):
+    return ["--env", "hri_envs/PepperMimic-v0", "--algo", "ppo", "--timesteps", str(timesteps), "--out", str(out),
+            "--predictor", "none", "--env-kwargs", json.dumps({"episode_steps": 40}), "--n-envs", "1",
+            "--eval-freq", "128", "--eval-episodes", "1", "--checkpoint-freq", "128",
+            "--algo-kwargs", json.dumps({"n_steps": 64, "batch_size": 64, "n_epochs": 1}), "--no-progress-bar",
+            *extra]
+
+
+def test_train_refuses_a_used_directory_and_resumes_from_its_checkpoint(tmp_path):
+    out = tmp_path / "run"
+    train_cli.main(_train_args(out, 128))
+    with pytest.raises(ValueError, match="already holds a run .*--resume .*--overwrite"):
+        train_cli.main(_train_args(out, 128))
+    with pytest.raises(ValueError, match="no config.json"):
+        train_cli.main(_train_args(tmp_path / "empty", 128, "--resume"))
+    evals_before = np.load(out / "eval" / "evaluations.npz")["timesteps"].tolist()
+    # more steps for the same run: continues from checkpoints/model_128_steps.zip
+    train_cli.main(_train_args(out, 256, "--resume"))
+    config = json.loads((out / "config.json").read_text())
+    assert config["status"] == "done" and config["timesteps_done"] == 256 and len(config["resumed"]) == 1
+    evals_after = np.load(out / "eval" / "evaluations.npz")["timesteps"].tolist()
+    assert evals_after[:len(evals_before)] == evals_before and evals_after[-1] == 256
+    train_cli.main(_train_args(out, 128, "--overwrite"))
+    assert json.loads((out / "config.json").read_text())["timesteps_done"] == 128
+
+
+def test_train_sigint_writes_a_checkpoint_and_the_status(tmp_path):
+    import signal
+    import time
+
+    out = tmp_path / "run"
+    args = _train_args(out, 100000)
+    args[args.index("--checkpoint-freq") + 1] = "0"
+    proc = subprocess.Popen([sys.executable, "-m", "agents.train", *args], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not (out / "eval" / "evaluations.npz").exists():
+        time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr[-2000:]
+    config = json.loads((out / "config.json").read_text())
+    assert config["status"] == "interrupted" and 0 < config["timesteps_done"] < 100000
+    ckpt = out / "checkpoints" / f"model_{config['timesteps_done']}_steps.zip"
+    assert ckpt.is_file() and "--resume" in stdout
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--env", "hri_envs/PepperMimc-v0"], "unknown env id 'hri_envs/PepperMimc-v0'; did you mean 'hri_envs/PepperMimic-v0'"),
+    (["--env", "hri_envs/PepperMimic-v0", "--predictor", "nope"], "nope"),
+    (["--env", "hri_envs/PepperMimic-v0", "--env-kwargs", '{"histroy_len": 3}'], "histroy_len"),
+])
+def test_train_errors_while_making_subprocess_envs_are_one_line(tmp_path, argv, words):
+    proc = subprocess.run([sys.executable, "-m", "agents.train", *argv, "--timesteps", "64", "--n-envs", "2",
+                           "--out", str(tmp_path / "r")], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    lines = [line for line in proc.stderr.splitlines() if line.strip() and "Warning" not in line
+             and not line.startswith("  ")]
+    assert len(lines) == 1 and words in lines[0], proc.stderr
+
+
+def test_evaluate_says_in_words_what_does_not_match(tmp_path):
+    out = tmp_path / "run"
+    train_cli.main(_train_args(out, 64, "--eval-freq", "0"))
+    run = lambda *a: subprocess.run([sys.executable, "-m", "agents.evaluate", "--episodes", "1", *a], cwd=ROOT,
+                                    capture_output=True, text=True, timeout=180)
+    proc = run("--env", "hri_envs/PepperBlindMimic-v0", "--model", str(out))  # a directory is accepted
+    assert proc.returncode == 2 and "gives 'observed' (1,), which the model was not trained on" in proc.stderr
+    proc = run("--env", "hri_envs/PepperMimic-v0", "--model", str(out), "--env-kwargs", '{"history_len": 5}')
+    assert proc.returncode == 2 and "'history' is (5, 12) in hri_envs/PepperMimic-v0" in proc.stderr
+    assert "but (10, 12) for the model" in proc.stderr
+    (out / "config.json").write_text('{"algo": "ppo",\n  oops}')
+    proc = run("--env", "hri_envs/PepperMimic-v0", "--model", str(out / "model.zip"))
+    assert proc.returncode == 2 and f"{out / 'config.json'}: not valid JSON (line 2" in proc.stderr
+    proc = run("--env", "hri_envs/NoSuch-v0", "--agent", "retarget")
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1

@@ -219,3 +219,135 @@ def test_action_labels_reach_a_streaming_forecaster(h36m_dir):
         env.step(np.zeros(12))
         assert spy.seen == ([env.unwrapped._clip.action] if labels else None)
         env.close()
+
+
+def test_human_render_without_a_display_is_a_clear_error_not_a_dead_interpreter():
+    import os
+
+    # Gymnasium's own checker with its render check on, in a fresh interpreter without DISPLAY
+    code = ("import gymnasium as gym, hri_envs\n"
+            "from gymnasium.utils.env_checker import check_env\n"
+            "try:\n"
+            "    env = gym.make('hri_envs/PepperMimic-v0', render_mode='human', episode_steps=5)\n"
+            "    check_env(env.unwrapped)\n"
+            "except RuntimeError as e:\n"
+            "    print('ERROR:', e)\n"
+            "print('interpreter alive')\n")
+    envvars = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=envvars)
+    assert out.returncode == 0, out.stderr
+    assert "ERROR: render_mode='human' needs a display (DISPLAY is not set); use 'rgb_array'" in out.stdout
+    assert "interpreter alive" in out.stdout
+    # a DISPLAY that answers nowhere is caught the same way
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                         env={**envvars, "DISPLAY": ":97"})
+    assert "cannot connect to X server ':97'" in out.stdout and "interpreter alive" in out.stdout
+
+
+def test_demonstrate_gui_without_a_display_exits_at_once():
+    import os
+
+    envvars = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
+    out = subprocess.run([sys.executable, "-m", "agents.demonstrate", "--robot", "sim", "--agent", "retarget",
+                          "--gui", "--duration", "1"], capture_output=True, text=True, timeout=120, env=envvars)
+    assert out.returncode == 2, (out.returncode, out.stderr)
+    assert "--gui needs a display (DISPLAY is not set)" in out.stderr
+    assert out.stderr.count("\n") <= 2, out.stderr
+
+
+def test_blind_mimic_without_a_forecaster_holds_the_last_seen_pose():
+    env = gym.make("hri_envs/PepperBlindMimic-v0", predictor=None, episode_steps=60, observed_s=1.0)
+    obs, _ = env.reset(seed=0)
+    rows = []
+    for _ in range(60):
+        obs, r, term, trunc, _ = env.step(obs["history"][-1])
+        rows.append(obs["history"][-1].copy())
+        assert np.isfinite(r)
+    assert trunc
+    rows = np.array(rows)
+    # blind from step 25: the believed pose never changes after the last seen one
+    assert np.array_equal(rows[25:], np.repeat(rows[24:25], 35, axis=0))
+    assert not np.array_equal(rows[0], rows[24])
+    env.close()
+
+
+def test_stepping_after_the_episode_is_over_asks_for_reset():
+    env = gym.make("hri_envs/PepperMimic-v0", episode_steps=3)
+    env.reset(seed=0)
+    for _ in range(3):
+        _, _, _, trunc, _ = env.step(np.zeros(12))
+    assert trunc
+    with pytest.raises(RuntimeError, match=r"episode is over .*call reset\(\)"):
+        env.step(np.zeros(12))
+    env.reset(seed=1)
+    env.step(np.zeros(12))  # a new episode steps again
+    env.close()
+
+
+@pytest.mark.parametrize("env_id, steps", [("hri_envs/PepperMimic-v0", 260), ("hri_envs/PepperBlindMimic-v0", 170)])
+def test_episode_steps_above_the_default_is_the_episode_length(env_id, steps):
+    env = gym.make(env_id, episode_steps=steps, predictor=None)
+    env.reset(seed=0)
+    n = 0
+    while True:
+        n += 1
+        _, _, term, trunc, _ = env.step(np.zeros(12))
+        if term or trunc:
+            break
+    assert n == steps
+    env.close()
+
+
+@pytest.mark.parametrize("kwargs, error, words", [
+    (dict(motion="h36m", subjects="11"), TypeError, "subjects must be a subject number or a sequence"),
+    (dict(motion="h36m", subjects=[12]), ValueError, "12 is not a Human3.6M subject"),
+    (dict(subjects=[11]), ValueError, "only read with motion='h36m'"),
+    (dict(data_dir="/nonexistent/h36m"), ValueError, "data_dir='/nonexistent/h36m' is only read with motion='h36m'"),
+    (dict(distance=0), ValueError, "distance must be > 0"),
+    (dict(distance=-1.0), ValueError, "distance must be > 0"),
+    (dict(distance=float("nan")), ValueError, "distance must be a finite number"),
+    (dict(distance="far"), TypeError, "distance must be a number"),
+    (dict(mirror="no"), TypeError, "mirror must be True or False"),
+    (dict(action_labels=1), TypeError, "action_labels must be True or False"),
+    (dict(horizon_ms=float("inf")), ValueError, "horizon_ms must be a finite number"),
+    (dict(observed_s=float("nan")), ValueError, "observed_s must be a finite number"),
+    (dict(episode_steps=2.5), ValueError, "episode_steps must be a positive integer"),
+    (dict(episode_steps=True), ValueError, "episode_steps must be a positive integer"),
+    (dict(render_size=(0, 10)), ValueError, "render_size must be"),
+    (dict(predictor_kwargs=[1]), TypeError, "predictor_kwargs must be a dict"),
+])
+def test_every_keyword_is_validated(kwargs, error, words):
+    with pytest.raises(error, match=words.replace("(", r"\(").replace(")", r"\)").replace(".", r"\.")):
+        gym.make("hri_envs/PepperMimic-v0", **kwargs)
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+@pytest.mark.parametrize("representation", ["pepper", "expmap"])
+def test_a_non_finite_forecast_is_an_error_naming_the_forecaster(bad, representation):
+    from hri_envs.forecasting import Forecaster
+
+    class Broken(Forecaster):
+        name = "broken_model"
+
+        def predict(self, history, horizon, actions=None):
+            out = np.repeat(history[:, -1:], horizon, axis=1)
+            out[0, 3, 7] = bad
+            return out
+
+    env = gym.make("hri_envs/PepperMimic-v0", predictor=Broken(), representation=representation, episode_steps=5)
+    with pytest.raises(ValueError, match="forecaster 'broken_model' returned a non-finite forecast .*frame 3, column 7"):
+        env.reset(seed=0)
+    env.close()
+
+
+def test_warmup_and_the_replayed_person_do_not_depend_on_the_forecaster():
+    infos = {}
+    for predictor in (None, "zero_velocity"):
+        env = gym.make("hri_envs/PepperMimic-v0", predictor=predictor, episode_steps=5)
+        obs, info = env.reset(seed=7)
+        infos[predictor] = (env.unwrapped.warmup, info["frame"], obs["history"].copy(),
+                            env.unwrapped._clip.angles[:80].copy())
+        env.close()
+    a, b = infos[None], infos["zero_velocity"]
+    assert a[0] == b[0] == 50 and a[1] == b[1] == 49
+    assert np.array_equal(a[2], b[2]) and np.array_equal(a[3], b[3])

@@ -255,6 +255,12 @@ def test_cli_unknown_predictor_and_action(generated_dir, tmp_path):
     assert_one_line_error(proc, "flying")
 
 
+def test_cli_evaluating_nothing_is_an_error(generated_dir, tmp_path):
+    proc = run_cli("--data-dir", str(generated_dir), "--predictor", "zero_velocity", "--actions", "eating",
+                   env_extra={"HRI_CACHE_DIR": str(tmp_path / "cache")})
+    assert_one_line_error(proc, "nothing evaluated", "eating")
+
+
 def test_cli_windows_and_stderr(generated_dir, tmp_path):
     cache = {"HRI_CACHE_DIR": str(tmp_path / "cache")}
     proc = run_cli("--data-dir", str(generated_dir), "--predictor", "zero_velocity", "--actions", "walking",

@@ -276,3 +276,14 @@ def test_predictors_shares_the_registry():
     import predictors
 
     assert predictors.register is F.register and predictors.make is F.make and predictors.names is F.names
+
+
+def test_predictors_help_lists_every_command_in_full():
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-m", "predictors", "--help"], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0
+    for command in ("evaluate", "plot", "list", "predictors.train --help"):
+        assert command in out.stdout
+    assert all(not line.rstrip().endswith(("(same", "and")) for line in out.stdout.splitlines())

@@ -108,3 +108,20 @@ def test_real_recording_loads(h36m_dir):
     raw = ds.array(11, "walking", 1)
     assert raw.shape == (1637, 99)  # the protocol page's length for S11 walking_1
     assert len(ds.clip(11, "walking", 1)) == 819
+
+
+def test_missing_recordings_are_one_summary_line_per_directory_and_process(h36m_dir):
+    import subprocess
+    import sys
+
+    code = ("import warnings\n"
+            "from hri_envs.motion import H36MDataset\n"
+            "for _ in range(3):\n"
+            "    H36MDataset(None)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    lines = [line for line in out.stderr.splitlines() if "absent" in line]
+    assert len(lines) == 1, out.stderr
+    assert "recording(s) absent from" in lines[0] and "skipped" in lines[0]
+    # two lines: the warning and its source line; no more however many datasets are built
+    assert len(out.stderr.strip().splitlines()) <= 2, out.stderr

@@ -1,5 +1,4 @@
 import numpy as np
-import pytest
 
 from hri_envs.motion import forward_kinematics, in_place_joints, skeleton as sk
 

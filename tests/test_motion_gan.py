@@ -235,7 +235,7 @@ def test_cli_init_starts_the_adversarial_phase_from_an_l2_generator(h36m_dir, tm
     # started from the L2 weights and took one Adam step (at most lr = 1e-3 per weight), not a fresh init
     steps = [float((l2["generator"][k] - gan["generator"][k]).abs().max()) for k in l2["generator"]]
     assert 0 < max(steps) <= 1.1e-3, steps
-    with pytest.raises(CheckpointError, match="hidden"):  # the paper layout cannot start from small weights
+    with pytest.raises(SystemExit, match="another configuration .*hidden"):  # paper layout, small weights
         main(["--model", "motion_gan", "--config", "paper", "--out", str(tmp_path / "paper"), "--iterations", "1",
               "--init", str(tmp_path / "l2" / "checkpoint.pt")] + common)
 

@@ -756,3 +756,15 @@ def _mismatch(tmp_path):
 
     (tmp_path / "config.json").write_text('{"algo": "ppo", "env_kwargs": {"history_len": 7, "forecast_len": 4}}')
     demonstrate.main(["--robot", "sim", "--model", str(tmp_path), "--predictor", "zero_velocity", "--duration", "0.4"])
+
+
+@needs_qi
+def test_fake_naoqi_on_a_busy_port_is_one_line():
+    from hri_envs.robots.fake_naoqi import FakePepper
+
+    with FakePepper() as fake:
+        proc = subprocess.run([sys.executable, "-m", "hri_envs.robots.fake_naoqi", "--port", str(fake.port)],
+                              cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert f"cannot listen on tcp://127.0.0.1:{fake.port}" in proc.stderr

@@ -18,7 +18,7 @@ from hri_envs.robots.pepper_sim import (  # noqa: E402
     CAMERAS, PHYSICS_DT, SUBSTEPS, PyBulletPepper, setup_physics)
 
 REPO = Path(__file__).resolve().parents[1]
-REF_JSON = Path("/work/shared/reference/pepper_kinematics.json")
+REF_JSON = REPO.parent / "shared" / "reference" / "pepper_kinematics.json"  # beside the checkout
 
 # Primary limits / velocity limits of the reference (pepper_kinematics.json), kept here
 # so the test runs without the reference directory.

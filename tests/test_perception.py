@@ -274,6 +274,10 @@ def test_openpose_reader_on_hand_written_json(tmp_path):
     for text in ("", "[]", '{"people": 3}', '{"people":[{"pose_keypoints_2d":["a"]}]}'):
         with pytest.raises(OpenPoseFormatError, match="d_keypoints.json"):
             read_openpose_json(_write(tmp_path / "d_keypoints.json", text))
+    # normalised coordinates (OpenPose --keypoint_scale 3): every keypoint at (0.5, 0.5) is no skeleton
+    centred = _write(tmp_path / "n_keypoints.json", {"version": 1.3, "people": [_person({k: (0.5, 0.5) for k in range(25)})]})
+    with pytest.raises(OpenPoseFormatError, match="n_keypoints.json: every detected keypoint lies in .*normalised"):
+        read_openpose_json(centred)
 
 
 def test_openpose_directory_source_live(tmp_path):
@@ -458,3 +462,17 @@ def test_draw_keypoints_marks_the_image():
     img = np.zeros((80, 100, 3), np.uint8)
     out = draw_keypoints(img, kp)
     assert out.shape == img.shape and out[30, 20].any() and out[45, 30].any() and not img.any()
+
+
+def test_openpose_live_demo_leaves_no_temporary_folder(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "TMPDIR": str(tmp_path)}
+    proc = subprocess.run([sys.executable, "examples/openpose_live.py", "--demo", "--demo-frames", "3", "--timeout", "2"],
+                          cwd=root, capture_output=True, text=True, timeout=120, env=env)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "14/14 joints in 3D" in proc.stdout
+    assert list(tmp_path.iterdir()) == []

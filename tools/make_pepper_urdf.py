@@ -5,7 +5,7 @@ Usage::
 
     python tools/make_pepper_urdf.py [path/to/pepper_kinematics.json] [-o out.urdf]
 
-The JSON (default ``/work/shared/reference/pepper_kinematics.json``) supplies every
+The JSON (default ``../shared/reference/pepper_kinematics.json`` beside the checkout) supplies every
 number that matters for kinematics and dynamics: joint origins, axes, limits,
 velocity limits, efforts, masses, COMs, inertias and the camera frames.  The
 visual/collision geometry is written here from scratch with primitive shapes only
@@ -30,7 +30,7 @@ import math
 import sys
 from pathlib import Path
 
-DEFAULT_JSON = "/work/shared/reference/pepper_kinematics.json"
+DEFAULT_JSON = str(Path(__file__).resolve().parents[2] / "shared" / "reference" / "pepper_kinematics.json")
 DEFAULT_OUT = Path(__file__).resolve().parents[1] / "hri_envs" / "assets" / "pepper.urdf"
 
 HALF_PI = math.pi / 2.0

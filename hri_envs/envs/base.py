@@ -70,6 +70,17 @@ _LOWER, _UPPER, _VMAX = (np.asarray(a, dtype=np.float64) for a in _pepper_limits
 _MID, _HALF = (_UPPER + _LOWER) / 2.0, (_UPPER - _LOWER) / 2.0
 
 
+def _finite(value: Any, name: str) -> float:
+    """``value`` as a finite float, or a ValueError naming the keyword."""
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a number, got {value!r}") from None
+    if isinstance(value, bool) or not np.isfinite(out):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+    return out
+
+
 def action_to_angles(action: np.ndarray) -> np.ndarray:
     """[-1, 1]^12 actions -> joint angles (rad) on Pepper's limits (clipped), CONTROLLED_JOINTS order."""
     return _MID + _HALF * np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
@@ -105,18 +116,36 @@ class PepperHRIEnv(gym.Env):
         self._perception = None  # built with the scene (camera source only)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode={render_mode!r}: expected one of {self.metadata['render_modes']} or None")
+        if render_mode == "human":
+            from ..sim.display import require_display
+
+            require_display()  # PyBullet's GUI would end the interpreter instead
         for name, value in (("history_len", history_len), ("forecast_len", forecast_len),
                             ("episode_steps", episode_steps), ("predictor_history_len", predictor_history_len)):
-            if int(value) != value or value < 1:
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer, float)) or int(value) != value \
+                    or value < 1:
                 raise ValueError(f"{name} must be a positive integer, got {value!r}")
+        for name, value in (("mirror", mirror), ("action_labels", action_labels), ("render_forecast", render_forecast)):
+            if not isinstance(value, (bool, np.bool_)):
+                raise TypeError(f"{name} must be True or False, got {value!r}")
+        distance = _finite(distance, "distance")
+        if distance <= 0:
+            raise ValueError(f"distance must be > 0 (metres between robot and person), got {distance!r}")
+        if not (isinstance(render_size, (tuple, list)) and len(render_size) == 2
+                and all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v > 0 for v in render_size)):
+            raise ValueError(f"render_size must be (width, height) positive integers, got {render_size!r}")
+        if predictor_kwargs is not None and not isinstance(predictor_kwargs, dict):
+            raise TypeError(f"predictor_kwargs must be a dict, got {type(predictor_kwargs).__name__}")
+        if data_dir is not None and motion != "h36m":
+            raise ValueError(f"data_dir={str(data_dir)!r} is only read with motion='h36m' (motion={motion!r})")
         self.representation = representation
         self.mirror = bool(mirror)
         self.history_len, self.forecast_len = int(history_len), int(forecast_len)
         self.episode_steps = int(episode_steps)
-        self.distance = float(distance)
+        self.distance = distance
         self.action_labels = bool(action_labels)
-        self.render_mode, self.render_forecast, self.render_size = render_mode, render_forecast, render_size
-        horizon_ms = self.default_horizon_ms if horizon_ms is None else float(horizon_ms)
+        self.render_mode, self.render_forecast, self.render_size = render_mode, render_forecast, tuple(render_size)
+        horizon_ms = self.default_horizon_ms if horizon_ms is None else _finite(horizon_ms, "horizon_ms")
         if horizon_ms < 0:
             raise ValueError(f"horizon_ms must be >= 0, got {horizon_ms}")
         self.horizon = int(round(horizon_ms * FPS / 1000.0))
@@ -126,8 +155,10 @@ class PepperHRIEnv(gym.Env):
         self._streaming = self.forecaster is not None and all(
             callable(getattr(self.forecaster, m, None)) for m in ("reset", "observe", "forecast"))
         self.predictor_history_len = int(predictor_history_len)
-        self.warmup = max(self.history_len, self.predictor_history_len if self.forecaster else 0)
-        observed_s = self.default_observed_s if observed_s is None else observed_s
+        # The frames seen before step 0 do not depend on whether a forecaster is plugged in, so
+        # the same seed replays the same person with and without one.
+        self.warmup = max(self.history_len, self.predictor_history_len)
+        observed_s = self.default_observed_s if observed_s is None else _finite(observed_s, "observed_s")
         if observed_s is not None and observed_s < 0:
             raise ValueError(f"observed_s must be >= 0, got {observed_s}")
         # Steps of the episode during which the person is seen; the warmup before step 0 is
@@ -182,6 +213,7 @@ class PepperHRIEnv(gym.Env):
         self._step = 0
         self._t = self.warmup - 1
         self._label = [clip.action] if (self.action_labels and clip.action in ACTIONS) else None
+        self._over = False
         seen, seen_repr = clip.angles, self._repr
         if self.observation_source == "camera":
             self._scene.robot.reset_pose(self._targets[self._t + self.horizon])  # its arms may be in view
@@ -204,6 +236,8 @@ class PepperHRIEnv(gym.Env):
     def step(self, action):
         if self._clip is None:
             raise RuntimeError("call reset() before step()")
+        if self._over:
+            raise RuntimeError(f"the episode is over (truncated after {self.episode_steps} steps): call reset()")
         action = np.asarray(action, dtype=np.float64)
         if action.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {action.shape}")
@@ -223,8 +257,10 @@ class PepperHRIEnv(gym.Env):
             new_frame = self._clip.angles[self._t]
         elif observed:  # through the camera
             new_frame = self._perception(self._actor_joints[self._t]).frame.astype(np.float32)
-        else:
+        elif self._forecast_frames is not None:
             new_frame = self._forecast_frames[0]
+        else:  # blind without a forecaster: the robot holds the last pose it saw
+            new_frame = self._belief[-1]
         self._belief.append(new_frame)
         self._history.append(self._repr[self._t] if mocap else self.encode(new_frame[None])[0])
         if self._streaming:
@@ -233,6 +269,7 @@ class PepperHRIEnv(gym.Env):
         self._scene.set_person(self._actor_joints[self._t])
         self._update_ghost()
         truncated = self._step >= self.episode_steps
+        self._over = truncated
         info = self._info()
         info.update({f"reward_{name}": value for name, value in terms.items()})
         return self._observation(state), float(reward), False, truncated, info
@@ -296,9 +333,17 @@ class PepperHRIEnv(gym.Env):
             frames = self.forecaster.predict(history, self.forecast_len, actions=self._label)
         frames = np.asarray(frames, dtype=np.float32)
         if frames.shape != (1, self.forecast_len, 99):
-            raise ValueError(f"forecaster {type(self.forecaster).__name__} returned shape {frames.shape}, "
+            raise ValueError(f"forecaster {self._forecaster_name()} returned shape {frames.shape}, "
                              f"expected (1, {self.forecast_len}, 99)")
+        if not np.all(np.isfinite(frames)):
+            bad = np.argwhere(~np.isfinite(frames[0]))[0]
+            raise ValueError(f"forecaster {self._forecaster_name()} returned a non-finite forecast "
+                             f"(first at frame {bad[0]}, column {bad[1]}: {frames[0][tuple(bad)]}) at frame {self._t}")
         return frames[0]
+
+    def _forecaster_name(self) -> str:
+        name = getattr(self.forecaster, "name", None)
+        return repr(name) if isinstance(name, str) else type(self.forecaster).__name__
 
     def _observation(self, robot_state=None) -> dict:
         obs = {"history": np.asarray(self._history, dtype=np.float32)}

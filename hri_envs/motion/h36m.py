@@ -18,7 +18,7 @@ import warnings
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Any, Iterable, Sequence
 
 import numpy as np
 
@@ -200,8 +200,8 @@ class H36MDataset:
     def __init__(self, data_dir: str | os.PathLike | None = None, subjects: Sequence[int] = TRAIN_SUBJECTS,
                  actions: Sequence[str] | str = ACTIONS, subactions: Sequence[int] = SUBACTIONS,
                  use_cache: bool = True, warn_missing: bool = True):
+        self.subjects = parse_subjects(subjects)  # before the directory: a bad argument is named first
         self.root = resolve_data_dir(data_dir)
-        self.subjects = tuple(int(s) for s in subjects)
         self.actions = parse_actions(actions)
         self.subactions = tuple(subactions)
         self.use_cache = use_cache
@@ -215,10 +215,8 @@ class H36MDataset:
                         self.missing.append((s, a, sub))
                     else:
                         self.paths[(s, a, sub)] = path
-        if warn_missing:
-            for s, a, sub in self.missing:
-                warnings.warn(f"Human3.6M recording S{s}/{a}_{sub} is absent from {self.root}; skipped",
-                              MissingRecordingWarning, stacklevel=2)
+        if warn_missing and self.missing:
+            _warn_missing_once(self.root, self.missing)
         if not self.paths:
             raise DataNotFoundError(f"no recordings for subjects {self.subjects} and actions {self.actions} in {self.root}")
 
@@ -248,6 +246,38 @@ class H36MDataset:
     def normalization_stats(self) -> NormalizationStats:
         """The protocol's statistics over every 50 Hz frame of this dataset's recordings."""
         return normalization_stats(self.array(*key) for key in self.keys())
+
+
+_WARNED_MISSING: dict[str, set] = {}
+
+
+def _warn_missing_once(root: Path, missing: list[tuple[int, str, int]]) -> None:
+    """One summary line per data directory and process, naming only recordings not yet reported."""
+    seen = _WARNED_MISSING.setdefault(str(root), set())
+    new = [m for m in missing if m not in seen]
+    if not new:
+        return
+    seen.update(new)
+    names = ", ".join(f"S{s}/{a}_{sub}" for s, a, sub in new[:6]) + (", ..." if len(new) > 6 else "")
+    warnings.warn(f"Human3.6M: {len(new)} recording(s) absent from {root} and skipped ({names})",
+                  MissingRecordingWarning, stacklevel=3)
+
+
+def parse_subjects(subjects: Any) -> tuple[int, ...]:
+    """Subject numbers (an int or a sequence of ints, each one of Human3.6M's 1, 5, 6, 7, 8, 9, 11)."""
+    if isinstance(subjects, (int, np.integer)) and not isinstance(subjects, bool):
+        subjects = (subjects,)
+    if isinstance(subjects, (str, bytes)) or not hasattr(subjects, "__iter__"):
+        raise TypeError(f"subjects must be a subject number or a sequence of them, e.g. (11,) or [1, 6], "
+                        f"got {subjects!r}")
+    out = []
+    for s in subjects:
+        if isinstance(s, bool) or not isinstance(s, (int, np.integer)) or int(s) not in ALL_SUBJECTS:
+            raise ValueError(f"subjects: {s!r} is not a Human3.6M subject (one of {ALL_SUBJECTS})")
+        out.append(int(s))
+    if not out:
+        raise ValueError("subjects is empty")
+    return tuple(out)
 
 
 @lru_cache(maxsize=256)

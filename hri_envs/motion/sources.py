@@ -60,6 +60,8 @@ def make_motion_source(motion: str | MotionSource = "synthetic", data_dir=None, 
             raise TypeError(f"motion must be 'synthetic', 'h36m' or a source with sample(rng, min_frames); got {motion!r}")
         return motion
     if motion == "synthetic":
+        if subjects is not None:
+            raise ValueError(f"subjects={subjects!r} is only read with motion='h36m' (the generated motion has none)")
         return SyntheticSource(actions)
     if motion == "h36m":
         return H36MSource(data_dir, subjects, actions if actions is not None else "all")

@@ -93,6 +93,11 @@ def parse_openpose(data, where: str = "<json>") -> Keypoints2D:
         return Keypoints2D.no_person(name=name)
     k = main_person(parsed)
     xy, c = parsed[k]
+    seen = xy[c > 0]
+    if len(seen) >= 3 and np.all((seen >= 0.0) & (seen <= 1.0)):
+        raise OpenPoseFormatError(f"{where}: every detected keypoint lies in [0, 1]: normalised coordinates "
+                                  f"(OpenPose's --keypoint_scale 3 or 4); write pixel coordinates "
+                                  f"(--keypoint_scale 0, the default)")
     xy = np.where(c[:, None] > 0, xy, 0.0)
     return Keypoints2D(xy, c, person=True, name=name, meta={"people": len(people), "person_index": k})
 

@@ -354,7 +354,11 @@ def main(argv=None) -> None:
         raise KeyboardInterrupt
 
     signal.signal(signal.SIGTERM, stop)
-    fake = FakePepper(args.host, args.port, awake=args.awake)
+    try:
+        fake = FakePepper(args.host, args.port, awake=args.awake)
+    except RuntimeError as exc:  # libqi: the address is taken or cannot be bound
+        parser.exit(2, f"fake_naoqi: error: cannot listen on tcp://{args.host}:{args.port} "
+                       f"({' '.join(str(exc).split())[:200]}); is another fake or NAOqi running? try --port 0\n")
     print(f"fake Pepper listening on {fake.url} (Ctrl-C to stop)", flush=True)
     try:
         while True:

@@ -400,7 +400,6 @@ def arm_geometry(side: str) -> ArmGeometry:
     """Arm constants read from the URDF; ``side`` is "L" or "R"."""
     m = load_model()
     s = side.upper()
-    w = "l" if s == "L" else "r"
     names = [f"{s}ShoulderPitch", f"{s}ShoulderRoll", f"{s}ElbowYaw", f"{s}ElbowRoll", f"{s}WristYaw"]
     lo, hi, _, _ = m.limits(names)
     return ArmGeometry(

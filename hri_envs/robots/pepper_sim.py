@@ -111,7 +111,10 @@ class PyBulletPepper(Robot):
             infos[info[1].decode()] = info
         for n in CONTROLLED_JOINTS:
             info = infos[n]
-            lo.append(info[8]); hi.append(info[9]); eff.append(info[10]); vmax.append(info[11])
+            lo.append(info[8])
+            hi.append(info[9])
+            eff.append(info[10])
+            vmax.append(info[11])
         self.joint_indices = [self._joint_index[n] for n in CONTROLLED_JOINTS]
         self.leg_indices = [self._joint_index[n] for n in pm.LEG_JOINTS]
         self.lower = np.array(lo, dtype=np.float64)

@@ -10,6 +10,7 @@ import numpy as np
 import pybullet as p
 
 from ..robots.pepper_sim import SUBSTEPS, PyBulletPepper, setup_physics
+from .display import require_display
 from .human_actor import HumanActor
 
 # Facing the robot: the actor's +x (its forward) becomes the world's -x.
@@ -18,6 +19,8 @@ _FACE_ROBOT = np.array([[-1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0]])
 
 class Scene:
     def __init__(self, distance: float = 2.0, gui: bool = False, ghost: bool = False):
+        if gui:
+            require_display("the PyBullet GUI", "run without it (rgb_array rendering works headless)")
         self.client = p.connect(p.GUI if gui else p.DIRECT)
         self.distance = float(distance)
         setup_physics(self.client)

@@ -26,7 +26,6 @@ from hri_envs.motion import NormalizationStats
 
 from ..checkpoint import CheckpointError, load_checkpoint
 from ..windows import one_hot
-from .model import Generator, ModelConfig, build_generator
 
 WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "weights"
 NUM_COLUMNS = 99
@@ -38,7 +37,7 @@ def default_weights(model: str) -> Path:
 
 
 def load_generator(path: str | os.PathLike, expect_model: str | None = None,
-                   map_location: str | torch.device = "cpu") -> tuple[Generator, ModelConfig, NormalizationStats, dict]:
+                   map_location: str | torch.device = "cpu") -> tuple[torch.nn.Module, Any, NormalizationStats, dict]:
     """(generator, config, stats, raw dict) from a training checkpoint or an exported weights file.
 
     Raises :class:`CheckpointError` for a missing/corrupted file, a file holding another model
@@ -46,20 +45,23 @@ def load_generator(path: str | os.PathLike, expect_model: str | None = None,
     data = load_checkpoint(path, map_location=map_location)
     for key in ("config", "stats", "generator", "model"):
         if key not in data:
-            raise CheckpointError(f"checkpoint {str(path)!r} has no {key!r} entry (not a motion_gan/residual_sup file)")
+            raise CheckpointError(f"checkpoint {str(path)!r} has no {key!r} entry (not a predictor checkpoint)")
     if expect_model is not None and data["model"] != expect_model:
         raise CheckpointError(f"checkpoint {str(path)!r} holds a {data['model']!r} generator, not {expect_model!r}")
+    from ..architectures import architecture
+
     try:
-        cfg = ModelConfig.from_dict(dict(data["config"]))
+        arch = architecture(str(data["model"]))
+        cfg = arch.config_from_dict(data["config"])
         stats = NormalizationStats.from_dict(data["stats"])
     except (TypeError, ValueError, KeyError) as exc:
-        raise CheckpointError(f"checkpoint {str(path)!r}: unreadable config or statistics ({exc})") from exc
-    gen = build_generator(cfg, len(stats.used))
+        raise CheckpointError(f"checkpoint {str(path)!r}: unreadable model, config or statistics ({exc})") from exc
+    gen = arch.build_generator(cfg, len(stats.used))
     try:
         gen.load_state_dict(data["generator"])
     except RuntimeError as exc:
         raise CheckpointError(f"checkpoint {str(path)!r}: the generator weights do not match its config "
-                              f"{cfg.name!r} (hidden {cfg.hidden}): {' '.join(str(exc).split())[:300]}") from exc
+                              f"{cfg.name!r} ({cfg.architecture()}): {' '.join(str(exc).split())[:300]}") from exc
     gen.eval()
     return gen, cfg, stats, data
 
@@ -77,10 +79,10 @@ class GeneratorForecaster(Forecaster):
 
     model_name = "generator"
 
-    def __init__(self, generator: Generator, stats: NormalizationStats, *, config: ModelConfig | None = None,
+    def __init__(self, generator: torch.nn.Module, stats: NormalizationStats, *, config: Any = None,
                  device: str | torch.device = "cpu", streaming: str = "carried", use_labels: bool = True,
-                 name: str | None = None):
-        super().__init__(history_length=50)
+                 name: str | None = None, history_length: int = 50):
+        super().__init__(history_length=history_length)
         if streaming not in STREAMING_MODES:
             raise ValueError(f"streaming must be one of {STREAMING_MODES}, got {streaming!r}")
         self.device = torch.device(device)

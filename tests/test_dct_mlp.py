@@ -1,0 +1,281 @@
+"""The trajectory-space forecaster dct_mlp: DCT, network, training CLI, shipped weights, envs."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from hri_envs.motion import normalization_stats  # noqa: E402
+from predictors.architectures import architecture, frame_velocity_loss  # noqa: E402
+from predictors.checkpoint import load_checkpoint  # noqa: E402
+from predictors.dct_mlp.model import DCTMLP, MotionAttention, dct_matrix  # noqa: E402
+from predictors.motion_gan.forecaster import WEIGHTS_DIR, GeneratorForecaster  # noqa: E402
+from predictors.train import Trainer  # noqa: E402
+from predictors.windows import make_batch  # noqa: E402
+
+torch.set_num_threads(1)
+ARCH = architecture("dct_mlp")
+
+
+def _windows(n=4, seed=0):
+    rng = np.random.default_rng(seed)
+    t = np.arange(75)[None, :, None] / 25.0
+    w = 0.3 * np.sin(2 * np.pi * rng.uniform(0.3, 1.5, (n, 1, 99)) * t + rng.uniform(0, 6.3, (n, 1, 99)))
+    w[..., [0, 1, 2, 10, 20]] = 0.0
+    return w.astype(np.float32)
+
+
+@pytest.fixture(scope="module")
+def stats():
+    return normalization_stats([_windows(8, 1).reshape(-1, 99)])
+
+
+def _tiny(**kw):
+    return ARCH.get_config("small", **{"blocks": 4, "batch_size": 8, **kw})
+
+
+def test_dct_matrix_is_orthonormal_and_a_constant_has_one_coefficient():
+    c = dct_matrix(50).double()
+    assert torch.allclose(c @ c.T, torch.eye(50, dtype=torch.float64), atol=1e-6)
+    coeff = c @ torch.full((50,), 2.0, dtype=torch.float64)
+    assert coeff[0].item() == pytest.approx(2.0 * np.sqrt(50), rel=1e-6)
+    assert coeff[1:].abs().max().item() < 1e-5
+
+
+@pytest.mark.parametrize("attention", [False, True])
+def test_untrained_network_predicts_the_last_frame(attention):
+    net = DCTMLP(12, _tiny(attention=attention))
+    x = torch.randn(3, 50, 12)
+    y = net(x[:, :-1], x[:, -1], None, 25)
+    assert y.shape == (3, 25, 12)
+    assert (y - x[:, -1:]).abs().max().item() < 1e-4
+
+
+def test_short_history_is_padded_with_its_first_frame():
+    net = DCTMLP(6, _tiny())
+    for p in net.parameters():
+        p.data.normal_(0, 0.1)
+    x = torch.randn(2, 20, 6)
+    padded = torch.cat([x[:, :1].expand(-1, 30, -1), x], dim=1)
+    assert torch.allclose(net.step(x), net.step(padded), atol=1e-6)
+
+
+def test_long_horizon_feeds_back_chunks_of_the_native_horizon():
+    net = DCTMLP(6, _tiny(output_len=10))
+    for p in net.parameters():
+        p.data.normal_(0, 0.05)
+    x = torch.randn(2, 50, 6)
+    with torch.no_grad():
+        long = net.rollout(x, 25)
+        first = net.step(x)
+        second = net.step(torch.cat([x, first], 1))
+    assert long.shape == (2, 25, 6)
+    assert torch.allclose(long[:, :10], first, atol=1e-6)
+    assert torch.allclose(long[:, 10:20], second, atol=1e-6)
+
+
+def test_motion_attention_returns_the_common_continuation_of_a_ramp():
+    # x_t = t * v: every sub-sequence continues by the same displacements, whatever the weights
+    att = MotionAttention(4, key_len=5, output_len=7, attention_dim=16)
+    v = torch.tensor([0.1, -0.2, 0.3, 0.05])
+    x = (torch.arange(30, dtype=torch.float32)[:, None] * v)[None]
+    out = att(x)
+    expected = torch.arange(1, 8, dtype=torch.float32)[:, None] * v
+    assert out.shape == (1, 7, 4)
+    assert torch.allclose(out[0], expected, atol=1e-5)
+
+
+def test_traced_core_equals_the_network(stats):
+    net = DCTMLP(len(stats.used), _tiny(attention=True))
+    for p in net.parameters():
+        p.data.normal_(0, 0.05)
+    traced = net.traced_core()
+    x = torch.randn(5, 50, len(stats.used))
+    assert torch.allclose(traced(x), net.core(x), atol=1e-6)
+
+
+def test_loss_is_per_frame_norms_plus_velocity():
+    last = torch.zeros(1, 2)
+    target = torch.zeros(1, 2, 2)
+    pred = torch.tensor([[[3.0, 4.0], [3.0, 4.0]]])  # error norm 5 at both frames; velocity error 5 then 0
+    assert frame_velocity_loss(pred, target, last, _tiny()).item() == pytest.approx(5.0 + 2.5)
+    assert frame_velocity_loss(pred, target, last, _tiny(velocity_weight=0.0)).item() == pytest.approx(5.0)
+
+
+def test_training_steps_fit_a_batch(stats):
+    trainer = Trainer("dct_mlp", _tiny(lr=3e-3), len(stats.used), seed=0)
+    assert trainer.discriminator is None
+    batch = make_batch(_windows(8, 2), stats)
+    first = trainer.step(batch)["l2"]
+    for _ in range(150):
+        last = trainer.step(batch)["l2"]
+    assert last < 0.5 * first, (first, last)
+
+
+def test_adversarial_option_builds_a_discriminator(stats):
+    trainer = Trainer("dct_mlp", _tiny(adv_weight=0.01), len(stats.used), seed=0)
+    assert trainer.discriminator is not None
+    out = trainer.step(make_batch(_windows(8, 2), stats))
+    assert np.isfinite(out["d_loss"]) and np.isfinite(out["adv"])
+
+
+def test_cli_trains_resumes_and_the_checkpoint_loads_as_a_forecaster(h36m_dir, tmp_path):
+    import predictors
+    from predictors.train import main
+
+    common = ["--model", "dct_mlp", "--data-dir", str(h36m_dir), "--val-every", "2", "--ckpt-every", "2",
+              "--no-final-eval", "--device", "cpu", "--threads", "1"]
+    assert main(common + ["--out", str(tmp_path / "a"), "--iterations", "4"]) == 0
+    assert main(common + ["--out", str(tmp_path / "b"), "--iterations", "2"]) == 0
+    assert main(common + ["--out", str(tmp_path / "b"), "--iterations", "4", "--resume"]) == 0
+    a, b = (load_checkpoint(tmp_path / d / "checkpoint.pt") for d in "ab")
+    assert a["model"] == "dct_mlp" and a["iteration"] == b["iteration"] == 4
+    for k in a["generator"]:
+        assert torch.equal(a["generator"][k], b["generator"][k]), k
+    with pytest.raises(SystemExit, match="--config"):
+        main(common + ["--out", str(tmp_path / "c"), "--iterations", "2", "--config", "paper"])
+    records = [json.loads(line) for line in (tmp_path / "b" / "val.jsonl").read_text().splitlines()]
+    assert [r["iteration"] for r in records] == [2, 4]
+    fc = predictors.make("dct_mlp", checkpoint=tmp_path / "b" / "best.pt")
+    hist = _windows(2, 5)[:, :50]
+    out = fc.predict(hist, 100, actions=["walking", None])
+    assert out.shape == (2, 100, 99) and np.all(np.isfinite(out))
+    eager = GeneratorForecaster(fc.generator, fc.stats, streaming="window", use_labels=False).predict(hist, 100)
+    np.testing.assert_allclose(out, eager, atol=1e-5)
+    fc.reset(2)
+    fc.observe(hist)
+    np.testing.assert_allclose(fc.forecast(25), out[:, :25], atol=1e-5)
+
+
+def _shipped():
+    path = WEIGHTS_DIR / "dct_mlp.pt"
+    if not path.is_file():
+        pytest.skip(f"no shipped dct_mlp weights at {path}")
+    return path
+
+
+def test_shipped_weights_load_by_name_and_entry_point():
+    import subprocess
+    import sys
+
+    path = _shipped()
+    assert path.stat().st_size < 10 * 2**20
+    data = load_checkpoint(path)
+    assert data["model"] == "dct_mlp" and "opt_g" not in data
+    notice = (WEIGHTS_DIR / "LICENSE-NOTICE.md").read_text()
+    assert "dct_mlp.pt" in notice and "non-commercial" in notice
+    # a fresh interpreter that never imports predictors resolves the name through the entry point
+    code = ("import numpy as np; from hri_envs.forecasting import make; f = make('dct_mlp'); "
+            "print(f.predict(np.zeros((1, 50, 99), np.float32), 25).shape)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "(1, 25, 99)" in out.stdout
+
+
+@pytest.mark.parametrize("env_id", ["hri_envs/PepperMimic-v0", "hri_envs/PepperAnticipate-v0",
+                                    "hri_envs/PepperBlindMimic-v0"])
+def test_envs_run_with_the_shipped_forecaster(env_id):
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+
+    _shipped()
+    env = gym.make(env_id, predictor="dct_mlp", episode_steps=20)
+    check_env(env.unwrapped, skip_render_check=True)
+    obs, _ = env.reset(seed=0)
+    for _ in range(20):
+        obs, _, term, trunc, _ = env.step(env.action_space.sample())
+        assert env.observation_space.contains(obs)
+        if term or trunc:
+            break
+    env.close()
+
+
+def test_shipped_weights_beat_residual_sup_and_zero_velocity_on_s11(h36m_dir):
+    from predictors.evaluate import evaluate
+
+    _shipped()
+    zero = evaluate("zero_velocity", h36m_dir, subject=11, actions="all").average
+    gru = evaluate("residual_sup", h36m_dir, subject=11, actions="all").average
+    ours = evaluate("dct_mlp", h36m_dir, subject=11, actions="all").average
+    for ms in (80, 160, 320, 400, 560, 1000):
+        assert ours[ms] < gru[ms] and ours[ms] < zero[ms], (ms, ours, gru, zero)
+
+
+def _train_cmd(h36m_dir, out, iterations, *extra):
+    import sys
+
+    return [sys.executable, "-m", "predictors.train", "--model", "dct_mlp", "--data-dir", str(h36m_dir),
+            "--out", str(out), "--iterations", str(iterations), "--threads", "1", "--no-final-eval",
+            "--val-windows", "1", *extra]
+
+
+def test_cli_sigint_writes_a_checkpoint_and_resume_never_restarts_silently(h36m_dir, tmp_path):
+    import signal
+    import subprocess
+    import time
+
+    from predictors.train import main
+
+    out = tmp_path / "run"
+    proc = subprocess.Popen(_train_cmd(h36m_dir, out, 100000, "--ckpt-every", "0", "--val-every", "5"),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not (out / "val.jsonl").exists():
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr[-2000:]
+    assert "stopped by signal" in stderr and "--resume" in stderr
+    ckpt = load_checkpoint(out / "checkpoint.pt")
+    assert 5 <= ckpt["iteration"] < 100000
+    assert not list(out.glob("*.tmp*"))
+    # a leftover temporary file of a killed writer is cleaned; records past the checkpoint are dropped
+    (out / "checkpoint.pt.tmp12345").write_bytes(b"partial")
+    with open(out / "val.jsonl", "a") as fh:
+        fh.write(json.dumps({"iteration": ckpt["iteration"] + 1000, "score_80_400": 0.0}) + "\n")
+    best_before = load_checkpoint(out / "best.pt")["best"]
+    common = ["--model", "dct_mlp", "--data-dir", str(h36m_dir), "--out", str(out), "--threads", "1",
+              "--no-final-eval", "--val-windows", "1", "--val-every", "5", "--ckpt-every", "0"]
+    assert main(common + ["--iterations", str(ckpt["iteration"] + 2), "--resume"]) == 0
+    assert not (out / "checkpoint.pt.tmp12345").exists()
+    iterations = [json.loads(line)["iteration"] for line in (out / "val.jsonl").read_text().splitlines()]
+    assert iterations == sorted(set(iterations)) and max(iterations) == ckpt["iteration"] + 2
+    assert load_checkpoint(out / "best.pt")["best"]["score"] <= best_before["score"]
+    assert load_checkpoint(out / "checkpoint.pt")["iteration"] == ckpt["iteration"] + 2  # --ckpt-every 0: at the end
+    # without its checkpoint, --resume is an error, and a fresh run refuses the directory
+    (out / "checkpoint.pt").unlink()
+    with pytest.raises(SystemExit, match="--resume: no checkpoint at .*not restarting over them"):
+        main(common + ["--iterations", "10", "--resume"])
+    with pytest.raises(SystemExit, match="already holds a run \\(best.pt, val.jsonl\\)"):
+        main(common + ["--iterations", "10"])
+
+
+@pytest.mark.parametrize("extra, words", [
+    (["--iterations", "0"], "--iterations must be >= 1, got 0"),
+    (["--iterations", "-3"], "--iterations must be >= 1, got -3"),
+    (["--lr", "-1"], "--lr must be a positive number, got -1.0"),
+    (["--ckpt-every", "-1"], "--ckpt-every must be >= 0"),
+    (["--val-subject", "5"], "--val-subject 5: .*validate on another subject, e.g. --val-subject 11"),
+])
+def test_cli_bad_arguments_are_one_line(h36m_dir, tmp_path, extra, words):
+    from predictors.train import main
+
+    args = ["--model", "dct_mlp", "--data-dir", str(h36m_dir), "--out", str(tmp_path / "r"), "--iterations", "2"]
+    with pytest.raises(SystemExit, match=words):
+        main(args + extra)
+
+
+def test_cli_resume_with_another_model_or_config_is_one_line(h36m_dir, tmp_path):
+    from predictors.train import main
+
+    common = ["--data-dir", str(h36m_dir), "--out", str(tmp_path / "r"), "--val-every", "0", "--no-final-eval",
+              "--threads", "1"]
+    assert main(["--model", "dct_mlp", "--iterations", "1"] + common) == 0
+    with pytest.raises(SystemExit, match="holds a 'dct_mlp' run, not --model residual_sup"):
+        main(["--model", "residual_sup", "--iterations", "2", "--resume"] + common)
+    with pytest.raises(SystemExit, match="another configuration .*attention"):
+        main(["--model", "dct_mlp", "--config", "attention", "--iterations", "2", "--resume"] + common)
