@@ -47,10 +47,11 @@ from pathlib import Path
 
 import numpy as np
 
+from hri_envs.motion import FPS
+
 from .common import NONE_WORDS
 from .run_config import load_model as load_run_model
 
-FPS = 25
 DEFAULT_GIF = Path("outputs/demonstrate/demonstrate.gif")
 NEVER_BLIND_S = 1e7
 

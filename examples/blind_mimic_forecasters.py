@@ -1,37 +1,106 @@
 """PepperBlindMimic-v0: how long does each forecaster carry the demonstration once blind?
 
 The forecast_retarget agent plays the forecast; the reward is split into the observed and the
-blind part of the episodes (S11 clips, needs HRI_H36M_DIR or --data-dir).
+blind part of every episode (S11 clips, needs HRI_H36M_DIR or --data-dir). Each forecaster
+runs on the same episodes (seeds 0..N-1), so its blind reward is compared with
+zero_velocity's episode by episode (the paired difference and its standard error). Beside
+the reward, the frames the robot believed while blind are compared with the person's true
+frames by the power-spectrum KL divergence (true || believed, Euler columns; lower: the
+believed motion has the person's frequencies) and NPSS.
 
-    python examples/blind_mimic_forecasters.py [--data-dir DIR] [--episodes 3]
+    python examples/blind_mimic_forecasters.py [--data-dir DIR] [--episodes 50] \\
+        [--predictors zero_velocity,dct_mlp] [--continuations rollout,feedback] [--out docs/results/blind_mimic]
+
+The last line is the best forecaster's paired difference to zero_velocity:
+``best=<name>/<continuation> blind_reward=<r> minus_zero_velocity=<d> se=<s> episodes=<n>``.
 """
 
 import argparse
+import json
 import os
+import time
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+from tqdm import tqdm
 
 import hri_envs  # noqa: F401  (registers the envs)
 from agents import ForecastRetargetAgent
+from predictors.realism import euler_features, npss, power_spectrum_stats
 
 parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
 parser.add_argument("--data-dir", default=os.environ.get("HRI_H36M_DIR"))
-parser.add_argument("--episodes", type=int, default=3)
-parser.add_argument("--predictors", default="zero_velocity,constant_velocity,motion_gan")
+parser.add_argument("--episodes", type=int, default=50)
+parser.add_argument("--predictors", default="zero_velocity,constant_velocity,residual_sup,motion_gan,dct_mlp")
+parser.add_argument("--continuations", default="rollout,feedback")
+parser.add_argument("--out", default=None, help="write OUT.json and OUT.md")
 args = parser.parse_args()
+if not args.data_dir:
+    parser.error("no Human3.6M directory: pass --data-dir DIR or set HRI_H36M_DIR")
 
-for pred in args.predictors.split(","):
-    env = gym.make("hri_envs/PepperBlindMimic-v0", predictor=pred, motion="h36m", data_dir=args.data_dir, subjects=[11])
+
+def run(predictor: str, continuation: str) -> dict:
+    env = gym.make("hri_envs/PepperBlindMimic-v0", predictor=predictor, motion="h36m", data_dir=args.data_dir,
+                   subjects=[11], blind_continuation=continuation)
     agent = ForecastRetargetAgent(env)
-    seen, blind = [], []
-    for ep in range(args.episodes):
+    seen, blind, believed, truth = [], [], [], []
+    start = time.time()
+    for ep in tqdm(range(args.episodes), desc=f"{predictor}/{continuation}", leave=False):
         obs, _ = env.reset(seed=ep)
-        done = False
+        done, rs, rb, frames = False, [], [], []
         while not done:
             a, _ = agent.predict(obs)
             obs, r, te, tr, info = env.step(a)
-            (seen if info["observed"] else blind).append(r)
+            (rs if info["observed"] else rb).append(r)
+            if not info["observed"]:
+                frames.append(np.asarray(env.unwrapped._belief[-1]))  # what the robot believes now
+                truth_t = info["frame"]
             done = te or tr
-    print(f"{pred}: mean step reward observed {np.mean(seen):.3f}, blind {np.mean(blind):.3f}", flush=True)
+        believed.append(np.stack(frames))
+        truth.append(env.unwrapped._clip.angles[truth_t - len(frames) + 1:truth_t + 1])
+        seen.append(np.mean(rs))
+        blind.append(np.mean(rb))
     env.close()
+    pred_e, true_e = euler_features(np.stack(believed), np.stack(truth))
+    ps = power_spectrum_stats(pred_e, true_e)
+    return {"predictor": predictor, "continuation": continuation, "observed": seen, "blind": blind,
+            "npss": npss(pred_e, true_e), "kl_true_pred": ps["kl_true_pred"], "kl_pred_true": ps["kl_pred_true"],
+            "entropy_pred": ps["entropy_pred"], "entropy_true": ps["entropy_true"], "wall_s": time.time() - start}
+
+
+rows = []
+for pred in args.predictors.split(","):
+    for cont in (["rollout"] if pred == "zero_velocity" else args.continuations.split(",")):
+        rows.append(run(pred, cont))
+        r = rows[-1]
+        print(f"{pred}/{cont}: mean step reward observed {np.mean(r['observed']):.3f}, blind {np.mean(r['blind']):.3f}; "
+              f"spectrum KL(true||believed) {r['kl_true_pred']:.3f}, NPSS {r['npss']:.3f} ({r['wall_s']:.0f} s)",
+              flush=True)
+
+base = next(r for r in rows if r["predictor"] == "zero_velocity")
+for r in rows:
+    d = np.asarray(r["blind"]) - np.asarray(base["blind"])
+    r["minus_zero_velocity"] = float(d.mean())
+    r["se"] = float(d.std(ddof=1) / np.sqrt(len(d))) if len(d) > 1 else float("nan")
+
+lines = [f"# PepperBlindMimic-v0, {args.episodes} S11 episodes (seeds 0..{args.episodes - 1}), forecast_retarget agent",
+         "", "Blind reward: mean step reward once the person is hidden (4 s of the 6 s episode). "
+         "Difference: paired per episode against zero_velocity (± its standard error). Spectrum KL and NPSS: the "
+         "frames the robot believed while blind against the true ones (Euler columns; lower is closer).", "",
+         "| forecaster | continuation | observed reward | blind reward | minus zero_velocity | spectrum KL (true‖believed) | NPSS |",
+         "|---|---|---|---|---|---|---|"]
+for r in rows:
+    lines.append(f"| {r['predictor']} | {r['continuation']} | {np.mean(r['observed']):.3f} | {np.mean(r['blind']):.3f} | "
+                 f"{r['minus_zero_velocity']:+.3f} ± {r['se']:.3f} | {r['kl_true_pred']:.3f} | {r['npss']:.3f} |")
+lines += ["", "Command: `python examples/blind_mimic_forecasters.py --episodes "
+          f"{args.episodes} --predictors {args.predictors} --continuations {args.continuations}`"]
+print("\n".join(lines))
+if args.out:
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    out.with_suffix(".json").write_text(json.dumps(rows, indent=1) + "\n")
+best = max((r for r in rows if r["predictor"] != "zero_velocity"), key=lambda r: np.mean(r["blind"]), default=base)
+print(f"best={best['predictor']}/{best['continuation']} blind_reward={np.mean(best['blind']):.4f} "
+      f"minus_zero_velocity={best['minus_zero_velocity']:.4f} se={best['se']:.4f} episodes={args.episodes}")

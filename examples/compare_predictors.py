@@ -114,14 +114,15 @@ for label, res in results.items():
 
 lines += ["", f"Paired difference against {args.reference} on the same windows (negative = better than "
               f"{args.reference}), ± standard error:", "",
-          "| predictor | " + " | ".join(f"{ms} ms" for ms in SHORT_MS) + " | mean 80-400 |",
-          "|---|" + "---|" * (len(SHORT_MS) + 1)]
+          "| predictor | " + " | ".join(f"{ms} ms" for ms in HORIZONS_MS) + " | mean 80-400 |",
+          "|---|" + "---|" * (len(HORIZONS_MS) + 1)]
 for label, res in results.items():
     if label == args.reference:
         continue
-    d = paired_difference(ref, res, SHORT_MS)
+    d = paired_difference(ref, res, HORIZONS_MS)
+    d["mean"] = paired_difference(ref, res, SHORT_MS)["mean"]
     lines.append(f"| {label} | " + " | ".join(f"{d['per_horizon'][ms][0]:+.4f} ± {d['per_horizon'][ms][1]:.4f}"
-                                              for ms in SHORT_MS)
+                                              for ms in HORIZONS_MS)
                  + f" | {d['mean'][0]:+.4f} ± {d['mean'][1]:.4f} |")
     summary[label]["vs_reference"] = {"per_horizon": {str(k): v for k, v in d["per_horizon"].items()},
                                       "mean_80_400": d["mean"]}
@@ -133,6 +134,14 @@ lines += ["", "Motion kept: mean distance of predicted frame k from the last obs
 for label, row in motion_kept.items():
     lines.append(f"| {label} | " + " | ".join(f"{row[ms]:.2f}" for ms in HORIZONS_MS) + " |")
     summary[label]["motion_kept"] = row
+
+lines += ["", f"Per action ({args.windows} windows each), Euler-angle error:", "",
+          "| action | predictor | " + " | ".join(f"{ms}" for ms in HORIZONS_MS) + " |",
+          "|---|---|" + "---|" * len(HORIZONS_MS)]
+for act in next(iter(results.values())).results:
+    for label, res in results.items():
+        row = res.results[act]
+        lines.append(f"| {act} | {label} | " + " | ".join(f"{row[ms]:.3f}" for ms in HORIZONS_MS) + " |")
 
 table = "\n".join(lines)
 print("\n" + table)

@@ -48,9 +48,11 @@ ROOT = Path(__file__).resolve().parent.parent
 ENV_ID = "hri_envs/PepperAnticipate-v0"
 TRAIN_SUBJECTS = [1, 6, 7, 8, 9]
 EVAL_SUBJECTS = [11]
-ARMS = ("none", "zero_velocity", "oracle", "motion_gan")
+ARMS = ("none", "zero_velocity", "oracle", "motion_gan", "dct_mlp")
 SCRIPTED = (("retarget", None), ("forecast_retarget", "zero_velocity"), ("forecast_retarget", "oracle"),
-            ("forecast_retarget", "motion_gan"), ("random", None))
+            ("forecast_retarget", "motion_gan"), ("forecast_retarget", "dct_mlp"), ("random", None))
+#: The learned forecasters whose shipped weights file is recorded with their rows.
+LEARNED = ("motion_gan", "residual_sup", "dct_mlp")
 EVAL_SEED = 12345
 
 
@@ -63,7 +65,7 @@ def env_kwargs(data_dir: str, subjects) -> dict:
 
 
 def weights_info(arm: str | None) -> dict | None:
-    if arm not in ("motion_gan", "residual_sup"):
+    if arm not in LEARNED:
         return None
     path = ROOT / "predictors" / "weights" / f"{arm}.pt"
     if not path.is_file():
@@ -250,7 +252,8 @@ def _plot(path: Path, curves: dict, rows: list) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
-    colors = {"none": "tab:gray", "zero_velocity": "tab:blue", "motion_gan": "tab:green", "oracle": "tab:red"}
+    colors = {"none": "tab:gray", "zero_velocity": "tab:blue", "motion_gan": "tab:green", "oracle": "tab:red",
+              "dct_mlp": "tab:purple"}
     for arm, runs in curves.items():
         n = min(len(t) for t, _ in runs)
         steps = runs[0][0][:n]

@@ -46,14 +46,36 @@ import numpy as np
 
 from hri_envs.forecasting import make
 from hri_envs.motion import (
-    ACTIONS, HORIZON_FRAMES, HORIZONS_MS, DataNotFoundError, H36MDataset, MotionClip, NormalizationStats,
+    ACTIONS, FPS, HORIZONS_MS, DataNotFoundError, H36MDataset, MotionClip, NormalizationStats,
     euler_error, parse_actions, resolve_data_dir,
 )
 
-from .windows import FPS, NUM_TEST_WINDOWS, SOURCE_LEN, TARGET_LEN, TEST_SEED, test_windows
+from .realism import realism_metrics
+from .windows import NUM_TEST_WINDOWS, SOURCE_LEN, TARGET_LEN, TEST_SEED, test_windows
 
 #: The four actions of the literature's tables; the CLI's default.
 DEFAULT_ACTIONS = ("walking", "eating", "smoking", "discussion")
+#: What ``metrics=`` / ``--metrics`` take.
+METRICS = ("euler", "npss", "pskl")
+#: The longest horizon scored: the draw keeps 150 frames after a start, 50 observed + 100.
+MAX_HORIZON_MS = 4000
+FRAME_MS = 1000 // FPS
+
+
+def horizon_frame(ms: int) -> int:
+    """The 0-based predicted frame reported as ``ms`` (80 ms: frame 1)."""
+    return int(ms) // FRAME_MS - 1
+
+
+def report_horizons(horizon_ms: int) -> tuple[tuple[int, ...], int]:
+    """(the reported columns, the predicted frames) for a horizon of ``horizon_ms``."""
+    if isinstance(horizon_ms, bool) or int(horizon_ms) != horizon_ms or not 1000 <= horizon_ms <= MAX_HORIZON_MS \
+            or horizon_ms % FRAME_MS:
+        raise ValueError(f"horizon_ms must be a multiple of {FRAME_MS} in [1000, {MAX_HORIZON_MS}], got {horizon_ms!r}")
+    extra = [ms for ms in (2000, 3000, 4000) if ms <= horizon_ms]
+    if horizon_ms not in HORIZONS_MS and horizon_ms not in extra:
+        extra.append(int(horizon_ms))
+    return HORIZONS_MS + tuple(extra), int(horizon_ms) // FRAME_MS
 
 
 @dataclass
@@ -85,6 +107,11 @@ class EvaluationResult:
     actions: tuple[str, ...] = ()
     window_errors: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
     num_windows: int = NUM_TEST_WINDOWS
+    horizons_ms: tuple[int, ...] = HORIZONS_MS
+    realism: dict[str, dict[str, dict[str, float]]] = field(default_factory=dict)
+
+    def _frames(self) -> list[tuple[int, int]]:
+        return [(ms, horizon_frame(ms)) for ms in self.horizons_ms]
 
     def __iter__(self):
         """``results, missing = evaluate(...)``."""
@@ -96,16 +123,24 @@ class EvaluationResult:
         """The mean over evaluated actions per horizon, or None when none was evaluated."""
         if not self.results:
             return None
-        return {ms: float(np.mean([r[ms] for r in self.results.values()])) for ms in HORIZONS_MS}
+        return {ms: float(np.mean([r[ms] for r in self.results.values()])) for ms in self.horizons_ms}
+
+    @property
+    def realism_average(self) -> dict[str, dict[str, float]] | None:
+        """The realism metrics averaged over the evaluated actions: ``{span: {metric: value}}``."""
+        if not self.realism:
+            return None
+        first = next(iter(self.realism.values()))
+        return {span: {m: float(np.mean([r[span][m] for r in self.realism.values()])) for m in vals}
+                for span, vals in first.items()}
 
     def standard_error(self) -> dict[str, dict[int, float]]:
         """``{action: {ms: se}}``, the standard error of each action's mean over its windows, plus
         ``"average"``: that of the average row (actions independent: sqrt(sum se^2) / n)."""
-        out = {a: {ms: float(_sem(e[:, f])) for ms, f in zip(HORIZONS_MS, HORIZON_FRAMES)}
-               for a, e in self.window_errors.items()}
+        out = {a: {ms: float(_sem(e[:, f])) for ms, f in self._frames()} for a, e in self.window_errors.items()}
         if out:
             _, se = action_average(self.window_errors)
-            out["average"] = {ms: float(se[f]) for ms, f in zip(HORIZONS_MS, HORIZON_FRAMES)}
+            out["average"] = {ms: float(se[f]) for ms, f in self._frames()}
         return out
 
     def to_json_dict(self) -> dict:
@@ -116,6 +151,7 @@ class EvaluationResult:
             "results": {a: {str(ms): float(e) for ms, e in r.items()} for a, r in self.results.items()},
             "missing": list(self.missing),
             "num_windows": int(self.num_windows),
+            **({"realism": self.realism, "realism_average": self.realism_average} if self.realism else {}),
         }
 
     def to_markdown(self, decimals: int = 3, stderr: bool = False) -> str:
@@ -128,17 +164,28 @@ class EvaluationResult:
             text = f"{row[ms]:.{decimals}f}"
             return f"{text} ± {se[key][ms]:.{decimals}f}" if key in se else text
 
-        lines = ["| action | " + " | ".join(str(ms) for ms in HORIZONS_MS) + " |",
-                 "|---|" + "---|" * len(HORIZONS_MS)]
+        hs = self.horizons_ms
+        lines = ["| action | " + " | ".join(str(ms) for ms in hs) + " |", "|---|" + "---|" * len(hs)]
         for a in order:
             if a in self.results:
-                cells = [cell(self.results[a], a, ms) for ms in HORIZONS_MS]
+                cells = [cell(self.results[a], a, ms) for ms in hs]
             else:
-                cells = ["missing"] * len(HORIZONS_MS)
+                cells = ["missing"] * len(hs)
             lines.append(f"| {a} | " + " | ".join(cells) + " |")
         avg = self.average
         if avg is not None:
-            lines.append(f"| average ({len(self.results)}) | " + " | ".join(cell(avg, "average", ms) for ms in HORIZONS_MS) + " |")
+            lines.append(f"| average ({len(self.results)}) | " + " | ".join(cell(avg, "average", ms) for ms in hs) + " |")
+        return "\n".join(lines)
+
+    def realism_markdown(self, decimals: int = 3) -> str:
+        """The realism metrics averaged over actions: one row per span (whole horizon, each second)."""
+        avg = self.realism_average
+        if not avg:
+            return ""
+        names = list(next(iter(avg.values())))
+        lines = ["| span | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+        for span, vals in avg.items():
+            lines.append(f"| {span} | " + " | ".join(f"{vals[n]:.{decimals}f}" for n in names) + " |")
         return "\n".join(lines)
 
 
@@ -182,10 +229,10 @@ def paired_difference(a: EvaluationResult, b: EvaluationResult,
             raise ValueError(f"paired_difference needs the same windows: {act!r} was drawn differently "
                              f"({a.predictor!r}: {len(a.starts.get(act, []))} windows, "
                              f"{b.predictor!r}: {len(b.starts.get(act, []))})")
-    frames = dict(zip(HORIZONS_MS, HORIZON_FRAMES))
+    frames = {ms: horizon_frame(ms) for ms in a.horizons_ms if ms in b.horizons_ms}
     for ms in horizons_ms:
         if ms not in frames:
-            raise ValueError(f"unknown horizon {ms} ms; known: {list(HORIZONS_MS)}")
+            raise ValueError(f"unknown horizon {ms} ms; known: {list(frames)}")
     acts = list(a.window_errors)
     pick = slice(None) if windows is None else windows
     d = {act: b.window_errors[act][pick].astype(np.float64) - a.window_errors[act][pick] for act in acts}
@@ -216,12 +263,12 @@ def _subject_dataset(data_dir, subject: int) -> H36MDataset:
 
 
 def predict_windows(predictor: Any, windows: np.ndarray, action: str, subject: int | None = None,
-                    label: str | None = None, action_labels: bool = True) -> np.ndarray:
-    """The protocol's call on (B, 75, 99) windows: ``predict(frames 0..49, 25, [action] * B)``
+                    label: str | None = None, action_labels: bool = True, horizon: int = TARGET_LEN) -> np.ndarray:
+    """The protocol's call on (B, 50 + horizon, 99) windows: ``predict(frames 0..49, horizon, [action] * B)``
     (``actions=None`` with ``action_labels=False``: the action unknown, as in the envs' default).
 
     Privileged forecasters (``privileged = True``) are first bound to the windows with
-    ``bind_episode(clips, 49)``. Returns the (B, 25, 99) prediction; a wrong shape raises
+    ``bind_episode(clips, 49)``. Returns the (B, horizon, 99) prediction; a wrong shape raises
     ValueError.
     """
     windows = np.asarray(windows, dtype=np.float32)
@@ -230,8 +277,8 @@ def predict_windows(predictor: Any, windows: np.ndarray, action: str, subject: i
         predictor.bind_episode([MotionClip(w, fps=FPS, action=action, subject=subject) for w in windows],
                                [SOURCE_LEN - 1] * len(windows))
     labels = [action] * len(windows) if action_labels else None
-    prediction = np.asarray(predictor.predict(history, TARGET_LEN, actions=labels))
-    expected = (len(windows), TARGET_LEN, windows.shape[-1])
+    prediction = np.asarray(predictor.predict(history, int(horizon), actions=labels))
+    expected = (len(windows), int(horizon), windows.shape[-1])
     if prediction.shape != expected:
         raise ValueError(f"predictor {label or _predictor_name(predictor)!r} returned shape {prediction.shape} "
                          f"for {action}; expected {expected} (B, horizon, 99)")
@@ -241,7 +288,8 @@ def predict_windows(predictor: Any, windows: np.ndarray, action: str, subject: i
 def evaluate(predictor: Any, data_dir: str | Path | None = None, subject: int = 5,
              actions: Sequence[str] | str = "all", stats: NormalizationStats | None = None, *,
              seed: int = TEST_SEED, name: str | None = None,
-             num_windows: int = NUM_TEST_WINDOWS, action_labels: bool = True) -> EvaluationResult:
+             num_windows: int = NUM_TEST_WINDOWS, action_labels: bool = True, horizon_ms: int = 1000,
+             metrics: Sequence[str] = ("euler",)) -> EvaluationResult:
     """Run the benchmark on one subject.
 
     Args:
@@ -265,6 +313,12 @@ def evaluate(predictor: Any, data_dir: str | Path | None = None, subject: int = 
         action_labels: give the predictor each window's action (the protocol); False calls
             ``predict(..., actions=None)``, the cost of not knowing the action (a robot, the
             camera path and the envs' default do not know it).
+        horizon_ms: how far to predict, 1000 (the protocol) to 4000 ms in steps of 40 ms. Beyond
+            1000 ms the windows are longer (the same starts; the draw keeps 150 frames after
+            each) and the columns 2000, 3000, 4000 (up to ``horizon_ms``, and ``horizon_ms``
+            itself) follow the standard six, which do not change.
+        metrics: "euler" (always computed) plus "npss" and / or "pskl" (:mod:`predictors.realism`,
+            over the whole horizon and each second, in ``result.realism``).
 
     Returns:
         :class:`EvaluationResult` (``results`` {action: {ms: error}}, ``missing`` [actions]).
@@ -276,6 +330,12 @@ def evaluate(predictor: Any, data_dir: str | Path | None = None, subject: int = 
     t0 = time.perf_counter()
     if int(num_windows) < 1:
         raise ValueError(f"num_windows must be >= 1, got {num_windows}")
+    horizons, horizon = report_horizons(horizon_ms)
+    unknown = sorted(set(metrics) - set(METRICS))
+    if unknown:
+        raise ValueError(f"unknown metrics {unknown}; known: {', '.join(METRICS)}")
+    realism_wanted = tuple(m for m in metrics if m != "euler")
+    realism: dict[str, dict[str, dict[str, float]]] = {}
     wanted = tuple(dict.fromkeys(parse_actions(actions)))  # in order, without repeats
     dataset = _subject_dataset(data_dir, subject)
     if isinstance(predictor, str):
@@ -291,18 +351,22 @@ def evaluate(predictor: Any, data_dir: str | Path | None = None, subject: int = 
         if not (dataset.has(subject, action, 1) and dataset.has(subject, action, 2)):
             missing.append(action)
             continue
-        windows, starts = test_windows(dataset, subject, action, seed=seed, num_windows=num_windows)
+        windows, starts = test_windows(dataset, subject, action, seed=seed, num_windows=num_windows,
+                                       window_len=SOURCE_LEN + horizon)
         target = windows[:, SOURCE_LEN:]
         if stats is not None:
             target = stats.unnormalize(stats.normalize(target.astype(np.float64)))
-        prediction = predict_windows(predictor, windows, action, subject, label, action_labels)
+        prediction = predict_windows(predictor, windows, action, subject, label, action_labels, horizon)
         window_errors[action] = euler_error(prediction.astype(np.float32), target)
         errors = window_errors[action].mean(axis=0)
         per_frame[action] = errors
-        results[action] = {ms: float(errors[f]) for ms, f in zip(HORIZONS_MS, HORIZON_FRAMES)}
+        results[action] = {ms: float(errors[horizon_frame(ms)]) for ms in horizons}
         starts_by_action[action] = starts
+        if realism_wanted:
+            realism[action] = realism_metrics(prediction, target, realism_wanted)
     return EvaluationResult(label, int(subject), results, missing, per_frame, starts_by_action,
-                            time.perf_counter() - t0, tuple(wanted), window_errors, int(num_windows))
+                            time.perf_counter() - t0, tuple(wanted), window_errors, int(num_windows),
+                            horizons, realism)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -342,6 +406,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--no-labels", action="store_true",
                    help="do not tell the predictor the action (predict(..., actions=None))")
     p.add_argument("--stderr", action="store_true", help="print every cell as mean ± standard error over the windows")
+    p.add_argument("--horizon-ms", type=int, default=1000,
+                   help=f"predict this far (1000, the protocol, to {MAX_HORIZON_MS}; columns 2000/3000/4000 follow)")
+    p.add_argument("--metrics", default="euler",
+                   help="comma-separated: euler (always), npss, pskl (realism over the horizon and each second)")
     p.add_argument("--json", dest="json_out", default=None, metavar="OUT.json", help="also write the results as JSON")
     return p
 
@@ -360,8 +428,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise _CliError(_one_line(exc)) from exc
         predictor = build_predictor(args.predictor, args.checkpoint)
         try:
+            metrics = tuple(m.strip() for m in args.metrics.split(",") if m.strip())
             res = evaluate(predictor, args.data_dir, subject=args.subject, actions=actions, name=args.predictor,
-                           num_windows=args.windows, action_labels=not args.no_labels)
+                           num_windows=args.windows, action_labels=not args.no_labels, horizon_ms=args.horizon_ms,
+                           metrics=metrics)
         except (DataNotFoundError, ValueError) as exc:
             raise _CliError(_one_line(exc)) from exc
         if not res.results:
@@ -372,6 +442,9 @@ def main(argv: Sequence[str] | None = None) -> int:
               f"{'' if res.num_windows == NUM_TEST_WINDOWS else '; the protocol uses 8'}"
               f"{'; without action labels' if args.no_labels else ''}; {res.seconds:.2f} s)\n")
         print(res.to_markdown(stderr=args.stderr))
+        if res.realism:
+            print(f"\nrealism (mean over actions; {', '.join(m for m in metrics if m != 'euler')}):\n")
+            print(res.realism_markdown())
         if res.missing:
             print(f"\nmissing (a sub-action is absent for S{res.subject}, not evaluated): {', '.join(res.missing)}")
         if args.json_out:

@@ -39,11 +39,11 @@ from typing import Any, Sequence
 import numpy as np
 
 from hri_envs.motion import (
-    HORIZON_FRAMES, HORIZONS_MS, DataNotFoundError, euler_error, forward_kinematics, parse_actions, resolve_data_dir,
+    FPS, HORIZON_FRAMES, HORIZONS_MS, DataNotFoundError, euler_error, forward_kinematics, parse_actions, resolve_data_dir,
 )
 
 from .evaluate import _CliError, _one_line, _subject_dataset, build_predictor, predict_windows
-from .windows import FPS, NUM_TEST_WINDOWS, SOURCE_LEN, TARGET_LEN, test_windows
+from .windows import NUM_TEST_WINDOWS, SOURCE_LEN, TARGET_LEN, test_windows
 
 OBSERVED_COLOR = "k"
 TRUTH_COLOR = "tab:green"

@@ -26,7 +26,6 @@ import numpy as np
 from hri_envs.forecasting import action_indices, action_names
 from hri_envs.motion import ACTIONS, H36MDataset, NormalizationStats
 
-FPS = 25
 SOURCE_LEN = 50
 TARGET_LEN = 25
 WINDOW_LEN = SOURCE_LEN + TARGET_LEN
@@ -91,17 +90,26 @@ _TEST_WINDOW_CACHE: dict[tuple, tuple[np.ndarray, tuple[int, ...]]] = {}
 _TEST_WINDOW_CACHE_SIZE = 512
 
 
+#: The longest window a test start allows: the draw keeps TEST_MARGIN frames after it.
+MAX_WINDOW_LEN = TEST_MARGIN
+
+
 def _cut_test_windows(dataset: H36MDataset, subject: int, action: str, seed: int,
-                      num_windows: int) -> tuple[np.ndarray, list[int]]:
+                      num_windows: int, window_len: int = WINDOW_LEN) -> tuple[np.ndarray, list[int]]:
     subs = _subaction_clips(dataset, subject, action)
     starts = test_window_starts(len(subs[0]), len(subs[1]), seed, num_windows)
-    windows = np.stack([subs[i % 2][s:s + WINDOW_LEN] for i, s in enumerate(starts)]).astype(np.float32)
+    windows = np.stack([subs[i % 2][s:s + window_len] for i, s in enumerate(starts)]).astype(np.float32)
     return windows, starts
 
 
 def test_windows(dataset: H36MDataset, subject: int, action: str, seed: int = TEST_SEED,
-                 cache: bool = True, num_windows: int = NUM_TEST_WINDOWS) -> tuple[np.ndarray, list[int]]:
-    """The test windows of (subject, action): ``(windows (N, 75, 99) float32, starts)``.
+                 cache: bool = True, num_windows: int = NUM_TEST_WINDOWS,
+                 window_len: int = WINDOW_LEN) -> tuple[np.ndarray, list[int]]:
+    """The test windows of (subject, action): ``(windows (N, window_len, 99) float32, starts)``.
+
+    ``window_len`` (default 75: 50 observed + 25 predicted frames) may grow to
+    ``MAX_WINDOW_LEN`` (150: 50 observed + 4 s) for long-horizon scoring: the starts are the
+    same draw, the windows only longer, so their first 75 frames are the standard windows.
 
     ``num_windows`` N is the protocol's 8 by default; a larger N continues the same seeded draw
     (alternating sub-actions), so its first 8 windows are the protocol's and the rest lower the
@@ -112,15 +120,17 @@ def test_windows(dataset: H36MDataset, subject: int, action: str, seed: int = TE
     kept in memory per (file paths, sizes, mtimes, seed), so repeated validation passes cost
     nothing; the cached array is read-only (copy it before writing).
     """
-    num_windows = int(num_windows)
+    num_windows, window_len = int(num_windows), int(window_len)
     if num_windows < 1:
         raise ValueError(f"num_windows must be >= 1, got {num_windows}")
+    if not SOURCE_LEN < window_len <= MAX_WINDOW_LEN:
+        raise ValueError(f"window_len must be in ({SOURCE_LEN}, {MAX_WINDOW_LEN}], got {window_len}")
     if not cache:
-        return _cut_test_windows(dataset, subject, action, int(seed), num_windows)
-    key = (_stat_key(dataset, subject, action), int(seed), num_windows)
+        return _cut_test_windows(dataset, subject, action, int(seed), num_windows, window_len)
+    key = (_stat_key(dataset, subject, action), int(seed), num_windows, window_len)
     hit = _TEST_WINDOW_CACHE.get(key)
     if hit is None:
-        windows, starts = _cut_test_windows(dataset, subject, action, int(seed), num_windows)
+        windows, starts = _cut_test_windows(dataset, subject, action, int(seed), num_windows, window_len)
         windows.setflags(write=False)
         if len(_TEST_WINDOW_CACHE) >= _TEST_WINDOW_CACHE_SIZE:
             _TEST_WINDOW_CACHE.pop(next(iter(_TEST_WINDOW_CACHE)))

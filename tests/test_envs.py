@@ -351,3 +351,43 @@ def test_warmup_and_the_replayed_person_do_not_depend_on_the_forecaster():
     a, b = infos[None], infos["zero_velocity"]
     assert a[0] == b[0] == 50 and a[1] == b[1] == 49
     assert np.array_equal(a[2], b[2]) and np.array_equal(a[3], b[3])
+
+
+@pytest.mark.parametrize("continuation", ["rollout", "feedback"])
+def test_blind_continuation_rollout_plays_one_long_forecast(continuation):
+    from hri_envs.forecasting import Forecaster
+
+    class Ramp(Forecaster):
+        """Continues the last frame-to-frame change; records the horizons it was asked for."""
+
+        def __init__(self):
+            super().__init__(history_length=50)
+            self.horizons = []
+
+        def predict(self, history, horizon, actions=None):
+            self.horizons.append(horizon)
+            step = history[:, -1:] - history[:, -2:-1]
+            return history[:, -1:] + step * np.arange(1, horizon + 1)[None, :, None]
+
+    fc = Ramp()
+    env = gym.make("hri_envs/PepperBlindMimic-v0", predictor=fc, episode_steps=40, observed_s=0.4,
+                   blind_continuation=continuation)
+    env.reset(seed=0)
+    believed = []
+    for _ in range(40):
+        _, _, _, trunc, info = env.step(np.zeros(12))
+        if not info["observed"]:
+            believed.append(np.asarray(env.unwrapped._belief[-1]))
+    assert len(believed) == 31  # steps 10..40 return a blind observation
+    asked = fc.horizons[10:]  # reset + 9 observed steps forecast 10 frames each
+    if continuation == "rollout":
+        # one call when the person disappears, for the rest of the episode plus the forecast length
+        assert asked == [31 + 10] and fc.horizons[:10] == [10] * 10
+    else:
+        assert asked == [10] * 31
+    # a ramp fed back or rolled out is the same straight line: both believe the same frames
+    steps = np.diff(np.stack(believed), axis=0)
+    np.testing.assert_allclose(steps, np.repeat(steps[:1], len(steps), axis=0), atol=1e-4)
+    env.close()
+    with pytest.raises(ValueError, match="blind_continuation='later'"):
+        gym.make("hri_envs/PepperBlindMimic-v0", blind_continuation="later")

@@ -334,3 +334,73 @@ def test_compare_predictors_example(generated_dir, tmp_path):
     assert data["predictors"]["zero_velocity"]["motion_kept"]["400"] == 0.0
     assert data["predictors"]["constant_velocity"]["motion_kept"]["400"] == pytest.approx(1.0, abs=1e-3)
     assert out.with_suffix(".png").stat().st_size > 10_000 and "| constant_velocity |" in out.with_suffix(".md").read_text()
+
+
+# --- long horizons and the realism metrics ------------------------------------------------------
+
+
+def test_long_horizon_keeps_the_standard_columns(generated_dir):
+    short = evaluate("zero_velocity", generated_dir, subject=5, actions="walking")
+    long = evaluate("zero_velocity", generated_dir, subject=5, actions="walking", horizon_ms=4000,
+                    metrics=("euler", "npss", "pskl"))
+    assert long.horizons_ms == (80, 160, 320, 400, 560, 1000, 2000, 3000, 4000)
+    for ms in (80, 160, 320, 400, 560, 1000):
+        assert long.results["walking"][ms] == short.results["walking"][ms]
+    # zero velocity on the constant-rate rotation: the error keeps growing linearly, 2 (t + 1) rate
+    expected = 2 * 100 * (np.hypot(*RATES[1]) + np.hypot(*RATES[2])) / 2
+    assert long.results["walking"][4000] == pytest.approx(expected, rel=1e-4)
+    spans = long.realism["walking"]
+    assert list(spans) == ["0-4s", "0-1s", "1-2s", "2-3s", "3-4s"]
+    assert spans["0-4s"]["entropy_pred"] == pytest.approx(np.log(50))  # a frozen pose: no power anywhere
+    data = long.to_json_dict()
+    assert data["realism_average"]["0-1s"]["npss"] == pytest.approx(spans["0-1s"]["npss"])
+    with pytest.raises(ValueError, match="horizon_ms must be a multiple of 40 in \\[1000, 4000\\]"):
+        evaluate("zero_velocity", generated_dir, subject=5, actions="walking", horizon_ms=4040)
+    with pytest.raises(ValueError, match="unknown metrics \\['fid'\\]"):
+        evaluate("zero_velocity", generated_dir, subject=5, actions="walking", metrics=("euler", "fid"))
+
+
+def test_realism_metrics_closed_forms():
+    from predictors.realism import npss, power_spectrum_stats
+
+    rng = np.random.default_rng(0)
+    t = np.arange(40)
+    truth = rng.normal(size=(6, 40, 5)).cumsum(axis=1)
+    # identical sequences
+    assert npss(truth, truth) == pytest.approx(0.0, abs=1e-12)
+    same = power_spectrum_stats(truth, truth)
+    assert same["kl_pred_true"] == pytest.approx(0.0, abs=1e-12) and same["kl_true_pred"] == pytest.approx(0.0, abs=1e-12)
+    assert same["entropy_pred"] == pytest.approx(same["entropy_true"])
+    # a pure sinusoid against a shifted one: the same power spectrum (4 whole periods in the window)
+    sine = np.sin(2 * np.pi * 4 * t / 40)[None, :, None]
+    shifted = np.sin(2 * np.pi * 4 * t / 40 + 1.1)[None, :, None]
+    assert npss(shifted, sine) == pytest.approx(0.0, abs=1e-9)
+    stats = power_spectrum_stats(shifted, sine)
+    assert stats["kl_pred_true"] < 1e-9 and stats["entropy_true"] == pytest.approx(0.0, abs=1e-6)  # one frequency
+    # a constant prediction against real motion: all its power at frequency 0 ...
+    constant = np.full_like(truth, 0.7)
+    power = np.abs(np.fft.fft(truth, axis=1)) ** 2
+    cdf = np.cumsum(power / power.sum(axis=1, keepdims=True), axis=1)
+    expected = np.average((1.0 - cdf).sum(axis=1), weights=power.sum(axis=1))
+    assert npss(constant, truth) == pytest.approx(expected, rel=1e-9)
+    # ... and no power above it: the uniform distribution, so KL(true || constant) = log F - H(true)
+    stats = power_spectrum_stats(constant, truth)
+    assert stats["entropy_pred"] == pytest.approx(np.log(20))
+    assert stats["kl_true_pred"] == pytest.approx(np.log(20) - stats["entropy_true"], rel=1e-6)
+    with pytest.raises(ValueError, match="npss: expected two equal"):
+        npss(truth, truth[:, :10])
+
+
+def test_cli_long_horizon_and_metrics(generated_dir, tmp_path):
+    out = tmp_path / "r.json"
+    proc = run_cli("--data-dir", str(generated_dir), "--subject", "5", "--predictor", "zero_velocity", "--actions",
+                   "walking", "--horizon-ms", "2000", "--metrics", "euler,npss,pskl", "--json", str(out),
+                   env_extra={"HRI_CACHE_DIR": str(tmp_path / "cache")})
+    assert proc.returncode == 0, proc.stderr
+    assert "| action | 80 | 160 | 320 | 400 | 560 | 1000 | 2000 |" in proc.stdout
+    assert "| 1-2s |" in proc.stdout
+    data = json.loads(out.read_text())
+    assert set(data["results"]["walking"]) == {"80", "160", "320", "400", "560", "1000", "2000"}
+    proc = run_cli("--data-dir", str(generated_dir), "--subject", "5", "--predictor", "zero_velocity",
+                   "--horizon-ms", "5000", env_extra={"HRI_CACHE_DIR": str(tmp_path / "cache")})
+    assert_one_line_error(proc, "horizon_ms must be")

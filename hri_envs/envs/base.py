@@ -52,16 +52,18 @@ import numpy as np
 from gymnasium import spaces
 
 from .. import forecasting
-from ..motion import ACTIONS, forward_kinematics, in_place_joints, skeleton as sk
+from ..motion import ACTIONS, FPS, forward_kinematics, in_place_joints, skeleton as sk
 from ..motion.sources import make_motion_source
 from ..retarget import human_limb_directions, retarget
 from ..rewards import tracking_reward
 from ..robots.base import CONTROLLED_JOINTS
 from ..robots.pepper_model import limits as _pepper_limits
 
-FPS = 25
 REPRESENTATIONS = ("pepper", "positions", "expmap")
 OBSERVATION_SOURCES = ("mocap", "camera")
+#: How a blinded forecaster continues: one long forecast made when the person disappears
+#: ("rollout"), or its own first forecast frame fed back every step ("feedback").
+BLIND_CONTINUATIONS = ("rollout", "feedback")
 POSITION_BOUND = 2.5
 EXPMAP_TRANSLATION_SCALE = 100.0  # mm per frame -> ~[-1, 1]
 EXPMAP_BOUND = 3.0
@@ -106,10 +108,14 @@ class PepperHRIEnv(gym.Env):
                  history_len: int = 10, forecast_len: int = 10, representation: str = "pepper",
                  mirror: bool = True, horizon_ms: float | None = None, distance: float = 2.0,
                  episode_steps: int = 200, predictor_history_len: int = 50, action_labels: bool = False,
-                 observed_s: float | None = None, render_mode: str | None = None, render_forecast: bool = True,
+                 observed_s: float | None = None, blind_continuation: str = "rollout",
+                 render_mode: str | None = None, render_forecast: bool = True,
                  render_size: tuple[int, int] = (480, 320), observation_source: str = "mocap"):
         if representation not in REPRESENTATIONS:
             raise ValueError(f"representation={representation!r}: expected one of {REPRESENTATIONS}")
+        if blind_continuation not in BLIND_CONTINUATIONS:
+            raise ValueError(f"blind_continuation={blind_continuation!r}: expected one of {BLIND_CONTINUATIONS}")
+        self.blind_continuation = blind_continuation
         if observation_source not in OBSERVATION_SOURCES:
             raise ValueError(f"observation_source={observation_source!r}: expected one of {OBSERVATION_SOURCES}")
         self.observation_source = observation_source
@@ -214,6 +220,7 @@ class PepperHRIEnv(gym.Env):
         self._t = self.warmup - 1
         self._label = [clip.action] if (self.action_labels and clip.action in ACTIONS) else None
         self._over = False
+        self._plan, self._plan_t = None, None  # the blind rollout, made when the person disappears
         seen, seen_repr = clip.angles, self._repr
         if self.observation_source == "camera":
             self._scene.robot.reset_pose(self._targets[self._t + self.horizon])  # its arms may be in view
@@ -257,15 +264,25 @@ class PepperHRIEnv(gym.Env):
             new_frame = self._clip.angles[self._t]
         elif observed:  # through the camera
             new_frame = self._perception(self._actor_joints[self._t]).frame.astype(np.float32)
+        elif self._forecast_frames is not None and self.blind_continuation == "rollout":
+            if self._plan is None:  # blinded now: one forecast from everything seen, to the clip's end
+                self._plan_t = self._t
+                length = self.warmup + self.episode_steps + self.forecast_len - self._t
+                self._plan = self._run_forecaster(horizon=length, t=self._t - 1)
+            new_frame = self._plan[self._t - self._plan_t]
         elif self._forecast_frames is not None:
             new_frame = self._forecast_frames[0]
         else:  # blind without a forecaster: the robot holds the last pose it saw
             new_frame = self._belief[-1]
         self._belief.append(new_frame)
         self._history.append(self._repr[self._t] if mocap else self.encode(new_frame[None])[0])
-        if self._streaming:
-            self.forecaster.observe(np.asarray(new_frame, np.float32)[None])
-        self._forecast_frames = self._run_forecaster()
+        if self._plan is not None and not observed:
+            k = self._t - self._plan_t
+            self._forecast_frames = self._plan[k + 1:k + 1 + self.forecast_len]
+        else:
+            if self._streaming:
+                self.forecaster.observe(np.asarray(new_frame, np.float32)[None])
+            self._forecast_frames = self._run_forecaster()
         self._scene.set_person(self._actor_joints[self._t])
         self._update_ghost()
         truncated = self._step >= self.episode_steps
@@ -321,20 +338,23 @@ class PepperHRIEnv(gym.Env):
         else:
             self.forecaster.reset(1)
 
-    def _run_forecaster(self) -> np.ndarray | None:
+    def _run_forecaster(self, horizon: int | None = None, t: int | None = None) -> np.ndarray | None:
+        """The next ``horizon`` (default ``forecast_len``) frames after frame ``t`` (default the
+        current one) from the frames believed so far."""
         if self.forecaster is None:
             return None
+        horizon = self.forecast_len if horizon is None else int(horizon)
         if hasattr(self.forecaster, "bind_episode"):
-            self.forecaster.bind_episode(self._clip, self._t)
+            self.forecaster.bind_episode(self._clip, self._t if t is None else t)
         if self._streaming:
-            frames = self.forecaster.forecast(self.forecast_len)
+            frames = self.forecaster.forecast(horizon)
         else:
             history = np.asarray(self._belief, dtype=np.float32)[-self.predictor_history_len:][None]
-            frames = self.forecaster.predict(history, self.forecast_len, actions=self._label)
+            frames = self.forecaster.predict(history, horizon, actions=self._label)
         frames = np.asarray(frames, dtype=np.float32)
-        if frames.shape != (1, self.forecast_len, 99):
+        if frames.shape != (1, horizon, 99):
             raise ValueError(f"forecaster {self._forecaster_name()} returned shape {frames.shape}, "
-                             f"expected (1, {self.forecast_len}, 99)")
+                             f"expected (1, {horizon}, 99)")
         if not np.all(np.isfinite(frames)):
             bad = np.argwhere(~np.isfinite(frames[0]))[0]
             raise ValueError(f"forecaster {self._forecaster_name()} returned a non-finite forecast "

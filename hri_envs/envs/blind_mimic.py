@@ -10,12 +10,27 @@ class PepperBlindMimicEnv(PepperHRIEnv):
     demonstrating the predicted motion once the robot is blinded.
 
     After an observed prefix (``observed_s``, default 2 s of the episode, on top of the
-    ``warmup`` history seen before step 0, so never shorter than ``history_len``) the person is no longer observed: the
-    observation's ``observed`` flag drops from 1 to 0, and from then on the env feeds the
-    forecaster its own earlier predictions (the first forecast frame of the previous step)
-    instead of observations, so the forecast keeps extending and ``history`` shows what the
-    robot believes. The reward still scores the robot against the true current pose.
+    ``warmup`` history seen before step 0, so never shorter than ``history_len``) the person is
+    no longer observed: the observation's ``observed`` flag drops from 1 to 0, and from then on
+    the robot believes its forecast instead of observations; ``history`` shows what it believes
+    and ``forecast`` keeps extending. The reward still scores the robot against the true
+    current pose.
+
+    How the forecast continues (``blind_continuation``):
+
+    * ``"rollout"`` (default): at the moment of blinding the forecaster is asked once for the
+      rest of the episode (a long forecast from everything seen; ``dct_mlp`` makes it in
+      chunks of its 25-frame horizon fed back), and every blind step plays the next frame of
+      that forecast;
+    * ``"feedback"``: every blind step feeds the forecaster the first frame of its previous
+      forecast and forecasts again.
+
+    The default was chosen by measurement (``examples/blind_mimic_forecasters.py``): see the
+    results in ``docs/results/blind_mimic.md``.
     Episodes default to 150 steps (6 s), so most of an episode is blind.
+
+    Without a forecaster (``predictor=None``) the robot holds the last pose it saw: its belief,
+    ``history`` and the scripted agents stay on that frame for the rest of the episode.
     """
 
     default_horizon_ms = 0.0

@@ -39,11 +39,10 @@ from typing import Any, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
+from hri_envs.motion.clip import FPS  # noqa: F401  (the frame rate every forecaster works at)
 from hri_envs.motion.h36m import ACTIONS
 
 NUM_COLUMNS = 99
-#: The frame rate every forecaster works at.
-FPS = 25
 #: Rolling-buffer length of the default streaming form (2 s at 25 fps, as the benchmark).
 DEFAULT_HISTORY_LENGTH = 50
 

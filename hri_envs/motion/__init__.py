@@ -5,7 +5,7 @@ Everything here is numpy-only (the torch twin of the rotations lives in
 agents import these functions; they never re-implement them.
 """
 
-from .clip import MotionClip
+from .clip import FPS, MotionClip
 from .h36m import (
     ACTIONS,
     TEST_SUBJECT,
@@ -27,6 +27,7 @@ from .rotations import euler_to_rotmat, expmap_to_euler, expmap_to_rotmat, rotma
 from . import skeleton
 
 __all__ = [
+    "FPS",
     "ACTIONS", "TEST_SUBJECT", "TRAIN_SUBJECTS", "VALIDATION_SUBJECT", "DataNotFoundError", "H36MDataset",
     "MalformedRecordingError", "MissingRecordingWarning", "MotionClip", "NormalizationStats",
     "normalization_stats", "parse_actions", "parse_recording", "resolve_data_dir", "forward_kinematics",

@@ -6,6 +6,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+#: The frame rate of the envs' clips and of every forecaster (Human3.6M's 50 Hz, halved).
+FPS = 25
+
 
 @dataclass(frozen=True)
 class MotionClip:

@@ -34,7 +34,7 @@ TRAIN_SUBJECTS: tuple[int, ...] = (1, 6, 7, 8, 9, 11)
 TEST_SUBJECT = 5
 VALIDATION_SUBJECT = 11
 SUBACTIONS: tuple[int, ...] = (1, 2)
-FPS = 50
+RECORDING_FPS = 50  # the exp-map release's rate; clips are served at 25 fps (clip.FPS)
 
 ENV_VAR = "HRI_H36M_DIR"
 CACHE_ENV_VAR = "HRI_CACHE_DIR"
@@ -233,12 +233,12 @@ class H36MDataset:
 
     def clip(self, subject: int, action: str, subaction: int, fps: int = 25) -> MotionClip:
         """One recording as a :class:`MotionClip`, downsampled to ``fps`` (25 or 50)."""
-        if FPS % fps:
-            raise ValueError(f"fps must divide {FPS}, got {fps}")
+        if RECORDING_FPS % fps:
+            raise ValueError(f"fps must divide {RECORDING_FPS}, got {fps}")
         path = self.paths[(subject, action, subaction)]
-        clip = MotionClip(self.array(subject, action, subaction), fps=FPS, action=action,
+        clip = MotionClip(self.array(subject, action, subaction), fps=RECORDING_FPS, action=action,
                           subject=subject, subaction=subaction, source=f"h36m:{path}")
-        return clip.downsample(FPS // fps) if fps != FPS else clip
+        return clip.downsample(RECORDING_FPS // fps) if fps != RECORDING_FPS else clip
 
     def clips(self, fps: int = 25) -> list[MotionClip]:
         return [self.clip(*key, fps=fps) for key in self.keys()]

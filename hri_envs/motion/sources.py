@@ -6,16 +6,19 @@ Generator, so an env seeded with ``reset(seed=...)`` replays the same person.
 
 from __future__ import annotations
 
-from typing import Protocol, Sequence
+from typing import Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
-from .clip import MotionClip
-
-FPS = 25.0
+from .clip import FPS, MotionClip
 
 
+
+@runtime_checkable
 class MotionSource(Protocol):
+    """Anything with ``sample(rng, min_frames) -> MotionClip`` of at least ``min_frames`` frames
+    at 25 fps (:class:`SyntheticSource`, :class:`H36MSource`, ``SyntheticMotion``)."""
+
     def sample(self, rng: np.random.Generator, min_frames: int) -> MotionClip: ...
 
 
@@ -51,12 +54,23 @@ class H36MSource:
         raise ValueError(f"no Human3.6M recording in {self.dataset.root} is {min_frames} frames long")
 
 
+def _takes_min_frames(sample) -> bool:
+    import inspect
+
+    try:
+        params = list(inspect.signature(sample).parameters.values())
+    except (TypeError, ValueError):  # a builtin without a signature: trust it
+        return True
+    positional = [p for p in params if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)]
+    return len(positional) >= 2 or any(p.kind == p.VAR_POSITIONAL for p in params)
+
+
 def make_motion_source(motion: str | MotionSource = "synthetic", data_dir=None, subjects=None,
                        actions=None) -> MotionSource:
     """``"synthetic"`` (default, no download), ``"h36m"`` (with ``data_dir`` or ``$HRI_H36M_DIR``),
     or an object with ``sample(rng, min_frames)``."""
     if not isinstance(motion, str):
-        if not hasattr(motion, "sample"):
+        if not isinstance(motion, MotionSource) or not _takes_min_frames(motion.sample):
             raise TypeError(f"motion must be 'synthetic', 'h36m' or a source with sample(rng, min_frames); got {motion!r}")
         return motion
     if motion == "synthetic":

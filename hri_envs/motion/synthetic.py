@@ -617,10 +617,13 @@ class SyntheticMotion:
         self.duration = float(duration)
         self.fps = float(fps)
 
-    def sample(self, rng: np.random.Generator) -> MotionClip:
+    def sample(self, rng: np.random.Generator, min_frames: int | None = None) -> MotionClip:
+        """A clip of one of the actions, ``duration`` seconds long, or ``min_frames`` frames
+        when that is longer (the motion-source protocol)."""
         action = self.actions[int(rng.integers(len(self.actions)))]
         seed = int(rng.integers(0, 2 ** 31 - 1))
-        return synthetic_clip(action, seed, self.duration, self.fps)
+        duration = self.duration if min_frames is None else max(self.duration, int(min_frames) / self.fps)
+        return synthetic_clip(action, seed, duration, self.fps)
 
     def __repr__(self) -> str:
         return f"SyntheticMotion(actions={self.actions}, duration={self.duration}, fps={self.fps})"
