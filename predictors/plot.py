@@ -53,17 +53,18 @@ PREDICTOR_COLORS = ("tab:red", "tab:blue", "tab:orange", "tab:purple", "tab:brow
 MS_PER_FRAME = 1000 // FPS
 
 
-def _frames_to_show(every: int | None) -> tuple[list[int], list[int]]:
+def _frames_to_show(every: int | None, horizon: int = TARGET_LEN) -> tuple[list[int], list[int]]:
     """(observed window indices, predicted window indices) of the columns."""
     if every is None:
         observed = [SOURCE_LEN - 1 - 10 * k for k in (3, 2, 1, 0)]
-        predicted = [SOURCE_LEN + f for f in HORIZON_FRAMES]
+        extra = [f - 1 for f in (50, 75, 100) if f <= horizon]  # 2, 3, 4 s
+        predicted = [SOURCE_LEN + f for f in list(HORIZON_FRAMES) + extra]
     else:
         every = int(every)
         if every < 1:
             raise ValueError(f"--every must be >= 1, got {every}")
         observed = [SOURCE_LEN - 1 - every * k for k in (3, 2, 1, 0) if SOURCE_LEN - 1 - every * k >= 0]
-        predicted = list(range(SOURCE_LEN - 1 + every, SOURCE_LEN + TARGET_LEN, every))
+        predicted = list(range(SOURCE_LEN - 1 + every, SOURCE_LEN + horizon, every))
     return observed, predicted
 
 
@@ -78,8 +79,9 @@ def plot_window(predictions: dict[str, np.ndarray], window: np.ndarray, out: str
     """The Figure-3 stick figures for one window.
 
     Args:
-        predictions: {row label: (25, 99) predicted exp-map frames}, in row order.
-        window: (75, 99) the true window (frames 0..49 observed, 50..74 to predict).
+        predictions: {row label: (H, 99) predicted exp-map frames}, in row order.
+        window: (50 + H, 99) the true window (frames 0..49 observed, then the H to predict;
+            H = 25 in the benchmark, up to 100 for 4 s).
         out: the PNG to write.
         view: "side" (the person faces right) or "front" (:func:`hri_envs.motion.draw.project`).
         every: draw every ``every``-th frame instead of the benchmark's horizons.
@@ -89,7 +91,7 @@ def plot_window(predictions: dict[str, np.ndarray], window: np.ndarray, out: str
 
     from hri_envs.motion.draw import draw_skeleton, project
 
-    observed, predicted = _frames_to_show(every)
+    observed, predicted = _frames_to_show(every, len(window) - SOURCE_LEN)
     cols = observed + predicted
     truth = forward_kinematics(np.asarray(window, np.float64))  # (75, 32, 3)
     rows = [("ground truth", truth, TRUTH_COLOR, None)]
@@ -163,8 +165,10 @@ def plot_errors(per_frame: dict[str, dict[str, np.ndarray]], out: str | Path, *,
     fig = Figure(figsize=(3.3 * ncols, 2.6 * nrows + 0.5), dpi=dpi)
     FigureCanvasAgg(fig)
     axes = fig.subplots(nrows, ncols, squeeze=False, sharex=True)
-    ms = (np.arange(TARGET_LEN) + 1) * MS_PER_FRAME
-    marks = list(HORIZON_FRAMES)
+    length = len(next(iter(next(iter(per_frame.values())).values())))
+    ms = (np.arange(length) + 1) * MS_PER_FRAME
+    marks = [f for f in list(HORIZON_FRAMES) + [49, 74, 99] if f < length]
+    ticks = list(HORIZONS_MS) if length <= TARGET_LEN else [ms_ for ms_ in (400, 1000, 2000, 3000, 4000) if ms_ <= ms[-1]]
     for i, action in enumerate(actions):
         ax = axes[i // ncols][i % ncols]
         for k, (name, err) in enumerate(per_frame[action].items()):
@@ -176,7 +180,7 @@ def plot_errors(per_frame: dict[str, dict[str, np.ndarray]], out: str | Path, *,
             if band is not None:
                 ax.fill_between(ms, err - band, err + band, color=color, alpha=0.2, lw=0)
         ax.set_title(action, fontsize=9)
-        ax.set_xticks(HORIZONS_MS)
+        ax.set_xticks(ticks)
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
         if min(float(np.min(e)) for e in per_frame[action].values()) < 0:
@@ -201,8 +205,12 @@ def plot_errors(per_frame: dict[str, dict[str, np.ndarray]], out: str | Path, *,
 
 def make_figures(predictors: dict[str, Any], data_dir, action: str, out: str | Path, *, subject: int = 11,
                  window: int = 0, errors_out: str | Path | None = None, error_actions: Sequence[str] | str | None = None,
-                 view: str = "side", every: int | None = None) -> tuple[Path, Path | None]:
-    """Both figures for ``predictors`` ({name: forecaster}); returns (stick-figure PNG, error PNG)."""
+                 view: str = "side", every: int | None = None, horizon_ms: int = 1000) -> tuple[Path, Path | None]:
+    """Both figures for ``predictors`` ({name: forecaster}) over ``horizon_ms`` (1000 to 4000);
+    returns (stick-figure PNG, error PNG)."""
+    from .evaluate import report_horizons
+
+    _, horizon = report_horizons(horizon_ms)
     if not 0 <= int(window) < NUM_TEST_WINDOWS:
         raise ValueError(f"--window must be in 0..{NUM_TEST_WINDOWS - 1}, got {window}")
     (action,) = parse_actions([action])
@@ -216,10 +224,10 @@ def make_figures(predictors: dict[str, Any], data_dir, action: str, out: str | P
         if not (dataset.has(subject, a, 1) and dataset.has(subject, a, 2)):
             missing.append(a)
             continue
-        windows, starts = test_windows(dataset, subject, a)
+        windows, starts = test_windows(dataset, subject, a, window_len=SOURCE_LEN + horizon)
         target = windows[:, SOURCE_LEN:]
         for name, predictor in predictors.items():
-            pred = predict_windows(predictor, windows, a, subject, name)
+            pred = predict_windows(predictor, windows, a, subject, name, horizon=horizon)
             if a in error_actions:
                 per_frame.setdefault(a, {})[name] = euler_error(pred.astype(np.float32), target).mean(axis=0)
             if a == action:
@@ -232,7 +240,7 @@ def make_figures(predictors: dict[str, Any], data_dir, action: str, out: str | P
     sub = int(window) % 2 + 1
     stick = plot_window(figure_preds, figure_window, out, view=view, every=every,
                         title=f"S{subject} {action}, test window {window} ({action}_{sub}, 25-fps frames "
-                              f"{start}..{start + SOURCE_LEN + TARGET_LEN - 1})")
+                              f"{start}..{start + SOURCE_LEN + horizon - 1})")
     out = Path(out)
     errors_out = Path(errors_out) if errors_out else out.with_name(f"{out.stem}_errors{out.suffix or '.png'}")
     note = f" (missing: {', '.join(missing)})" if missing else ""
@@ -275,6 +283,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--view", default="side", choices=("front", "side"),
                    help="side (default: the person faces right) or front")
     p.add_argument("--every", type=int, default=None, help="draw every K-th frame instead of the benchmark horizons")
+    p.add_argument("--horizon-ms", type=int, default=1000, help="predict this far (1000 to 4000 ms)")
     return p
 
 
@@ -296,7 +305,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         try:
             stick, errs = make_figures(predictors, args.data_dir, args.action, args.out, subject=args.subject,
                                        window=args.window, errors_out=args.errors_out,
-                                       error_actions=args.error_actions, view=args.view, every=args.every)
+                                       error_actions=args.error_actions, view=args.view, every=args.every,
+                                       horizon_ms=args.horizon_ms)
         except (ValueError, DataNotFoundError, OSError) as exc:
             raise _CliError(_one_line(exc)) from exc
     except _CliError as exc:

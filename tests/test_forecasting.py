@@ -287,3 +287,15 @@ def test_predictors_help_lists_every_command_in_full():
     for command in ("evaluate", "plot", "list", "predictors.train --help"):
         assert command in out.stdout
     assert all(not line.rstrip().endswith(("(same", "and")) for line in out.stdout.splitlines())
+
+
+def test_the_package_models_and_the_entry_points_declare_the_same_names():
+    from pathlib import Path
+
+    import predictors
+
+    tomllib = pytest.importorskip("tomllib", reason="tomllib is in the standard library from Python 3.11")
+
+    pyproject = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
+    declared = pyproject["project"]["entry-points"]["hri_envs.forecasters"]
+    assert declared == {name: target for name, (target, _) in predictors.MODELS.items()}

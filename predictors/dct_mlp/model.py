@@ -30,15 +30,17 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import dataclass
 from typing import Any
 
 import torch
 from torch import nn
 
+from ..config import ConfigDict
+
 
 @dataclass(frozen=True)
-class DCTMLPConfig:
+class DCTMLPConfig(ConfigDict):
     """Architecture and optimisation settings (saved in every checkpoint).
 
     Attributes:
@@ -82,24 +84,13 @@ class DCTMLPConfig:
     clip: float = 5.0
     batch_size: int = 128
 
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
 
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "DCTMLPConfig":
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(d) - known)
-        if unknown:
-            raise ValueError(f"unknown dct_mlp config keys {unknown}; known: {sorted(known)}")
-        return cls(**d)
 
     def architecture(self) -> dict[str, Any]:
         """The fields that fix the network's weights' shapes and meaning."""
         return {"input_len": self.input_len, "output_len": self.output_len, "blocks": self.blocks,
                 "attention": self.attention, "key_len": self.key_len, "attention_dim": self.attention_dim}
 
-    def replace(self, **kw) -> "DCTMLPConfig":
-        return replace(self, **kw)
 
     def __post_init__(self) -> None:
         if not 1 <= self.output_len <= self.input_len:

@@ -18,17 +18,19 @@ training set) plus a 15-way one-hot label (all zeros = "no label").
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import dataclass
 from typing import Any
 
 import torch
 from torch import nn
 
+from ..config import ConfigDict
+
 NUM_ACTIONS = 15
 
 
 @dataclass(frozen=True)
-class ModelConfig:
+class ModelConfig(ConfigDict):
     """Architecture and optimisation settings (saved in every checkpoint).
 
     Attributes:
@@ -62,23 +64,12 @@ class ModelConfig:
     clip: float = 5.0
     batch_size: int = 16
 
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
 
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "ModelConfig":
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(d) - known)
-        if unknown:
-            raise ValueError(f"unknown model-config keys {unknown}; known: {sorted(known)}")
-        return cls(**d)
 
     def architecture(self) -> dict[str, Any]:
         """The fields that fix the generator's weights' shapes and meaning."""
         return {"hidden": self.hidden, "encoder_velocity": self.encoder_velocity}
 
-    def replace(self, **kw) -> "ModelConfig":
-        return replace(self, **kw)
 
 
 CONFIGS: dict[str, ModelConfig] = {
