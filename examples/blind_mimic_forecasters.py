@@ -33,7 +33,7 @@ parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.R
 parser.add_argument("--data-dir", default=os.environ.get("HRI_H36M_DIR"))
 parser.add_argument("--episodes", type=int, default=50)
 parser.add_argument("--predictors", default="zero_velocity,constant_velocity,residual_sup,motion_gan,dct_mlp")
-parser.add_argument("--continuations", default="rollout,feedback")
+parser.add_argument("--continuations", default="rollout,rollout_1s_hold,feedback")
 parser.add_argument("--out", default=None, help="write OUT.json and OUT.md")
 args = parser.parse_args()
 if not args.data_dir:

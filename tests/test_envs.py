@@ -353,7 +353,7 @@ def test_warmup_and_the_replayed_person_do_not_depend_on_the_forecaster():
     assert np.array_equal(a[2], b[2]) and np.array_equal(a[3], b[3])
 
 
-@pytest.mark.parametrize("continuation", ["rollout", "feedback"])
+@pytest.mark.parametrize("continuation", ["rollout", "rollout_1s_hold", "feedback"])
 def test_blind_continuation_rollout_plays_one_long_forecast(continuation):
     from hri_envs.forecasting import Forecaster
 
@@ -383,6 +383,11 @@ def test_blind_continuation_rollout_plays_one_long_forecast(continuation):
     if continuation == "rollout":
         # one call when the person disappears, for the rest of the episode plus the forecast length
         assert asked == [31 + 10] and fc.horizons[:10] == [10] * 10
+    elif continuation == "rollout_1s_hold":
+        # one second forecast, then its last frame held for the rest of the blind period
+        assert asked == [25]
+        assert np.array_equal(np.stack(believed[25:]), np.repeat(believed[24][None], 6, axis=0))
+        believed = believed[:25]
     else:
         assert asked == [10] * 31
     # a ramp fed back or rolled out is the same straight line: both believe the same frames

@@ -62,8 +62,11 @@ from ..robots.pepper_model import limits as _pepper_limits
 REPRESENTATIONS = ("pepper", "positions", "expmap")
 OBSERVATION_SOURCES = ("mocap", "camera")
 #: How a blinded forecaster continues: one long forecast made when the person disappears
-#: ("rollout"), or its own first forecast frame fed back every step ("feedback").
-BLIND_CONTINUATIONS = ("rollout", "feedback")
+#: ("rollout"); the first second of it, then its last frame held ("rollout_1s_hold": the
+#: benchmark horizon the forecasters are trained for); or its own first forecast frame fed
+#: back every step ("feedback").
+BLIND_CONTINUATIONS = ("rollout", "rollout_1s_hold", "feedback")
+HOLD_AFTER_FRAMES = 25
 POSITION_BOUND = 2.5
 EXPMAP_TRANSLATION_SCALE = 100.0  # mm per frame -> ~[-1, 1]
 EXPMAP_BOUND = 3.0
@@ -264,11 +267,15 @@ class PepperHRIEnv(gym.Env):
             new_frame = self._clip.angles[self._t]
         elif observed:  # through the camera
             new_frame = self._perception(self._actor_joints[self._t]).frame.astype(np.float32)
-        elif self._forecast_frames is not None and self.blind_continuation == "rollout":
+        elif self._forecast_frames is not None and self.blind_continuation != "feedback":
             if self._plan is None:  # blinded now: one forecast from everything seen, to the clip's end
                 self._plan_t = self._t
                 length = self.warmup + self.episode_steps + self.forecast_len - self._t
-                self._plan = self._run_forecaster(horizon=length, t=self._t - 1)
+                if self.blind_continuation == "rollout_1s_hold":
+                    first = self._run_forecaster(horizon=min(length, HOLD_AFTER_FRAMES), t=self._t - 1)
+                    self._plan = np.concatenate([first, np.repeat(first[-1:], length - len(first), axis=0)])
+                else:
+                    self._plan = self._run_forecaster(horizon=length, t=self._t - 1)
             new_frame = self._plan[self._t - self._plan_t]
         elif self._forecast_frames is not None:
             new_frame = self._forecast_frames[0]

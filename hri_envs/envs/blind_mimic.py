@@ -22,6 +22,8 @@ class PepperBlindMimicEnv(PepperHRIEnv):
       rest of the episode (a long forecast from everything seen; ``dct_mlp`` makes it in
       chunks of its 25-frame horizon fed back), and every blind step plays the next frame of
       that forecast;
+    * ``"rollout_1s_hold"``: the first second of that forecast (the horizon the forecasters are
+      trained and benchmarked on), then its last frame held;
     * ``"feedback"``: every blind step feeds the forecaster the first frame of its previous
       forecast and forecasts again.
 
