@@ -14,7 +14,8 @@ process, on random weights and synthetic frames (speed does not depend on the va
 * ``streaming_forecast_ms``: ``observe`` of one new frame (one encoder step on the carried
   state) + ``forecast(25)``, batch 1 and batch 16.
 
-For ``dct_mlp`` (the shipped configuration, 48 blocks, random weights): one training
+For ``dct_mlp`` (the shipped configuration, 48 blocks, random weights, 54 moving columns as
+in Human3.6M): one training
 iteration at its batch (128), and ``predict`` of 25 frames from a 50-frame history at batch 1
 and batch 64 (the cost of the whole call, and per forecast).
 
@@ -105,7 +106,9 @@ def bench_dct_mlp(device: torch.device, repeats: int, train_repeats: int) -> dic
     from predictors.architectures import architecture
     from predictors.dct_mlp.forecaster import DCTMLPForecaster
 
-    stats = normalization_stats([_frames(8, 75, 1).reshape(-1, 99)])
+    frames = _frames(8, 75, 1)
+    frames[..., 54 + 3:] = 0.0  # 54 moving columns, as in Human3.6M (the cost grows with them)
+    stats = normalization_stats([frames.reshape(-1, 99)])
     dim = len(stats.used)
     arch = architecture("dct_mlp")
     cfg = arch.get_config("small")
@@ -130,13 +133,14 @@ def main(argv=None) -> int:
     p.add_argument("--threads", type=int, default=None, help="torch.set_num_threads (default: torch's)")
     p.add_argument("--repeats", type=int, default=30)
     p.add_argument("--train-repeats", type=int, default=10)
+    p.add_argument("--only-dct-mlp", action="store_true", help="skip the GRU configurations (their line is then absent)")
     args = p.parse_args(argv)
     if args.threads:
         torch.set_num_threads(args.threads)
     device = torch.device(args.device)
     print(f"device={device} torch={torch.__version__} threads={torch.get_num_threads()}", flush=True)
     results = {}
-    for config in ("small", "paper"):
+    for config in (() if args.only_dct_mlp else ("small", "paper")):
         r = bench(config, device, args.repeats, args.train_repeats)
         results[config] = r
         cfg = get_config(config)
@@ -148,6 +152,9 @@ def main(argv=None) -> int:
     print(f"[dct_mlp: {d['blocks']} blocks] train_iter_ms={d['train_iter_ms']:.2f} (batch {d['batch_size']}) | "
           f"predict 25 frames: batch 1 {d['b1']:.3f} ms, batch 64 {d['b64']:.3f} ms "
           f"({d['b64'] / 64:.3f} ms per forecast)", flush=True)
+    if args.only_dct_mlp:
+        print(f"dct_mlp_b1_ms={d['b1']:.3f} dct_mlp_b64_ms_per_forecast={d['b64'] / 64:.3f}")
+        return 0
     r = results["paper"]
     print(f"train_iter_ms={r['train_iter_ms']:.2f} naive_forecast_ms={r['naive_b1']:.3f} "
           f"streaming_forecast_ms={r['stream_b1']:.3f} streaming_speedup={r['naive_b1'] / r['stream_b1']:.2f} "

@@ -89,13 +89,15 @@ def test_motion_attention_returns_the_common_continuation_of_a_ramp():
     assert torch.allclose(out[0], expected, atol=1e-5)
 
 
-def test_traced_core_equals_the_network(stats):
-    net = DCTMLP(len(stats.used), _tiny(attention=True))
+@pytest.mark.parametrize("attention", [False, True])
+def test_traced_core_equals_the_network(stats, attention):
+    net = DCTMLP(len(stats.used), _tiny(attention=attention))
     for p in net.parameters():
         p.data.normal_(0, 0.05)
     traced = net.traced_core()
-    x = torch.randn(5, 50, len(stats.used))
-    assert torch.allclose(traced(x), net.core(x), atol=1e-6)
+    for batch in (1, 5):
+        x = torch.randn(batch, 50, len(stats.used))
+        assert torch.allclose(traced(x), net.core(x), atol=1e-5)
 
 
 def test_loss_is_per_frame_norms_plus_velocity():
@@ -195,14 +197,18 @@ def test_envs_run_with_the_shipped_forecaster(env_id):
 
 
 def test_shipped_weights_beat_residual_sup_and_zero_velocity_on_s11(h36m_dir):
-    from predictors.evaluate import evaluate
+    from predictors.evaluate import evaluate, paired_difference
 
     _shipped()
-    zero = evaluate("zero_velocity", h36m_dir, subject=11, actions="all").average
-    gru = evaluate("residual_sup", h36m_dir, subject=11, actions="all").average
-    ours = evaluate("dct_mlp", h36m_dir, subject=11, actions="all").average
-    for ms in (80, 160, 320, 400, 560, 1000):
-        assert ours[ms] < gru[ms] and ours[ms] < zero[ms], (ms, ours, gru, zero)
+    horizons = (80, 160, 320, 400, 560, 1000)
+    # 64 windows per action: on the protocol's 8 one action's mean moves by a few hundredths
+    ours = evaluate("dct_mlp", h36m_dir, subject=11, actions="all", num_windows=64)
+    for reference in ("zero_velocity", "residual_sup"):
+        ref = evaluate(reference, h36m_dir, subject=11, actions="all", num_windows=64)
+        d = paired_difference(ref, ours, horizons)["per_horizon"]
+        for ms in horizons:
+            diff, se = d[ms]
+            assert diff + 2 * se < 0, (reference, ms, diff, se)
 
 
 def _train_cmd(h36m_dir, out, iterations, *extra):

@@ -222,9 +222,11 @@ class DCTMLP(nn.Module):
         """(B, n, D) observed frames -> (B, horizon, D), chunks of ``output_len`` fed back.
         ``core``: a stand-in for :meth:`core` (the forecaster's traced copy)."""
         core = self.core if core is None else core
+        x = self._fit_length(frames)
+        if int(horizon) <= self.output_len:  # one pass (what the envs ask for every step)
+            return core(x)[:, :int(horizon)]
         out = []
         made = 0
-        x = self._fit_length(frames)
         while made < int(horizon):
             y = core(x)
             out.append(y)
@@ -233,22 +235,36 @@ class DCTMLP(nn.Module):
         return torch.cat(out, dim=1)[:, :int(horizon)]
 
     def traced_core(self) -> Any:
-        """A frozen TorchScript trace of :meth:`core` for inference (batch size free): one
-        graph instead of 48 blocks of Python calls, about half the cost at batch 1 on CPU."""
+        """A frozen TorchScript trace of :meth:`core` for inference (batch size free), written
+        for the fewest operations per block: one graph instead of 48 blocks of Python calls,
+        about half the cost at batch 1 on CPU. Without attention it also works on (B, T, D)
+        directly and leaves out the blocks' temporal biases, which the layer norm over the
+        columns cancels exactly (a bias per temporal coefficient shifts every column alike)."""
+        import torch.nn.functional as F
+
+        net = self
 
         class _Core(nn.Module):
-            def __init__(self, net: "DCTMLP"):
+            def __init__(self):
                 super().__init__()
                 self.net = net
 
             def forward(self, x: torch.Tensor) -> torch.Tensor:
-                return self.net.core(x)
+                if net.attention is not None:
+                    return net.core(x)
+                last = x[:, -1:]
+                h = F.linear(torch.matmul(net.dct, x), net.fc_in.weight, net.fc_in.bias)
+                for blk in net.blocks:
+                    h = h + F.layer_norm(torch.matmul(blk.weight, h), (net.dim,), blk.norm.weight, blk.norm.bias,
+                                         blk.norm.eps)
+                out = torch.matmul(net.dct.t(), F.linear(h, net.fc_out.weight, net.fc_out.bias))
+                return out[:, :net.output_len] + last
 
         example = torch.zeros(2, self.input_len, self.dim, device=self.dct.device)
         try:
             with torch.no_grad(), warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # TorchScript's deprecation notices
-                traced = torch.jit.trace(_Core(self).eval(), (example,), check_trace=False)
+                traced = torch.jit.trace(_Core().eval(), (example,), check_trace=False)
                 return torch.jit.freeze(traced.eval())
         except Exception:  # a torch without TorchScript: the eager network, same numbers
             return self.core
