@@ -96,7 +96,9 @@ def test_train_then_evaluate_end_to_end(tmp_path, capsys):
     result = evaluate_cli.main(["--env", "hri_envs/PepperAnticipate-v0", "--model", str(model_path),
                                 "--episodes", "2", "--seed", "1", "--gif", str(gif),
                                 "--env-kwargs", json.dumps({"episode_steps": 10, "render_size": [96, 64]})])
-    last = capsys.readouterr().out.strip().splitlines()[-1]
+    printed = capsys.readouterr().out
+    last = printed.strip().splitlines()[-1]
+    assert f"wrote {gif} (" in printed  # says where the GIF went
     assert last == f"mean_reward={result['mean_reward']:.4f} std={result['std_reward']:.4f} episodes=2"
     assert result["episode_lengths"] == [10, 10]
     assert result["env_kwargs"]["predictor"] == "zero_velocity"  # taken from the model's config
@@ -243,3 +245,38 @@ def test_evaluate_says_in_words_what_does_not_match(tmp_path):
     assert proc.returncode == 2 and f"{out / 'config.json'}: not valid JSON (line 2" in proc.stderr
     proc = run("--env", "hri_envs/NoSuch-v0", "--agent", "retarget")
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_blind_mimic_without_a_forecaster_through_the_clis(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "agents.evaluate", "--env", "hri_envs/PepperBlindMimic-v0",
+                           "--agent", "retarget", "--predictor", "none", "--episodes", "1",
+                           "--env-kwargs", '{"episode_steps": 60}'], cwd=ROOT, capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.strip().splitlines()[-1].endswith("episodes=1")
+
+
+def test_forecast_ablation_records_the_command_it_was_given(tmp_path):
+    proc = subprocess.run([sys.executable, "examples/forecast_ablation.py", "--summarize-only", "--timesteps", "777",
+                           "--out", str(tmp_path / "abl")], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "`python examples/forecast_ablation.py --summarize-only --timesteps 777 --out" in \
+        (tmp_path / "abl" / "results.md").read_text()
+    env = {k: v for k, v in __import__("os").environ.items() if k != "HRI_H36M_DIR"}
+    proc = subprocess.run([sys.executable, "examples/forecast_ablation.py", "--out", str(tmp_path / "abl")], cwd=ROOT,
+                          capture_output=True, text=True, timeout=120, env=env)
+    assert proc.returncode == 2 and "pass --data-dir DIR or set HRI_H36M_DIR" in proc.stderr
+
+
+def test_no_tracked_file_names_a_machine_path():
+    out = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    if out.returncode != 0:
+        pytest.skip("not a git checkout")
+    offenders = []
+    for name in out.stdout.split():
+        path = ROOT / name
+        if path.suffix in (".py", ".md", ".json", ".toml", ".txt") and path.is_file() and name != "tests/test_agents.py":
+            text = path.read_text(errors="ignore")
+            if "/work/shared" in text or "/work/main" in text or "/home/" in text:
+                offenders.append(name)
+    assert offenders == []

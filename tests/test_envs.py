@@ -396,3 +396,27 @@ def test_blind_continuation_rollout_plays_one_long_forecast(continuation):
     env.close()
     with pytest.raises(ValueError, match="blind_continuation='later'"):
         gym.make("hri_envs/PepperBlindMimic-v0", blind_continuation="later")
+
+
+def test_a_forecast_ghost_reaching_towards_the_robot_stays_out_of_the_robot_view():
+    from hri_envs.forecasting import Forecaster
+
+    class Reaching(Forecaster):
+        """The last pose moved 1.2 m towards the robot: through the robot-view camera."""
+
+        def predict(self, history, horizon, actions=None):
+            return np.repeat(history[:, -1:], horizon, axis=1)
+
+    env = gym.make("hri_envs/PepperAnticipate-v0", predictor=Reaching(), render_mode="rgb_array", **SHORT)
+    env.reset(seed=0)
+    scene = env.unwrapped._scene
+    local = np.asarray(scene._ghost_world)
+    scene.ghost.set_pose(local)  # where the env put it ...
+    toward = local - np.array([1.2, 0.0, 0.0])  # ... and a pose through the camera in front of the person
+    scene._ghost_world = toward
+    scene.ghost.set_pose(toward)
+    _, seg = scene.render(480, 320, segmentation=True)
+    ghost_ids = list(scene.ghost.body_ids) + [scene.ghost.head_id]
+    assert not np.isin(seg[:, :240], ghost_ids).any()  # the robot's view: no ghost
+    assert np.isin(seg[:, 240:], ghost_ids).any()  # the person's view still shows it
+    env.close()

@@ -6,7 +6,9 @@ docstrings are the specs. This module holds what they share: the scene, the obse
 the action mapping and the reward bookkeeping.
 
 Time. The person's clip is at 25 fps and one env step is one clip frame (40 ms: 10 physics
-sub-steps of 1/250 s). The first ``warmup`` frames of a clip are the history observed before
+sub-steps of 1/250 s). The first ``warmup = max(history_len, predictor_history_len)`` frames
+of a clip (50 by default, with or without a forecaster, so a seed replays the same person
+either way) are the history observed before
 the episode starts, so ``history`` and the forecaster's input are full from step 0. At step
 ``k`` the current frame is ``t = warmup - 1 + k``; the observation holds frames up to ``t``;
 the action is applied for 40 ms; the reward compares the robot with the target frame
