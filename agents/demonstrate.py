@@ -47,6 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hri_envs.envs.base import HOLD_AFTER_FRAMES
 from hri_envs.motion import FPS
 
 from .common import NONE_WORDS
@@ -236,9 +237,10 @@ def load_model(path: str):
     return model, dict(config.get("env_kwargs") or {})
 
 
-#: env kwargs that shape the observation (the rest of a training config does not matter here).
+#: env kwargs that shape the observation or the blind belief (the rest of a training config
+#: does not matter here).
 _OBS_KWARGS = ("history_len", "forecast_len", "representation", "mirror", "horizon_ms", "predictor_history_len",
-               "predictor_kwargs", "action_labels")
+               "predictor_kwargs", "action_labels", "blind_continuation")
 
 
 def _space_summary(space) -> dict:
@@ -330,19 +332,20 @@ class Demonstration:
     def is_observed(self, step: int) -> bool:
         return self.observed_steps is None or step < self.observed_steps
 
-    def _forecast(self, t: int) -> np.ndarray | None:
+    def _forecast(self, t: int, horizon: int | None = None) -> np.ndarray | None:
         f = self.forecaster
         if f is None:
             return None
+        horizon = self.env.forecast_len if horizon is None else int(horizon)
         if self.person.clip is not None and hasattr(f, "bind_episode"):
             f.bind_episode(self.person.clip, t)
         if hasattr(f, "forecast") and hasattr(f, "observe"):
-            frames = f.forecast(self.env.forecast_len)
+            frames = f.forecast(horizon)
         else:
             history = np.asarray(self._belief, dtype=np.float32)[-self.env.predictor_history_len:][None]
-            frames = f.predict(history, self.env.forecast_len, actions=None)
+            frames = f.predict(history, horizon, actions=None)
         frames = np.asarray(frames, dtype=np.float32)
-        if frames.shape != (1, self.env.forecast_len, 99):
+        if frames.shape != (1, horizon, 99):
             raise ValueError(f"forecaster returned shape {frames.shape}, expected (1, {self.env.forecast_len}, 99)")
         return frames[0]
 
@@ -404,6 +407,7 @@ class Demonstration:
         warmup = env.warmup
         self._belief = deque(maxlen=max(warmup, 1))
         self._history = deque(maxlen=env.history_len)
+        self._plan, self._plan_t = None, None
         if self.forecaster is not None and hasattr(self.forecaster, "reset") and hasattr(self.forecaster, "observe"):
             self.forecaster.reset(1)
         # The history seen before step 0 (the env's warmup): instant for a clip, 25 Hz live.
@@ -445,10 +449,25 @@ class Demonstration:
             t += 1
             truth = self.person.read()
             observed = self.is_observed(step + 1)
-            new = truth if (observed and truth is not None) else self._forecast_frames[0] \
-                if self._forecast_frames is not None else self._belief[-1]
-            self._observe(new)
-            self._forecast_frames = self._forecast(t)
+            if not observed and self._forecast_frames is not None and env.blind_continuation != "feedback":
+                # the env's continuation: one forecast made when the person disappears, then played
+                if self._plan is None:
+                    self._plan_t = t
+                    length = self.steps - step + env.forecast_len
+                    if env.blind_continuation == "rollout_1s_hold":
+                        first = self._forecast(t - 1, min(length, HOLD_AFTER_FRAMES))
+                        self._plan = np.concatenate([first, np.repeat(first[-1:], length - len(first), axis=0)])
+                    else:
+                        self._plan = self._forecast(t - 1, length)
+                k = t - self._plan_t
+                self._belief.append(self._plan[k])
+                self._history.append(self.env.encode(self._plan[k][None])[0])
+                self._forecast_frames = self._plan[k + 1:k + 1 + env.forecast_len]
+            else:
+                new = truth if (observed and truth is not None) else self._forecast_frames[0] \
+                    if self._forecast_frames is not None else self._belief[-1]
+                self._observe(new)
+                self._forecast_frames = self._forecast(t)
             self._show(t, truth)
             if self.render and (step + 1) % self.gif_every == 0:
                 self.frames.append(self.robot.render())

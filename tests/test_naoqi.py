@@ -683,7 +683,8 @@ def test_demonstrate_refuses_random_agent_on_a_robot(fake):
     assert fake.calls == []
 
 
-def test_demonstration_loop_is_blind_mimic_step_for_step():
+@pytest.mark.parametrize("continuation", ["rollout", "rollout_1s_hold", "feedback"])
+def test_demonstration_loop_is_blind_mimic_step_for_step(continuation):
     """On the sim, the demonstration loop issues exactly PepperBlindMimic-v0's commands and rewards."""
     import gymnasium as gym
 
@@ -694,7 +695,7 @@ def test_demonstration_loop_is_blind_mimic_step_for_step():
     from hri_envs.motion import synthetic_clip
 
     steps, blind = 40, 0.8
-    env = build_env("constant_velocity", blind)
+    env = build_env("constant_velocity", blind, {"blind_continuation": continuation})
     clip = synthetic_clip("pointing", 2, duration=(env.warmup + steps + env.forecast_len + 1) / 25)
 
     class Fixed:
@@ -702,7 +703,7 @@ def test_demonstration_loop_is_blind_mimic_step_for_step():
             return clip
 
     genv = gym.make("hri_envs/PepperBlindMimic-v0", predictor="constant_velocity", motion=Fixed(), observed_s=blind,
-                    episode_steps=steps)
+                    episode_steps=steps, blind_continuation=continuation)
     agent = ForecastRetargetAgent(genv)
     obs, _ = genv.reset(seed=0)
     actions, rewards = [], []
