@@ -104,6 +104,7 @@ class Trainer:
         return t(batch.encoder_inputs), t(batch.decoder_input), t(batch.targets), t(labels)
 
     def _disc_input(self, enc: torch.Tensor, dec: torch.Tensor, seq: torch.Tensor) -> torch.Tensor:
+        seq = seq[:, :getattr(self.cfg, "adv_horizon", seq.shape[1])]
         if self.cfg.conditional:
             return torch.cat([enc, dec[:, None], seq], dim=1)
         return seq

@@ -119,10 +119,15 @@ def test_training_steps_fit_a_batch(stats):
 
 
 def test_adversarial_option_builds_a_discriminator(stats):
-    trainer = Trainer("dct_mlp", _tiny(adv_weight=0.01), len(stats.used), seed=0)
+    trainer = Trainer("dct_mlp", _tiny(adv_weight=0.01, adv_horizon=10), len(stats.used), seed=0)
     assert trainer.discriminator is not None
+    seen = []
+    trainer.discriminator.register_forward_hook(lambda mod, inp, out: seen.append(inp[0].shape[1]))
     out = trainer.step(make_batch(_windows(8, 2), stats))
     assert np.isfinite(out["d_loss"]) and np.isfinite(out["adv"])
+    assert seen and set(seen) == {10}  # it judges the first adv_horizon predicted frames
+    with pytest.raises(ValueError, match="adv_horizon must be in"):
+        _tiny(adv_horizon=40)
 
 
 def test_cli_trains_resumes_and_the_checkpoint_loads_as_a_forecaster(h36m_dir, tmp_path):

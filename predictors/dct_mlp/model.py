@@ -55,8 +55,9 @@ class DCTMLPConfig(ConfigDict):
         velocity_weight: weight of the velocity term of the loss (per-frame L2 norms of the
             position error plus this times those of the frame-to-frame differences' error).
         adv_weight: weight of the adversarial term (0: none; the discriminator sees the
-            observed frames and ``adv_horizon`` predicted frames).
-        adv_horizon: predicted frames the discriminator judges (fed back beyond ``output_len``).
+            first ``adv_horizon`` predicted frames, after the observed ones when ``conditional``).
+        adv_horizon: predicted frames the discriminator judges, at most the 25 target frames of
+            a training window.
         disc_hidden: the discriminator's GRU size.
         conditional: the discriminator also sees the observed frames before the predicted ones.
         label_dropout: unused (the model takes no action label); kept for the shared trainer.
@@ -95,6 +96,9 @@ class DCTMLPConfig(ConfigDict):
     def __post_init__(self) -> None:
         if not 1 <= self.output_len <= self.input_len:
             raise ValueError(f"output_len must be in [1, input_len={self.input_len}], got {self.output_len}")
+        if not 1 <= self.adv_horizon <= 25:
+            raise ValueError(f"adv_horizon must be in [1, 25] (the target frames of a training window), "
+                             f"got {self.adv_horizon}")
         if self.attention and self.key_len + self.output_len >= self.input_len:
             raise ValueError(f"motion attention needs key_len + output_len < input_len "
                              f"({self.key_len} + {self.output_len} >= {self.input_len})")
