@@ -47,7 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hri_envs.envs.base import HOLD_AFTER_FRAMES
+from hri_envs.envs.base import blind_plan
 from hri_envs.motion import FPS
 
 from .common import NONE_WORDS
@@ -454,11 +454,8 @@ class Demonstration:
                 if self._plan is None:
                     self._plan_t = t
                     length = self.steps - step + env.forecast_len
-                    if env.blind_continuation == "rollout_1s_hold":
-                        first = self._forecast(t - 1, min(length, HOLD_AFTER_FRAMES))
-                        self._plan = np.concatenate([first, np.repeat(first[-1:], length - len(first), axis=0)])
-                    else:
-                        self._plan = self._forecast(t - 1, length)
+                    t_seen = t - 1
+                    self._plan = blind_plan(env.blind_continuation, lambda h: self._forecast(t_seen, h), length)
                 k = t - self._plan_t
                 self._belief.append(self._plan[k])
                 self._history.append(self.env.encode(self._plan[k][None])[0])

@@ -88,6 +88,16 @@ def _finite(value: Any, name: str) -> float:
     return out
 
 
+def blind_plan(continuation: str, forecast, length: int) -> np.ndarray:
+    """The ``length`` frames a robot blinded now plays, for the ``"rollout"`` and
+    ``"rollout_1s_hold"`` continuations; ``forecast(horizon)`` gives the next (horizon, 99)
+    frames from everything seen (the env and the demonstration loop pass their own)."""
+    if continuation == "rollout_1s_hold":
+        first = forecast(min(length, HOLD_AFTER_FRAMES))
+        return np.concatenate([first, np.repeat(first[-1:], length - len(first), axis=0)])
+    return forecast(length)
+
+
 def action_to_angles(action: np.ndarray) -> np.ndarray:
     """[-1, 1]^12 actions -> joint angles (rad) on Pepper's limits (clipped), CONTROLLED_JOINTS order."""
     return _MID + _HALF * np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
@@ -224,7 +234,6 @@ class PepperHRIEnv(gym.Env):
         self._step = 0
         self._t = self.warmup - 1
         self._label = [clip.action] if (self.action_labels and clip.action in ACTIONS) else None
-        self._over = False
         self._plan, self._plan_t = None, None  # the blind rollout, made when the person disappears
         seen, seen_repr = clip.angles, self._repr
         if self.observation_source == "camera":
@@ -248,7 +257,7 @@ class PepperHRIEnv(gym.Env):
     def step(self, action):
         if self._clip is None:
             raise RuntimeError("call reset() before step()")
-        if self._over:
+        if self._step >= self.episode_steps:
             raise RuntimeError(f"the episode is over (truncated after {self.episode_steps} steps): call reset()")
         action = np.asarray(action, dtype=np.float64)
         if action.shape != self.action_space.shape:
@@ -273,11 +282,9 @@ class PepperHRIEnv(gym.Env):
             if self._plan is None:  # blinded now: one forecast from everything seen, to the clip's end
                 self._plan_t = self._t
                 length = self.warmup + self.episode_steps + self.forecast_len - self._t
-                if self.blind_continuation == "rollout_1s_hold":
-                    first = self._run_forecaster(horizon=min(length, HOLD_AFTER_FRAMES), t=self._t - 1)
-                    self._plan = np.concatenate([first, np.repeat(first[-1:], length - len(first), axis=0)])
-                else:
-                    self._plan = self._run_forecaster(horizon=length, t=self._t - 1)
+                t_seen = self._t - 1
+                self._plan = blind_plan(self.blind_continuation,
+                                        lambda h: self._run_forecaster(horizon=h, t=t_seen), length)
             new_frame = self._plan[self._t - self._plan_t]
         elif self._forecast_frames is not None:
             new_frame = self._forecast_frames[0]
@@ -295,7 +302,6 @@ class PepperHRIEnv(gym.Env):
         self._scene.set_person(self._actor_joints[self._t])
         self._update_ghost()
         truncated = self._step >= self.episode_steps
-        self._over = truncated
         info = self._info()
         info.update({f"reward_{name}": value for name, value in terms.items()})
         return self._observation(state), float(reward), False, truncated, info
