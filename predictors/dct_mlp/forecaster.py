@@ -10,7 +10,6 @@ reads a fixed window, so there is no state to carry.
 from __future__ import annotations
 
 import os
-from pathlib import Path
 
 from typing import Any, Sequence
 
@@ -20,26 +19,17 @@ import torch
 from hri_envs.forecasting import action_names
 from hri_envs.forecasting.protocol import check_history
 
-from ..checkpoint import CheckpointError
-from ..motion_gan.forecaster import GeneratorForecaster, default_weights, load_generator
+from ..motion_gan.forecaster import _Trained
 
 
-class DCTMLPForecaster(GeneratorForecaster):
+class DCTMLPForecaster(_Trained):
     """A trained DCT-MLP network (``predictors.dct_mlp.model.DCTMLP``) as a forecaster."""
 
     model_name = "dct_mlp"
 
     def __init__(self, checkpoint: str | os.PathLike | None = None, *, device: str | torch.device = "cpu"):
-        path = Path(checkpoint) if checkpoint is not None else default_weights(self.model_name)
-        if checkpoint is None and not path.is_file():
-            raise CheckpointError(f"no shipped weights for {self.model_name!r} at {str(path)!r}; "
-                                  f"train with python -m predictors.train --model dct_mlp and pass "
-                                  f"checkpoint=RUN_DIR/best.pt")
-        net, cfg, stats, _ = load_generator(path, expect_model=self.model_name, map_location=device)
-        self.checkpoint = str(path)
-        super().__init__(net, stats, config=cfg, device=device, streaming="window", use_labels=False,
-                         name=self.model_name, history_length=cfg.input_len)
-        self._core = net.traced_core()
+        super().__init__(checkpoint, device=device, streaming="window", use_labels=False)
+        self._core = self.generator.traced_core()
 
     def predict(self, history: np.ndarray, horizon: int, actions: Sequence[Any] | None = None) -> np.ndarray:
         """(B, n >= 1, 99) history -> (B, horizon, 99) float32 forecast of frames n..n+horizon-1;

@@ -203,11 +203,12 @@ class _Trained(GeneratorForecaster):
         path = Path(checkpoint) if checkpoint is not None else default_weights(self.model_name)
         if checkpoint is None and not path.is_file():
             raise CheckpointError(f"no shipped weights for {self.model_name!r} at {str(path)!r}; "
-                                  f"train with python -m predictors.train and pass checkpoint=RUN_DIR/best.pt")
+                                  f"train with python -m predictors.train --model {self.model_name} and pass "
+                                  f"checkpoint=RUN_DIR/best.pt")
         gen, cfg, stats, _ = load_generator(path, expect_model=self.model_name, map_location=device)
         self.checkpoint = str(path)
         super().__init__(gen, stats, config=cfg, device=device, streaming=streaming, use_labels=use_labels,
-                         name=self.model_name)
+                         name=self.model_name, history_length=getattr(cfg, "input_len", 50))
 
 
 class MotionGAN(_Trained):
