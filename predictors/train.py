@@ -45,7 +45,7 @@ from hri_envs.motion import ACTIONS, TRAIN_SUBJECTS, H36MDataset, NormalizationS
 
 from .checkpoint import CheckpointError, check_config, load_checkpoint, save_checkpoint
 from .architectures import MODEL_KINDS, architecture, build_discriminator
-from .windows import Batch, TrainingWindows, training_stats
+from .windows import SOURCE_LEN, TARGET_LEN, Batch, TrainingWindows, training_stats
 
 VAL_ACTIONS_MAIN = ("walking", "eating", "smoking", "discussion")
 SCORE_MS = (80, 160, 320, 400)
@@ -105,6 +105,9 @@ class Trainer:
 
     def _disc_input(self, enc: torch.Tensor, dec: torch.Tensor, seq: torch.Tensor) -> torch.Tensor:
         seq = seq[:, :getattr(self.cfg, "adv_horizon", seq.shape[1])]
+        stride = getattr(self.cfg, "adv_stride", 1)
+        if stride > 1:
+            seq = seq[:, stride - 1::stride]
         if self.cfg.conditional:
             return torch.cat([enc, dec[:, None], seq], dim=1)
         return seq
@@ -118,7 +121,11 @@ class Trainer:
                     group["lr"] = lr
         enc, dec, target, labels = self._tensors(batch)
         self.G.train()
-        fake = self.G(enc, dec, labels, target.shape[1])
+        # the supervised loss is on the protocol's 25 frames; a discriminator may judge more
+        horizon = TARGET_LEN
+        if self.discriminator is not None:
+            horizon = max(horizon, min(target.shape[1], getattr(self.cfg, "adv_horizon", TARGET_LEN)))
+        fake = self.G(enc, dec, labels, horizon)
         out = {"l2": math.nan, "adv": math.nan, "d_loss": math.nan, "d_acc": math.nan, "g_loss": math.nan}
         if self.discriminator is not None:
             self.D.train()
@@ -132,7 +139,7 @@ class Trainer:
             self.opt_d.step()
             out["d_loss"] = float(d_loss.detach())
             out["d_acc"] = float(((logits.detach() > 0).float() == truth).float().mean())
-        l2 = self.arch.loss(fake, target, dec, self.cfg)
+        l2 = self.arch.loss(fake[:, :TARGET_LEN], target[:, :TARGET_LEN], dec, self.cfg)
         g_loss = l2
         if self.discriminator is not None:
             # non-saturating generator term of equation 2 (log D(P(X)) maximised); the local
@@ -254,8 +261,17 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--lambda", dest="lam", type=float, default=None,
                    help="lambda of equation 3 (the generator loss is L2 + L_GAN / lambda); default: the config's")
     p.add_argument("--conditional", action="store_true", help="the discriminator also sees the observed frames")
+    p.add_argument("--adv-horizon", type=int, default=None, metavar="FRAMES",
+                   help="dct_mlp: predicted frames the discriminator judges (up to 100 = 4 s; the training "
+                        "windows grow to hold them)")
+    p.add_argument("--adv-stride", type=int, default=None, metavar="K",
+                   help="dct_mlp: the discriminator reads every K-th judged frame")
+    p.add_argument("--target-len", type=int, default=None, metavar="FRAMES",
+                   help="dct_mlp: future frames per training window (25-100; the loss stays on the first 25). "
+                        "Give an L2 twin the adversarial run's value so both draw the same windows")
     p.add_argument("--optimizer", default=None, choices=("sgd", "adam"))
     p.add_argument("--lr", type=float, default=None)
+    p.add_argument("--batch-size", type=int, default=None, help="windows per iteration (default: the config's)")
     p.add_argument("--label-dropout", type=float, default=None)
     p.add_argument("--threads", type=int, default=None, help="torch.set_num_threads (CPU)")
     p.add_argument("--init", default=None, metavar="CHECKPOINT",
@@ -293,6 +309,7 @@ def _check_args(args: argparse.Namespace) -> None:
         ("--lambda", args.lam is None or (math.isfinite(args.lam) and args.lam > 0), "must be > 0"),
         ("--label-dropout", args.label_dropout is None or 0 <= args.label_dropout <= 1, "must be in [0, 1]"),
         ("--threads", args.threads is None or args.threads >= 1, "must be >= 1"),
+        ("--batch-size", args.batch_size is None or args.batch_size >= 1, "must be >= 1"),
     ]
     for flag, ok, rule in checks:
         if not ok:
@@ -306,10 +323,19 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
         overrides["adv_weight"] = 0.0 if args.model == "residual_sup" else 1.0 / args.lam
     if args.conditional:
         overrides["conditional"] = True
+    long_window = {"adv_horizon": args.adv_horizon, "adv_stride": args.adv_stride, "target_len": args.target_len}
+    if any(v is not None for v in long_window.values()) and args.model != "dct_mlp":
+        given = ", ".join(f"--{k.replace('_', '-')}" for k, v in long_window.items() if v is not None)
+        raise UsageError(f"{given}: only --model dct_mlp trains on long windows")
+    overrides.update({k: v for k, v in long_window.items() if v is not None})
+    if args.adv_horizon is not None and args.target_len is None:
+        overrides["target_len"] = max(TARGET_LEN, args.adv_horizon)
     if args.optimizer:
         overrides["optimizer"] = args.optimizer
     if args.lr is not None:
         overrides["lr"] = args.lr
+    if args.batch_size is not None:
+        overrides["batch_size"] = args.batch_size
     if args.label_dropout is not None:
         overrides["label_dropout"] = args.label_dropout
     return overrides
@@ -353,10 +379,13 @@ class TrainingRun:
         self.args, self.rank, self.world_size, self.device = args, rank, world_size, device
         self.main_rank = rank == 0
         self.argv = list(sys.argv if argv is None else argv)
+        arch = architecture(args.model)
+        if args.config not in arch.configs:
+            raise UsageError(f"--config {args.config!r}: unknown for {args.model}; known: {', '.join(arch.configs)}")
         try:
-            self.cfg = architecture(args.model).get_config(args.config, **_overrides(args))
-        except ValueError as exc:
-            raise UsageError(f"--config: {exc}") from None
+            self.cfg = arch.get_config(args.config, **_overrides(args))
+        except ValueError as exc:  # an override out of range, e.g. --adv-horizon above --target-len
+            raise UsageError(f"configuration: {exc}") from None
         self.out = Path(args.out)
         self.ckpt_path, self.best_path, self.val_path = (self.out / n for n in ("checkpoint.pt", "best.pt", "val.jsonl"))
         self.train_subjects = [s for s in TRAIN_SUBJECTS if s != args.val_subject]
@@ -414,7 +443,8 @@ class TrainingRun:
         else:
             stats = training_stats(self.dataset)
         self.stats = stats
-        self.windows = TrainingWindows(self.dataset, stats, seed=args.seed)
+        self.windows = TrainingWindows(self.dataset, stats, seed=args.seed,
+                                       window_len=SOURCE_LEN + getattr(self.cfg, "target_len", TARGET_LEN))
         self.trainer = Trainer(args.model, self.cfg, len(stats.used), self.device, seed=args.seed, rank=self.rank,
                                world_size=self.world_size)
         if resumed is not None:

@@ -123,8 +123,7 @@ def test_windows(dataset: H36MDataset, subject: int, action: str, seed: int = TE
     num_windows, window_len = int(num_windows), int(window_len)
     if num_windows < 1:
         raise ValueError(f"num_windows must be >= 1, got {num_windows}")
-    if not SOURCE_LEN < window_len <= MAX_WINDOW_LEN:
-        raise ValueError(f"window_len must be in ({SOURCE_LEN}, {MAX_WINDOW_LEN}], got {window_len}")
+    window_len = _check_window_len(window_len)
     if not cache:
         return _cut_test_windows(dataset, subject, action, int(seed), num_windows, window_len)
     key = (_stat_key(dataset, subject, action), int(seed), num_windows, window_len)
@@ -166,9 +165,9 @@ class Batch:
     Attributes:
         encoder_inputs: (B, 49, D) float32, frames 0..48.
         decoder_input: (B, D) float32, frame 49 (the last observed frame).
-        targets: (B, 25, D) float32, frames 50..74.
+        targets: (B, L - 50, D) float32, frames 50..L-1 (25 frames in the protocol's windows).
         labels: (B, 15) float32 one-hot (zeros for unlabelled rows).
-        windows: (B, 75, 99) float32, the raw un-normalised windows.
+        windows: (B, L, 99) float32, the raw un-normalised windows (L = 75 in the protocol's).
         actions: the B action names (None where unknown).
         keys: per row (subject, action, subaction, start), or None where not known.
     """
@@ -188,27 +187,40 @@ class Batch:
 
     @property
     def future(self) -> np.ndarray:
-        """(B, 25, 99): the true frames 50..74, un-normalised."""
+        """(B, L - 50, 99): the true frames 50..L-1, un-normalised."""
         return self.windows[:, SOURCE_LEN:]
 
     def __len__(self) -> int:
         return len(self.windows)
 
 
+def _check_window_len(window_len: int) -> int:
+    window_len = int(window_len)
+    if not SOURCE_LEN < window_len <= MAX_WINDOW_LEN:
+        raise ValueError(f"window_len must be in ({SOURCE_LEN}, {MAX_WINDOW_LEN}], got {window_len}")
+    return window_len
+
+
 def split_window(windows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(..., 75, D) -> (encoder (..., 49, D), decoder first input (..., D), targets (..., 25, D))."""
+    """(..., L, D) -> (encoder (..., 49, D), decoder first input (..., D), targets (..., L - 50, D)).
+
+    L is 75 for the protocol's windows; longer training windows (up to ``MAX_WINDOW_LEN``) carry
+    more future frames for a discriminator that judges long horizons."""
     windows = np.asarray(windows)
-    if windows.ndim < 2 or windows.shape[-2] != WINDOW_LEN:
-        raise ValueError(f"expected (..., {WINDOW_LEN}, D) windows, got shape {windows.shape}")
+    if windows.ndim < 2 or not SOURCE_LEN < windows.shape[-2] <= MAX_WINDOW_LEN:
+        raise ValueError(f"expected (..., L, D) windows with {SOURCE_LEN} < L <= {MAX_WINDOW_LEN} "
+                         f"(the protocol's L is {WINDOW_LEN}), got shape {windows.shape}")
     return windows[..., :ENCODER_LEN, :], windows[..., ENCODER_LEN, :], windows[..., SOURCE_LEN:, :]
 
 
 def make_batch(windows: np.ndarray, stats: NormalizationStats, actions: Sequence[Any] | None = None,
                keys: Sequence[Any] | None = None) -> Batch:
-    """Raw (B, 75, 99) windows -> :class:`Batch` (normalised used columns + one-hot labels)."""
+    """Raw (B, L, 99) windows -> :class:`Batch` (normalised used columns + one-hot labels);
+    L is 75 for the protocol's windows, at most ``MAX_WINDOW_LEN``."""
     windows = np.asarray(windows, dtype=np.float32)
-    if windows.ndim != 3 or windows.shape[1:] != (WINDOW_LEN, 99):
-        raise ValueError(f"expected (B, {WINDOW_LEN}, 99) windows, got shape {windows.shape}")
+    if windows.ndim != 3 or windows.shape[2] != 99 or not SOURCE_LEN < windows.shape[1] <= MAX_WINDOW_LEN:
+        raise ValueError(f"expected (B, L, 99) windows with {SOURCE_LEN} < L <= {MAX_WINDOW_LEN} "
+                         f"(the protocol's L is {WINDOW_LEN}), got shape {windows.shape}")
     batch = len(windows)
     normed = normalize(windows, stats)
     enc, dec, tgt = split_window(normed)
@@ -236,42 +248,46 @@ def training_stats(dataset: H36MDataset) -> NormalizationStats:
 
 class TrainingWindows:
     """Random training windows: a recording uniformly among the dataset's (subject, action,
-    sub-action), then a start uniformly in [16, T - 75), T its length at 25 fps.
+    sub-action), then a start uniformly in [16, T - L), T its length at 25 fps.
 
     Args:
         dataset: the training :class:`H36MDataset` (its subjects are the training subjects).
         stats: normalisation statistics; default: computed from ``dataset`` (protocol section 3).
         seed: seed (or a ``numpy.random.Generator``) for reproducible draws.
+        window_len: frames per window L: 75 (50 observed + 25, the protocol's) by default, up to
+            ``MAX_WINDOW_LEN`` (50 + 4 s) for a discriminator that judges long horizons.
 
-    Recordings too short for a window (T <= 91 at 25 fps) are skipped. ``sample(16)``
+    Recordings too short for a window (T <= L + 16 at 25 fps) are skipped. ``sample(16)``
     returns a :class:`Batch`; ``sample_windows(16)`` the raw windows, actions and keys.
     """
 
     def __init__(self, dataset: H36MDataset, stats: NormalizationStats | None = None,
-                 seed: int | np.random.Generator | None = 0):
+                 seed: int | np.random.Generator | None = 0, window_len: int = WINDOW_LEN):
         self.dataset = dataset
+        self.window_len = _check_window_len(window_len)
         self.stats = stats if stats is not None else training_stats(dataset)
         self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         self.keys: list[tuple[int, str, int]] = []
         self._clips: list[np.ndarray] = []
         for key in sorted(dataset.keys(), key=lambda k: (k[0], ACTIONS.index(k[1]) if k[1] in ACTIONS else 99, k[2])):
             clip = dataset.array(*key)[::2]
-            if len(clip) - WINDOW_LEN > MIN_START:
+            if len(clip) - self.window_len > MIN_START:
                 self.keys.append(key)
                 self._clips.append(clip)
         if not self.keys:
             raise ValueError("no recording is long enough for a training window")
 
     def sample_windows(self, batch_size: int, rng: np.random.Generator | None = None):
-        """(windows (B, 75, 99) float32, actions [B names], keys [(subject, action, sub, start)])."""
+        """(windows (B, L, 99) float32, actions [B names], keys [(subject, action, sub, start)])."""
         rng = self.rng if rng is None else rng
         rec = rng.integers(0, len(self.keys), size=int(batch_size))
-        windows = np.empty((int(batch_size), WINDOW_LEN, 99), dtype=np.float32)
+        length = self.window_len
+        windows = np.empty((int(batch_size), length, 99), dtype=np.float32)
         keys = []
         for i, r in enumerate(rec):
             clip = self._clips[r]
-            start = int(rng.integers(MIN_START, len(clip) - WINDOW_LEN))
-            windows[i] = clip[start:start + WINDOW_LEN]
+            start = int(rng.integers(MIN_START, len(clip) - length))
+            windows[i] = clip[start:start + length]
             keys.append(self.keys[r] + (start,))
         return windows, [k[1] for k in keys], keys
 

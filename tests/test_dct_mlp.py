@@ -21,9 +21,9 @@ torch.set_num_threads(1)
 ARCH = architecture("dct_mlp")
 
 
-def _windows(n=4, seed=0):
+def _windows(n=4, seed=0, length=75):
     rng = np.random.default_rng(seed)
-    t = np.arange(75)[None, :, None] / 25.0
+    t = np.arange(length)[None, :, None] / 25.0
     w = 0.3 * np.sin(2 * np.pi * rng.uniform(0.3, 1.5, (n, 1, 99)) * t + rng.uniform(0, 6.3, (n, 1, 99)))
     w[..., [0, 1, 2, 10, 20]] = 0.0
     return w.astype(np.float32)
@@ -128,6 +128,42 @@ def test_adversarial_option_builds_a_discriminator(stats):
     assert seen and set(seen) == {10}  # it judges the first adv_horizon predicted frames
     with pytest.raises(ValueError, match="adv_horizon must be in"):
         _tiny(adv_horizon=40)
+
+
+def test_long_horizon_discriminator_judges_the_fed_back_rollout(stats):
+    """With 4-s training windows the generator rolls out 100 frames (its 25-frame chunks fed
+    back), the discriminator reads every second one, and the supervised loss stays on the first
+    25: the L2 twin (no adversarial term) on the same windows has the same loss."""
+    import torch
+
+    cfg = dict(adv_horizon=100, target_len=100, adv_stride=2)
+    adv = Trainer("dct_mlp", _tiny(adv_weight=0.5, **cfg), len(stats.used), seed=0)
+    twin = Trainer("dct_mlp", _tiny(target_len=100), len(stats.used), seed=0)
+    twin.generator.load_state_dict(adv.generator.state_dict())
+    seen, horizons = [], []
+    adv.discriminator.register_forward_hook(lambda mod, inp, out: seen.append(inp[0].shape[1]))
+    forward = adv.generator.forward
+    adv.generator.forward = lambda *a: horizons.append(a[3]) or forward(*a)
+    batch = make_batch(_windows(8, 3, length=150), stats)
+    assert batch.targets.shape[1] == 100
+    out_adv, out_twin = adv.step(batch), twin.step(batch)
+    assert horizons == [100] and set(seen) == {50}
+    assert out_adv["l2"] == pytest.approx(out_twin["l2"], rel=1e-6)  # the same 25-frame loss before the step
+    assert np.isfinite(out_adv["adv"]) and out_adv["g_loss"] > out_adv["l2"]
+    # the adversarial gradient reaches the generator: after one step the two generators differ
+    diff = max(float((a - b).abs().max()) for a, b in zip(adv.generator.parameters(), twin.generator.parameters()))
+    assert diff > 0
+    for bad, match in ((dict(target_len=101), "target_len must be in"), (dict(adv_horizon=60), "adv_horizon must be in"),
+                       (dict(adv_horizon=20, adv_stride=21), "adv_stride must be in")):
+        with pytest.raises(ValueError, match=match):
+            _tiny(**bad)
+
+
+def test_cli_long_windows_only_for_dct_mlp(tmp_path):
+    from predictors.train import main
+
+    with pytest.raises(SystemExit, match="--adv-horizon: only --model dct_mlp"):
+        main(["--model", "motion_gan", "--out", str(tmp_path / "x"), "--adv-horizon", "100"])
 
 
 def test_cli_trains_resumes_and_the_checkpoint_loads_as_a_forecaster(h36m_dir, tmp_path):

@@ -89,8 +89,29 @@ def test_split_window_encoder_decoder_target():
     enc, dec, tgt = W.split_window(win)
     assert enc.shape == (2, 49, 3) and dec.shape == (2, 3) and tgt.shape == (2, 25, 3)
     assert np.array_equal(enc, win[:, :49]) and np.array_equal(dec, win[:, 49]) and np.array_equal(tgt, win[:, 50:])
-    with pytest.raises(ValueError):
-        W.split_window(win[:, :74])
+    # longer training windows carry more future frames; 50 observed frames or fewer are refused
+    long = np.arange(2 * 150 * 3, dtype=np.float32).reshape(2, 150, 3)
+    assert W.split_window(long)[2].shape == (2, 100, 3)
+    for bad in (win[:, :50], np.zeros((2, 151, 3), np.float32)):
+        with pytest.raises(ValueError, match="50 < L <= 150"):
+            W.split_window(bad)
+
+
+def test_training_windows_of_four_seconds(h36m_dir):
+    """TrainingWindows(window_len=150): 50 observed frames and 100 future ones, cut from the
+    recordings at 25 fps; the same seed draws the same windows."""
+    ds = H36MDataset(h36m_dir, subjects=[1], actions=["walking", "eating"], warn_missing=False)
+    sampler = W.TrainingWindows(ds, seed=4, window_len=150)
+    batch = sampler.sample(6)
+    assert batch.encoder_inputs.shape[1] == 49 and batch.targets.shape[1] == 100
+    assert batch.windows.shape == (6, 150, 99)
+    for window, (subject, action, sub, start) in zip(batch.windows, batch.keys):
+        clip = ds.array(subject, action, sub)[::2]
+        assert np.array_equal(window, clip[start:start + 150].astype(np.float32))
+    again = W.TrainingWindows(ds, stats=sampler.stats, seed=4, window_len=150).sample(6)
+    assert again.keys == batch.keys
+    with pytest.raises(ValueError, match="window_len must be in"):
+        W.TrainingWindows(ds, seed=0, window_len=151)
 
 
 def make_stats(rng):

@@ -56,8 +56,13 @@ class DCTMLPConfig(ConfigDict):
             position error plus this times those of the frame-to-frame differences' error).
         adv_weight: weight of the adversarial term (0: none; the discriminator sees the
             first ``adv_horizon`` predicted frames, after the observed ones when ``conditional``).
-        adv_horizon: predicted frames the discriminator judges, at most the 25 target frames of
-            a training window.
+        adv_horizon: predicted frames the discriminator judges (up to 100, 4 s); the generator
+            makes them by feeding its 25-frame chunks back, as it does at inference.
+        adv_stride: the discriminator reads every ``adv_stride``-th of those frames (a 4 s
+            sequence at stride 2 is 50 GRU steps: half the cost, the same span).
+        target_len: future frames in each training window (25 to 100). The supervised loss is
+            always on the first 25; a longer window only feeds the discriminator. An L2 twin of
+            an adversarial run sets the same ``target_len`` so both draw the same windows.
         disc_hidden: the discriminator's GRU size.
         conditional: the discriminator also sees the observed frames before the predicted ones.
         label_dropout: unused (the model takes no action label); kept for the shared trainer.
@@ -74,6 +79,8 @@ class DCTMLPConfig(ConfigDict):
     velocity_weight: float = 1.0
     adv_weight: float = 0.0
     adv_horizon: int = 25
+    adv_stride: int = 1
+    target_len: int = 25
     disc_hidden: int = 256
     conditional: bool = False
     label_dropout: float = 0.0
@@ -96,9 +103,14 @@ class DCTMLPConfig(ConfigDict):
     def __post_init__(self) -> None:
         if not 1 <= self.output_len <= self.input_len:
             raise ValueError(f"output_len must be in [1, input_len={self.input_len}], got {self.output_len}")
-        if not 1 <= self.adv_horizon <= 25:
-            raise ValueError(f"adv_horizon must be in [1, 25] (the target frames of a training window), "
-                             f"got {self.adv_horizon}")
+        if not 25 <= self.target_len <= 100:
+            raise ValueError(f"target_len must be in [25, 100] (future frames of a training window, "
+                             f"at most 4 s), got {self.target_len}")
+        if not 1 <= self.adv_horizon <= self.target_len:
+            raise ValueError(f"adv_horizon must be in [1, target_len={self.target_len}] (the discriminator "
+                             f"judges frames the training window holds), got {self.adv_horizon}")
+        if not 1 <= self.adv_stride <= self.adv_horizon:
+            raise ValueError(f"adv_stride must be in [1, adv_horizon={self.adv_horizon}], got {self.adv_stride}")
         if self.attention and self.key_len + self.output_len >= self.input_len:
             raise ValueError(f"motion attention needs key_len + output_len < input_len "
                              f"({self.key_len} + {self.output_len} >= {self.input_len})")
