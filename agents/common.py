@@ -12,6 +12,8 @@ import os
 from typing import Any, Callable
 
 NONE_WORDS = ("none", "null", "")
+#: How ``make_vec_env`` runs several envs.
+VEC_KINDS = ("subproc", "dummy", "native")
 
 
 def parse_json(text: str | None, what: str) -> dict:
@@ -100,12 +102,17 @@ class EnvFactory:
 
 def make_vec_env(env_id: str, n_envs: int = 1, seed: int | None = None, env_kwargs: dict | None = None,
                  vec: str = "subproc"):
-    """``n_envs`` copies (env ``i`` seeded ``seed + i``) in a SubprocVecEnv (``vec="subproc"``)
-    or DummyVecEnv (``vec="dummy"``, or whenever ``n_envs == 1``)."""
+    """``n_envs`` copies (env ``i`` seeded ``seed + i``) in a SubprocVecEnv (``vec="subproc"``),
+    a DummyVecEnv (``vec="dummy"``, or whenever ``n_envs == 1``), or ``n_envs`` episodes of one
+    native vector env in this process (``vec="native"``, :mod:`agents.vec_env`)."""
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
-    if vec not in ("subproc", "dummy"):
-        raise ValueError(f"vec={vec!r}: expected 'subproc' or 'dummy'")
+    if vec not in VEC_KINDS:
+        raise ValueError(f"vec={vec!r}: expected one of {', '.join(VEC_KINDS)}")
+    if vec == "native":
+        from .vec_env import make_native_vec_env
+
+        return make_native_vec_env(env_id, n_envs, seed, env_kwargs)
     fns: list[Callable[[], Any]] = [EnvFactory(env_id, env_kwargs, None if seed is None else seed + i)
                                     for i in range(n_envs)]
     if vec == "subproc" and n_envs > 1:

@@ -42,12 +42,10 @@ import math
 import signal
 import sys
 import time
-from collections import deque
 from pathlib import Path
 
 import numpy as np
 
-from hri_envs.envs.base import blind_plan
 from hri_envs.motion import FPS
 
 from .common import NONE_WORDS
@@ -82,7 +80,7 @@ class CameraPerson:
     """The person in front of a real robot: OpenPose keypoints + the robot's depth camera,
     through the perception pipeline, as exp-map frames.
 
-    A :class:`~hri_envs.robots.naoqi_camera.CameraFeed` grabs the top RGB camera (served as an
+    A :class:`~agents.camera_stream.CameraFeed` grabs the top RGB camera (served as an
     MJPEG stream for OpenPose: ``--ip_camera <stream url>``) and the depth camera (registered
     into the top camera's pixels); :class:`~hri_envs.perception.OpenPoseDirectory` picks up
     the JSON files OpenPose writes into ``keypoints_dir``; each new keypoint frame is paired
@@ -97,7 +95,7 @@ class CameraPerson:
     def __init__(self, keypoints_dir: str | Path, robot, stream_port: int | None = 8090,
                  stream_host: str = "127.0.0.1", fps: float = 15.0, **pipeline_kwargs):
         from hri_envs.perception import OpenPoseDirectory, PerceptionPipeline
-        from hri_envs.robots.naoqi_camera import CameraFeed
+        from agents.camera_stream import CameraFeed
 
         self.directory = Path(keypoints_dir)
         self.directory.mkdir(parents=True, exist_ok=True)
@@ -247,80 +245,63 @@ def _space_summary(space) -> dict:
     return {k: tuple(v.shape) for k, v in space.spaces.items()}
 
 
-def build_env(predictor: str | None, blind_after: float | None, env_kwargs: dict | None = None,
-              observed_key: bool = True, model_space=None):
-    """The env object whose machinery the loop uses (encode, forecaster, spaces); no scene is
-    built (that happens on reset, which the loop never calls)."""
-    from hri_envs.envs.base import PepperHRIEnv
+def build_settings(predictor: str | None, blind_after: float | None, steps: int, env_kwargs: dict | None = None,
+                   observed_key: bool = True, model_space=None):
+    """The env settings the loop runs with (PepperBlindMimic-v0's observation and belief), from a
+    model's training config and, where it says nothing, from the model's observation space."""
+    from hri_envs.envs.base import EnvSettings
 
     kwargs = {k: v for k, v in (env_kwargs or {}).items() if k in _OBS_KWARGS}
     kwargs["predictor"] = predictor
-    if observed_key:
-        # "never blind" is an observed prefix longer than any run (the env wants a finite one)
-        kwargs["observed_s"] = NEVER_BLIND_S if blind_after is None or not math.isfinite(blind_after) else blind_after
+    kwargs["episode_steps"] = int(steps)
     if model_space is not None:
-        # Infer what the model's observation needs when no config says it.
+        from hri_envs.envs.representation import DIMENSIONS
+
         spaces = model_space.spaces
         if "history" in spaces and "history_len" not in kwargs:
             n, d = spaces["history"].shape
             kwargs["history_len"] = int(n)
-            kwargs.setdefault("representation", {12: "pepper", 96: "positions", 99: "expmap"}.get(int(d), "pepper"))
+            by_dim = {dim: name for name, dim in DIMENSIONS.items()}
+            kwargs.setdefault("representation", by_dim.get(int(d), "pepper"))
         if "forecast" in spaces and "forecast_len" not in kwargs:
             kwargs["forecast_len"] = int(spaces["forecast"].shape[0])
-    return PepperHRIEnv(**kwargs)
+    # "never blind" is an observed prefix longer than any run (the settings want a finite one)
+    never = blind_after is None or not math.isfinite(blind_after)
+    observed_s = (NEVER_BLIND_S if never else blind_after) if observed_key else None
+    return EnvSettings(default_horizon_ms=0.0, default_observed_s=observed_s, **kwargs)
 
 
 # ----------------------------------------------------------------------------- the loop
 class Demonstration:
     """PepperBlindMimic-v0's loop on any robot backend and any person source.
 
-    ``env`` provides the representation (``encode``), the forecaster and the window sizes;
+    ``settings`` (:func:`build_settings`) fix the representation, the window sizes and the blind
+    phase; ``forecaster`` is the settings' forecaster (or None); the belief, history and
+    forecasts are the envs' own episode core (:class:`hri_envs.envs.episode.ForecastBelief`).
     ``policy`` has SB3's ``predict(obs, deterministic=True)``; ``policy_keys`` are the
-    observation keys it takes. ``blind_after`` seconds (None: never blind)."""
+    observation keys it takes."""
 
-    def __init__(self, env, policy, robot, person, blind_after: float | None, steps: int,
-                 policy_keys=None, settle_s: float = 1.0, gif_every: int = 2, render: bool = False,
-                 head=None):
-        from hri_envs.envs.base import angles_to_action
-        from hri_envs.robots.pepper_model import limits
+    def __init__(self, settings, forecaster, policy, robot, person, steps: int, policy_keys=None,
+                 settle_s: float = 1.0, gif_every: int = 2, render: bool = False, head=None):
+        from hri_envs.envs.episode import ClipTruth
 
-        self.env, self.policy, self.robot, self.person = env, policy, robot, person
+        self.settings, self.forecaster, self.policy, self.robot, self.person = \
+            settings, forecaster, policy, robot, person
         self.steps = int(steps)
-        self.observed_steps = None if blind_after is None or not math.isfinite(blind_after) \
-            else int(round(blind_after * FPS))
         self.policy_keys = tuple(policy_keys) if policy_keys is not None else None
         self.settle_s, self.gif_every, self.render = float(settle_s), int(gif_every), bool(render)
         #: (HeadYaw, HeadPitch) held whatever the policy says (the camera's pose), or None.
         self.head = None if head is None else np.asarray(head, dtype=np.float64).reshape(2)
-        self._vmax, self._to_action = limits()[2], angles_to_action  # as the env's observation
-        self.forecaster = env.forecaster
+        self.belief = settings.make_belief(forecaster)
         self.frames: list[np.ndarray] = []
         self.log: dict[str, list] = {"observed": [], "commanded": [], "measured": [], "reward": [], "time": []}
         clip = getattr(person, "clip", None)
-        self._truth = None
-        if clip is not None:
-            self._truth = self._score_targets(np.asarray(clip.angles, dtype=np.float64))
-        if person.live and self.forecaster is not None and getattr(self.forecaster, "privileged", False):
-            raise SystemExit(f"the forecaster {type(self.forecaster).__name__} is privileged (it reads the replayed "
+        self.truth = None if clip is None else ClipTruth.compute(clip.angles, settings.representation,
+                                                                  settings.mirror)
+        self._place = (np.eye(3), np.zeros(3))
+        if person.live and forecaster is not None and getattr(forecaster, "privileged", False):
+            raise SystemExit(f"the forecaster {type(forecaster).__name__} is privileged (it reads the replayed "
                              "clip's future): it cannot forecast a live person")
-
-    # -- per-clip truth (for the reward and the sim's person) --------------------------------
-    def _score_targets(self, frames: np.ndarray) -> dict:
-        from hri_envs.motion import forward_kinematics, in_place_joints, skeleton as sk
-        from hri_envs.retarget import human_limb_directions, retarget
-
-        pos, rots = forward_kinematics(frames, return_rotations=True)
-        actor, actor_rot, actor_pos = in_place_joints(frames, return_root=True)
-        return {"targets": retarget(pos, head_rotation=rots[:, sk.HEAD], mirror=self.env.mirror),
-                "dirs": human_limb_directions(pos, mirror=self.env.mirror),
-                "actor": actor, "actor_rot": actor_rot, "actor_pos": actor_pos}
-
-    def _retarget(self, frame: np.ndarray) -> np.ndarray:
-        from hri_envs.motion import forward_kinematics, skeleton as sk
-        from hri_envs.retarget import retarget
-
-        pos, rots = forward_kinematics(np.asarray(frame, np.float64)[None], return_rotations=True)
-        return retarget(pos, head_rotation=rots[:, sk.HEAD], mirror=self.env.mirror)[0]
 
     def _hold_head(self, angles: np.ndarray) -> np.ndarray:
         if self.head is None:
@@ -329,39 +310,8 @@ class Demonstration:
         out[:2] = self.head
         return out
 
-    def is_observed(self, step: int) -> bool:
-        return self.observed_steps is None or step < self.observed_steps
-
-    def _forecast(self, t: int, horizon: int | None = None) -> np.ndarray | None:
-        f = self.forecaster
-        if f is None:
-            return None
-        horizon = self.env.forecast_len if horizon is None else int(horizon)
-        if self.person.clip is not None and hasattr(f, "bind_episode"):
-            f.bind_episode(self.person.clip, t)
-        if hasattr(f, "forecast") and hasattr(f, "observe"):
-            frames = f.forecast(horizon)
-        else:
-            history = np.asarray(self._belief, dtype=np.float32)[-self.env.predictor_history_len:][None]
-            frames = f.predict(history, horizon, actions=None)
-        frames = np.asarray(frames, dtype=np.float32)
-        if frames.shape != (1, horizon, 99):
-            raise ValueError(f"forecaster returned shape {frames.shape}, expected (1, {self.env.forecast_len}, 99)")
-        return frames[0]
-
-    def _observe(self, frame: np.ndarray) -> None:
-        self._belief.append(frame)
-        self._history.append(self.env.encode(np.asarray(frame, dtype=np.float64)[None])[0])
-        if self.forecaster is not None and hasattr(self.forecaster, "observe"):
-            self.forecaster.observe(np.asarray(frame, np.float32)[None])
-
-    def _observation(self, step: int, angles: np.ndarray, velocities: np.ndarray) -> dict:
-        obs = {"history": np.asarray(self._history, dtype=np.float32)}
-        if self._forecast_frames is not None:
-            obs["forecast"] = self.env.encode(self._forecast_frames)
-        obs["robot"] = np.concatenate([self._to_action(angles),
-                                       np.clip(velocities / self._vmax, -1, 1)]).astype(np.float32)
-        obs["observed"] = np.array([1.0 if self.is_observed(step) else 0.0], dtype=np.float32)
+    def _observation(self, angles: np.ndarray, velocities: np.ndarray) -> dict:
+        obs = {k: v[0] for k, v in self.belief.observation(angles[None], velocities[None]).items()}
         if self.policy_keys is not None:
             obs = {k: obs[k] for k in self.policy_keys}
         return obs
@@ -379,93 +329,73 @@ class Demonstration:
                                  "JSON into the keypoints dir, and is someone standing 2 m in front of the robot?")
             time.sleep(1.0 / FPS)
 
+    def _warmup(self) -> np.ndarray:
+        """The frames seen before step 0 (the envs' warmup): instant for a clip, 25 Hz live."""
+        frames, frame = [], None
+        for i in range(self.settings.warmup):
+            latest = self._wait_for_person() if (i == 0 or not self.person.live) else self.person.read()
+            frame = latest if latest is not None else frame
+            frames.append(frame)
+            if self.person.live and i + 1 < self.settings.warmup:
+                time.sleep(1.0 / FPS)
+        return np.stack(frames).astype(np.float32)
+
     def _show(self, t: int, truth_frame: np.ndarray | None) -> None:
-        from hri_envs.motion import forward_kinematics, in_place_joints
+        from hri_envs.envs.episode import ghost_joints
+        from hri_envs.motion import in_place_joints
 
         if not hasattr(self.robot, "scene"):
             return
-        if self._truth is not None:
-            person, rot, pos = self._truth["actor"][t], self._truth["actor_rot"][t], self._truth["actor_pos"][t]
+        person = None
+        if self.truth is not None:
+            person, self._place = self.truth.actor_joints[t], (self.truth.actor_rot[t], self.truth.actor_pos[t])
         elif truth_frame is not None:
-            actor, r, p = in_place_joints(np.asarray(truth_frame, np.float64)[None], return_root=True)
-            person, rot, pos = actor[0], r[0], p[0]
-            self._last_place = (rot, pos)
-        else:
-            person = None
-            rot, pos = getattr(self, "_last_place", (np.eye(3), np.zeros(3)))
+            actor, rot, pos = in_place_joints(np.asarray(truth_frame, np.float64)[None], return_root=True)
+            person, self._place = actor[0], (rot[0], pos[0])
         ghost = None
-        if self._forecast_frames is not None and self.robot.scene.ghost is not None:
-            local = forward_kinematics(np.asarray(self._forecast_frames[-1], np.float64)[None])[0]
-            ghost = local @ rot.T + pos
+        if self.belief.forecast is not None and self.robot.scene.ghost is not None:
+            ghost = ghost_joints(self.belief.forecast[0, -1], *self._place)
         self.robot.show(person, ghost)
 
     def run(self) -> dict:
-        from hri_envs.envs.base import action_to_angles
+        from hri_envs.envs.episode import ClipTruth
+        from hri_envs.envs.representation import action_to_angles
         from hri_envs.rewards import tracking_reward
 
-        env = self.env
-        warmup = env.warmup
-        self._belief = deque(maxlen=max(warmup, 1))
-        self._history = deque(maxlen=env.history_len)
-        self._plan, self._plan_t = None, None
-        if self.forecaster is not None and hasattr(self.forecaster, "reset") and hasattr(self.forecaster, "observe"):
-            self.forecaster.reset(1)
-        # The history seen before step 0 (the env's warmup): instant for a clip, 25 Hz live.
-        frame = None
-        for i in range(warmup):
-            latest = self._wait_for_person() if (i == 0 or not self.person.live) else self.person.read()
-            frame = latest if latest is not None else frame
-            self._observe(frame)
-            if self.person.live and i + 1 < warmup:
-                time.sleep(1.0 / FPS)
-        t = warmup - 1
-        self._forecast_frames = self._forecast(t)
-        horizon = env.horizon
-        if self._truth is not None:
-            first_target = self._truth["targets"][t + horizon]
-        else:
-            first_target = self._retarget(frame)
+        settings, belief, truth = self.settings, self.belief, self.truth
+        seen = self._warmup()
+        clip = getattr(self.person, "clip", None)
+        belief.begin([0], seen[None], None if truth is None else truth.encoded[None, :settings.warmup],
+                     labels=[None if clip is None else settings.label(clip)], clips=[clip])
+        t, horizon = int(belief.t[0]), settings.horizon
+        if truth is not None:
+            first_target = truth.targets[t + horizon]
+        else:  # a live person: the pose seen last
+            first_target = ClipTruth.compute(seen[-1:], settings.representation, settings.mirror).targets[0]
         self.robot.start(self._hold_head(first_target), settle_s=self.settle_s)
-        self._show(t, frame)
+        self._show(t, seen[-1])
         if self.render:
             self.frames.append(self.robot.render())
         angles, velocities = self.robot.joint_state()
         start = time.monotonic()
         for step in range(self.steps):
-            obs = self._observation(step, angles, velocities)
-            action, _ = self.policy.predict(obs, deterministic=True)
-            action = np.asarray(action, dtype=np.float64).reshape(-1)
-            sent = self.robot.command(self._hold_head(action_to_angles(action)))
+            observed = bool(belief.is_observed()[0])
+            action, _ = self.policy.predict(self._observation(angles, velocities), deterministic=True)
+            sent = self.robot.command(self._hold_head(action_to_angles(np.asarray(action, np.float64).reshape(-1))))
             angles, velocities = self.robot.joint_state()
             reward = float("nan")
-            if self._truth is not None and t + horizon < len(self._truth["targets"]):
-                target = t + horizon
-                reward, _ = tracking_reward(angles, self._truth["targets"][target], self._truth["dirs"][target])
-            self.log["observed"].append(self.is_observed(step))
-            self.log["commanded"].append(sent)
-            self.log["measured"].append(angles)
-            self.log["reward"].append(float(reward))
-            self.log["time"].append(time.monotonic() - start)
-            t += 1
-            truth = self.person.read()
-            observed = self.is_observed(step + 1)
-            if not observed and self._forecast_frames is not None and env.blind_continuation != "feedback":
-                # the env's continuation: one forecast made when the person disappears, then played
-                if self._plan is None:
-                    self._plan_t = t
-                    length = self.steps - step + env.forecast_len
-                    t_seen = t - 1
-                    self._plan = blind_plan(env.blind_continuation, lambda h: self._forecast(t_seen, h), length)
-                k = t - self._plan_t
-                self._belief.append(self._plan[k])
-                self._history.append(self.env.encode(self._plan[k][None])[0])
-                self._forecast_frames = self._plan[k + 1:k + 1 + env.forecast_len]
-            else:
-                new = truth if (observed and truth is not None) else self._forecast_frames[0] \
-                    if self._forecast_frames is not None else self._belief[-1]
-                self._observe(new)
-                self._forecast_frames = self._forecast(t)
-            self._show(t, truth)
+            t = int(belief.t[0])
+            if truth is not None and t + horizon < len(truth.targets):
+                reward, _ = tracking_reward(angles, truth.targets[t + horizon], truth.human_dirs[t + horizon])
+            for key, value in (("observed", observed), ("commanded", sent), ("measured", angles),
+                               ("reward", float(reward)), ("time", time.monotonic() - start)):
+                self.log[key].append(value)
+            frame = self.person.read()
+            arrived = frame is not None
+            encoded = truth.encoded[t + 1][None] if (truth is not None and t + 1 < len(truth.encoded)) else None
+            belief.advance((frame if arrived else np.zeros(99, np.float32))[None], seen=[arrived],
+                           encoded=encoded if arrived else None)
+            self._show(t + 1, frame)
             if self.render and (step + 1) % self.gif_every == 0:
                 self.frames.append(self.robot.render())
         return self.summary()
@@ -587,11 +517,15 @@ def main(argv: list[str] | None = None) -> dict:
         raise SystemExit("--agent forecast_retarget plays the forecast: it needs a --predictor")
     model_space = model.observation_space if model is not None else None
     observed_key = model_space is None or "observed" in model_space.spaces
-    env = build_env(predictor, args.blind_after, model_kwargs, observed_key=observed_key, model_space=model_space)
+    steps = int(round(args.duration * FPS))
+    settings = build_settings(predictor, args.blind_after, steps, model_kwargs, observed_key=observed_key,
+                              model_space=model_space)
+    forecaster = settings.make_forecaster()
+    space = settings.observation_space(forecaster is not None)
     if model is not None:
         # The policy's keys must be there with its shapes; extra streams (a forecast the policy does
         # not read, still used for the blind belief) are left out of its observation.
-        want, have = _space_summary(model_space), _space_summary(env.observation_space)
+        want, have = _space_summary(model_space), _space_summary(space)
         if any(have.get(k) != shape for k, shape in want.items()):
             raise SystemExit(f"the model's observation {want} does not match this set-up's {have} "
                              "(check --predictor and the model's config.json)")
@@ -599,8 +533,7 @@ def main(argv: list[str] | None = None) -> dict:
     else:
         from agents.scripted import make_agent
 
-        policy, keys = make_agent(args.agent, env), None
-    steps = int(round(args.duration * FPS))
+        policy, keys = make_agent(args.agent, settings), None
 
     robot = person = None
     interrupted = False
@@ -616,11 +549,11 @@ def main(argv: list[str] | None = None) -> dict:
                     print(f"  moving in {s} ...", flush=True)
                     time.sleep(min(1.0, args.countdown))
         else:
-            robot = SimRobot(gui=args.gui, ghost=env.forecaster is not None)
+            robot = SimRobot(gui=args.gui, ghost=forecaster is not None)
         if args.source == "clip":
             from hri_envs.motion import synthetic_clip
 
-            frames = env.warmup + steps + max(env.forecast_len, env.horizon) + 1
+            frames = settings.clip_frames
             person = ClipPerson(synthetic_clip(args.action, args.seed, duration=frames / FPS))
         else:
             person = CameraPerson(args.keypoints_dir, robot.robot, stream_port=args.stream_port,
@@ -634,7 +567,7 @@ def main(argv: list[str] | None = None) -> dict:
             from hri_envs.perception import PERCEPTION_HEAD
 
             head = PERCEPTION_HEAD
-        demo = Demonstration(env, policy, robot, person, args.blind_after, steps, policy_keys=keys,
+        demo = Demonstration(settings, forecaster, policy, robot, person, steps, policy_keys=keys,
                              settle_s=args.settle if real else 0.0, render=gif is not None and not args.gui, head=head)
         try:
             result = demo.run()

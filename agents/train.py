@@ -8,7 +8,8 @@
 Further options: ``--eval-env-kwargs JSON`` (merged over the env kwargs for the evaluation
 env, e.g. ``{"subjects": [11]}``), ``--eval-freq``/``--eval-episodes``, ``--checkpoint-freq``,
 ``--encoder {conv,gru}``, ``--policy-kwargs JSON``, ``--algo-kwargs JSON`` (override the
-defaults below), ``--vec {subproc,dummy}``, ``--no-progress-bar``.
+defaults below), ``--vec {subproc,dummy,native}`` (``native``: the ``--n-envs`` episodes in one
+native vector env, :mod:`agents.vec_env`), ``--no-progress-bar``.
 
 Writes into DIR: ``model.zip`` (the final model), ``config.json`` (the exact configuration:
 arguments, resolved env/policy/algorithm kwargs, versions, wall time, steps/s),
@@ -33,7 +34,7 @@ import sys
 import time
 from pathlib import Path
 
-from .common import env_kwargs_with_predictor, limit_threads, make_vec_env, parse_json, write_json
+from .common import VEC_KINDS, env_kwargs_with_predictor, limit_threads, make_vec_env, parse_json, write_json
 
 ALGOS = ("ppo", "sac")
 EVAL_SEED_OFFSET = 1000
@@ -65,7 +66,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--eval-env-kwargs", default=None, help="JSON merged over --env-kwargs for the evaluation env")
     p.add_argument("--n-envs", type=int, default=2)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--vec", choices=("subproc", "dummy"), default="subproc")
+    p.add_argument("--vec", choices=VEC_KINDS, default="subproc",
+                   help="subproc: one process per env; dummy: in turn in this process; native: the envs' "
+                        "own vector env (one batched forecaster call per step)")
     p.add_argument("--eval-freq", type=int, default=10_000, help="env steps between evaluations (0: none)")
     p.add_argument("--eval-episodes", type=int, default=5)
     p.add_argument("--checkpoint-freq", type=int, default=50_000, help="env steps between checkpoints (0: none)")

@@ -54,11 +54,11 @@ def run(predictor: str, continuation: str) -> dict:
             obs, r, te, tr, info = env.step(a)
             (rs if info["observed"] else rb).append(r)
             if not info["observed"]:
-                frames.append(np.asarray(env.unwrapped._belief[-1]))  # what the robot believes now
+                frames.append(env.unwrapped.belief.belief[0, -1].copy())  # what the robot believes now
                 truth_t = info["frame"]
             done = te or tr
         believed.append(np.stack(frames))
-        truth.append(env.unwrapped._clip.angles[truth_t - len(frames) + 1:truth_t + 1])
+        truth.append(env.unwrapped.clip.angles[truth_t - len(frames) + 1:truth_t + 1])
         seen.append(np.mean(rs))
         blind.append(np.mean(rb))
     env.close()

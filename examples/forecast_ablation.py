@@ -28,6 +28,31 @@ and the next one runs. Every job launched is appended to ``OUT/jobs.jsonl`` (com
 wall time). After each job ``OUT/results.md``, ``OUT/results.json`` and
 ``OUT/learning_curves.png`` are rewritten; ``--copy-to DIR`` copies them there as
 ``forecast_ablation.{md,json,png}``.
+
+``--motion synthetic`` replaces Human3.6M with the embedded generated motion (no subjects, no
+``--data-dir``): a smoke test of the pipeline, not the ablation.
+
+**On a Ray cluster** (the optional extra: ``pip install -e .[ray]``), ``--ray ADDRESS`` runs the
+jobs as Ray tasks instead of one after another::
+
+    python examples/forecast_ablation.py --ray auto --ray-cpus-per-job 3 --seeds 0 1 2 3 4
+    python examples/forecast_ablation.py --ray ray://head:10001 --ray-cpus-per-job 3
+    python examples/forecast_ablation.py --ray local --ray-num-cpus 4   # a cluster started in-process
+
+``ADDRESS`` is what ``ray.init(address=...)`` takes (``auto``: the cluster this machine is a node
+of; ``ray://HOST:10001``: Ray Client), or ``local`` to start a one-machine cluster in this process
+(``--ray-num-cpus``: its CPUs, default all of them). Every job not done yet is launched at once, in
+the order above, each asking ``--ray-cpus-per-job`` CPUs (default 1; a PPO job runs ``--n-envs``
+env processes besides its learner, so ``n_envs + 1`` keeps jobs from sharing cores). A task runs
+the same commands, in the repository root with ``OMP_NUM_THREADS=1``, and returns its records;
+this process appends them to ``OUT/jobs.jsonl`` as the tasks finish (each with a ``ray`` entry:
+node id, host, worker pid; and ``driver_pid``) and rewrites the summary files after each. Done
+jobs are skipped before launch (with none left, no cluster is contacted); a failed job, or a
+task that Ray could not run, is logged and the others go on. The tasks read and write ``--out``
+and run the code from the driver's paths, so on a cluster of several machines ``--out`` must be
+on storage that every node mounts at the same path (e.g. NFS), and the repository, with a Python
+environment holding its dependencies, must be at the same path on every node (e.g. the same
+image on each).
 """
 
 from __future__ import annotations
@@ -37,6 +62,7 @@ import hashlib
 import json
 import os
 import shutil
+import socket
 import subprocess
 import sys
 import time
@@ -60,8 +86,15 @@ def log(msg: str) -> None:
     print(f"[{time.strftime('%Y-%m-%d %H:%M:%S')}] {msg}", flush=True)
 
 
-def env_kwargs(data_dir: str, subjects) -> dict:
-    return {"motion": "h36m", "data_dir": data_dir, "subjects": list(subjects), "action_labels": True}
+def env_kwargs(args, subjects) -> dict:
+    if args.motion == "synthetic":  # the generated motion has no subjects: train and evaluate on the same
+        return {"motion": "synthetic", "action_labels": True}
+    return {"motion": "h36m", "data_dir": args.data_dir, "subjects": list(subjects), "action_labels": True}
+
+
+def eval_overrides(args) -> dict:
+    """What the evaluation env changes in a PPO run's training kwargs: S11 instead of the training subjects."""
+    return {} if args.motion == "synthetic" else {"subjects": EVAL_SUBJECTS}
 
 
 def weights_info(arm: str | None) -> dict | None:
@@ -75,7 +108,14 @@ def weights_info(arm: str | None) -> dict | None:
             "mtime": time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(path.stat().st_mtime))}
 
 
-def run_job(cmd: list[str], out: Path, record: dict) -> bool:
+def append_record(out: Path, record: dict) -> None:
+    with open(out / "jobs.jsonl", "a") as fh:
+        fh.write(json.dumps(record) + "\n")
+
+
+def run_job(cmd: list[str], out: Path, record: dict, records: list | None = None) -> bool:
+    """Run one command in the repository root and log it to ``OUT/jobs.jsonl``, or, given
+    ``records`` (a Ray task, whose driver writes the log), append its record there instead."""
     log("$ " + " ".join(cmd))
     start = time.time()
     proc = subprocess.run(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -85,34 +125,41 @@ def run_job(cmd: list[str], out: Path, record: dict) -> bool:
         log("  " + line)
     record = {**record, "cmd": cmd, "returncode": proc.returncode, "wall_s": round(wall, 1),
               "finished": time.strftime("%Y-%m-%dT%H:%M:%S")}
-    with open(out / "jobs.jsonl", "a") as fh:
-        fh.write(json.dumps(record) + "\n")
+    if records is None:
+        append_record(out, record)
+    else:
+        records.append(record)
     return proc.returncode == 0
 
 
-def ppo_job(args, arm: str, seed: int) -> None:
-    run_dir = args.out / f"ppo_{arm}" / f"seed{seed}"
-    result = run_dir / "eval_s11.json"
+def ppo_result(args, arm: str, seed: int) -> Path:
+    return args.out / f"ppo_{arm}" / f"seed{seed}" / "eval_s11.json"
+
+
+def ppo_job(args, arm: str, seed: int, records: list | None = None) -> None:
+    result = ppo_result(args, arm, seed)
+    run_dir = result.parent
     if result.is_file():
         log(f"skip ppo_{arm}/seed{seed}: {result} exists")
         return
     py = sys.executable
-    train_kwargs = env_kwargs(args.data_dir, TRAIN_SUBJECTS)
+    train_kwargs = env_kwargs(args, TRAIN_SUBJECTS)
     if not (run_dir / "model.zip").is_file() or not _config_done(run_dir):
         if run_dir.exists():
             shutil.rmtree(run_dir)  # an interrupted run: start it again
         cmd = [py, "-m", "agents.train", "--env", ENV_ID, "--algo", "ppo", "--timesteps", str(args.timesteps),
                "--out", str(run_dir), "--predictor", arm, "--env-kwargs", json.dumps(train_kwargs),
-               "--eval-env-kwargs", json.dumps({"subjects": EVAL_SUBJECTS}), "--n-envs", str(args.n_envs),
+               "--eval-env-kwargs", json.dumps(eval_overrides(args)), "--n-envs", str(args.n_envs),
                "--seed", str(seed), "--eval-freq", str(args.eval_freq), "--eval-episodes", str(args.curve_episodes),
                "--checkpoint-freq", str(args.checkpoint_freq), "--no-progress-bar"]
-        if not run_job(cmd, args.out, {"job": "train", "arm": arm, "seed": seed, "weights": weights_info(arm)}):
+        if not run_job(cmd, args.out, {"job": "train", "arm": arm, "seed": seed, "weights": weights_info(arm)},
+                       records):
             log(f"FAILED training ppo_{arm}/seed{seed}; going on")
             return
     cmd = [py, "-m", "agents.evaluate", "--env", ENV_ID, "--model", str(run_dir / "model.zip"),
-           "--episodes", str(args.eval_episodes), "--env-kwargs", json.dumps({"subjects": EVAL_SUBJECTS}),
+           "--episodes", str(args.eval_episodes), "--env-kwargs", json.dumps(eval_overrides(args)),
            "--seed", str(EVAL_SEED), "--json", str(run_dir / "eval_tmp.json")]
-    if run_job(cmd, args.out, {"job": "evaluate", "arm": arm, "seed": seed}):
+    if run_job(cmd, args.out, {"job": "evaluate", "arm": arm, "seed": seed}, records):
         data = json.loads((run_dir / "eval_tmp.json").read_text())
         data["weights"] = weights_info(arm)
         (run_dir / "eval_tmp.json").unlink()
@@ -128,20 +175,33 @@ def _config_done(run_dir: Path) -> bool:
         return False
 
 
-def scripted_job(args, agent: str, predictor: str | None) -> None:
-    name = agent if predictor is None else f"{agent}_{predictor}"
+def scripted_name(agent: str, predictor: str | None) -> str:
+    return agent if predictor is None else f"{agent}_{predictor}"
+
+
+def wanted_scripted(args):
+    """The scripted (agent, predictor) pairs this run asks for, in the order of ``SCRIPTED``."""
+    for agent, predictor in SCRIPTED:
+        name = scripted_name(agent, predictor)
+        wanted = (name in args.scripted) if args.scripted is not None else (predictor is None or predictor in args.arms)
+        if wanted:
+            yield agent, predictor
+
+
+def scripted_job(args, agent: str, predictor: str | None, records: list | None = None) -> None:
+    name = scripted_name(agent, predictor)
     out = args.out / "scripted" / f"{name}.json"
     if out.is_file():
         log(f"skip scripted {name}: exists")
         return
     out.parent.mkdir(parents=True, exist_ok=True)
     cmd = [sys.executable, "-m", "agents.evaluate", "--env", ENV_ID, "--agent", agent, "--episodes",
-           str(args.eval_episodes), "--env-kwargs", json.dumps(env_kwargs(args.data_dir, EVAL_SUBJECTS)),
+           str(args.eval_episodes), "--env-kwargs", json.dumps(env_kwargs(args, EVAL_SUBJECTS)),
            "--seed", str(EVAL_SEED), "--predictor", predictor or "none", "--json", str(out)]
     if agent == "random":  # the random agent ignores the observation; no forecaster needed
         pass
     if not run_job(cmd, args.out, {"job": "scripted", "agent": agent, "predictor": predictor,
-                                   "weights": weights_info(predictor)}):
+                                   "weights": weights_info(predictor)}, records):
         log(f"FAILED scripted {name}; going on")
     elif predictor in ("motion_gan",):
         data = json.loads(out.read_text())
@@ -195,7 +255,7 @@ def summarize(args) -> dict:
         if arm_curves:
             curves[arm] = arm_curves
     for agent, predictor in SCRIPTED:
-        name = agent if predictor is None else f"{agent}_{predictor}"
+        name = scripted_name(agent, predictor)
         path = args.out / "scripted" / f"{name}.json"
         if not path.is_file():
             continue
@@ -203,7 +263,7 @@ def summarize(args) -> dict:
         label = agent if predictor is None else f"{agent} ({predictor})"
         rows.append({"agent": f"scripted {label}", "kind": "scripted", "arm": name, "n": data["episodes"],
                      "mean": data["mean_reward"], "std": data["std_reward"], "weights": data.get("weights")})
-    summary = {"env_id": ENV_ID, "train_subjects": TRAIN_SUBJECTS, "eval_subjects": EVAL_SUBJECTS,
+    summary = {"env_id": ENV_ID, "motion": args.motion, "train_subjects": TRAIN_SUBJECTS, "eval_subjects": EVAL_SUBJECTS,
                "eval_episodes": args.eval_episodes, "eval_seed": EVAL_SEED, "timesteps": args.timesteps,
                "n_envs": args.n_envs, "rows": rows, "updated": time.strftime("%Y-%m-%dT%H:%M:%S"),
                "command": getattr(args, "command", None)}
@@ -221,9 +281,15 @@ def summarize(args) -> dict:
 
 
 def _write_table(path: Path, summary: dict) -> None:
-    lines = [f"# Forecast ablation on {summary['env_id']} (Human3.6M)", "",
-             f"Training episodes from subjects {summary['train_subjects']}, evaluation on "
-             f"{summary['eval_episodes']} S{summary['eval_subjects'][0]} episodes (seed {summary['eval_seed']}, the "
+    if summary.get("motion") == "synthetic":
+        motion = "synthetic motion: a smoke test"
+        episodes = f"Generated motion for training and evaluation, on {summary['eval_episodes']} episodes"
+    else:
+        motion = "Human3.6M"
+        episodes = (f"Training episodes from subjects {summary['train_subjects']}, evaluation on "
+                    f"{summary['eval_episodes']} S{summary['eval_subjects'][0]} episodes")
+    lines = [f"# Forecast ablation on {summary['env_id']} ({motion})", "",
+             f"{episodes} (seed {summary['eval_seed']}, the "
              f"same episodes for every agent); score: episode tracking reward (sum over 200 steps of a reward in "
              f"[0, 1]). PPO rows: mean ± std over seeds of each seed's mean; scripted rows: mean ± std over episodes.",
              "", "| agent | n | S11 episode reward | per seed | steps/run | train wall/run (s) | train steps/s |",
@@ -275,7 +341,7 @@ def _plot(path: Path, curves: dict, rows: list) -> None:
     plt.close(fig)
 
 
-def main(argv=None) -> dict:
+def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--timesteps", type=int, default=100_000, help="PPO env steps per arm and seed")
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
@@ -291,11 +357,28 @@ def main(argv=None) -> dict:
     p.add_argument("--out", type=Path, default=ROOT / "outputs" / "ablation")
     p.add_argument("--data-dir", default=os.environ.get("HRI_H36M_DIR"),
                    help="Human3.6M root (default: $HRI_H36M_DIR)")
+    p.add_argument("--motion", choices=("h36m", "synthetic"), default="h36m",
+                   help="synthetic: the generated motion instead of Human3.6M (a smoke test, not the ablation)")
     p.add_argument("--copy-to", default=None, help="copy results.md/json and the plot here (e.g. docs/results)")
     p.add_argument("--summarize-only", action="store_true")
+    group = p.add_argument_group("Ray (pip install -e .[ray])")
+    group.add_argument("--ray", default=None, metavar="ADDRESS",
+                       help="run the jobs as tasks on this Ray cluster (auto, ray://HOST:10001, or local: one "
+                            "started in this process)")
+    group.add_argument("--ray-cpus-per-job", type=float, default=1, help="CPUs each job's task asks for")
+    group.add_argument("--ray-num-cpus", type=int, default=None,
+                       help="with --ray local: the CPUs of the cluster started here (default: all)")
+    return p
+
+
+def main(argv=None) -> dict:
+    p = build_parser()
     args = p.parse_args(argv)
-    if not args.data_dir and not args.summarize_only:
+    ray = import_ray(p) if args.ray and not args.summarize_only else None
+    if args.motion == "h36m" and not args.data_dir and not args.summarize_only:
         p.error("no Human3.6M directory: pass --data-dir DIR or set HRI_H36M_DIR")
+    if args.motion == "synthetic":
+        args.data_dir = None  # the env refuses a data_dir with the generated motion
     import shlex
 
     args.command = "python examples/forecast_ablation.py " + " ".join(
@@ -309,22 +392,108 @@ def main(argv=None) -> dict:
 
     start = time.time()
     log(f"ablation: arms {args.arms}, seeds {args.seeds}, {args.timesteps} steps each, out {args.out}")
+    if ray is not None:
+        run_on_ray(args, ray)
+    else:
+        run_locally(args)
+    summary = summarize(args)
+    log(f"ablation done in {time.time() - start:.0f} s")
+    print((args.out / "results.md").read_text(), flush=True)
+    return summary
+
+
+def run_locally(args) -> None:
     # The scripted agents first (a few minutes), then PPO seed by seed so that every arm has
     # the same number of seeds whenever the run is stopped.
-    for agent, predictor in SCRIPTED:
-        name = agent if predictor is None else f"{agent}_{predictor}"
-        wanted = (name in args.scripted) if args.scripted is not None else (predictor is None or predictor in args.arms)
-        if wanted:
-            scripted_job(args, agent, predictor)
+    for agent, predictor in wanted_scripted(args):
+        scripted_job(args, agent, predictor)
     summarize(args)
     for seed in args.seeds:
         for arm in args.arms:
             ppo_job(args, arm, seed)
             summarize(args)
-    summary = summarize(args)
-    log(f"ablation done in {time.time() - start:.0f} s")
-    print((args.out / "results.md").read_text(), flush=True)
-    return summary
+
+
+# ----------------------------------------------------------------------------- Ray
+def import_ray(parser: argparse.ArgumentParser):
+    """The ``ray`` module, imported only with ``--ray``: it is an optional extra."""
+    try:
+        import ray
+    except ImportError:
+        parser.error("--ray needs the ray package: pip install -e .[ray]")
+    return ray
+
+
+def _ray_task(kind: str, args, *params) -> list[dict]:
+    """The body of one job's Ray task, on a worker: the local job, its records returned."""
+    import ray
+
+    records: list[dict] = []
+    try:
+        (ppo_job if kind == "ppo" else scripted_job)(args, *params, records=records)
+    except Exception as exc:  # outside a command (e.g. its JSON unreadable): keep the records before it
+        log(f"FAILED {kind} {params}: {type(exc).__name__}: {exc}; going on")
+        records.append({"job": kind, "params": list(params), "error": f"{type(exc).__name__}: {exc}"[:4000],
+                        "finished": time.strftime("%Y-%m-%dT%H:%M:%S")})
+    where = {"node_id": ray.get_runtime_context().get_node_id(), "host": socket.gethostname(),
+             "worker_pid": os.getpid()}
+    return [{**record, "ray": where} for record in records]
+
+
+def pending_jobs(args) -> list[tuple[str, str, tuple]]:
+    """The jobs not done yet, in the local order, as (label, kind, params); logs the skipped ones."""
+    jobs = []
+    for agent, predictor in wanted_scripted(args):
+        name = scripted_name(agent, predictor)
+        if (args.out / "scripted" / f"{name}.json").is_file():
+            log(f"skip scripted {name}: exists")
+        else:
+            jobs.append((f"scripted {name}", "scripted", (agent, predictor)))
+    for seed in args.seeds:
+        for arm in args.arms:
+            if ppo_result(args, arm, seed).is_file():
+                log(f"skip ppo_{arm}/seed{seed}: {ppo_result(args, arm, seed)} exists")
+            else:
+                jobs.append((f"ppo_{arm}/seed{seed}", "ppo", (arm, seed)))
+    return jobs
+
+
+def run_on_ray(args, ray) -> None:
+    jobs = pending_jobs(args)
+    if not jobs:
+        log("ray: every job is done; nothing to launch")
+        return
+    if args.ray == "local":
+        ray.init(num_cpus=args.ray_num_cpus, include_dashboard=False)
+    else:
+        ray.init(address=args.ray)
+    if __name__ != "__main__" and __name__ in sys.modules:
+        # Imported from a file path (a test, a notebook), this module is no package the workers
+        # can import, so its functions travel by value as they do when it runs as a script.
+        ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    try:
+        # The variable rather than the worker's inherited setting: the job's subprocesses (the
+        # learner and its env processes) each get one thread, as in the local runs.
+        task = ray.remote(_ray_task).options(num_cpus=args.ray_cpus_per_job,
+                                             runtime_env={"env_vars": {"OMP_NUM_THREADS": "1"}})
+        pending = {task.remote(kind, args, *params): label for label, kind, params in jobs}
+        log(f"ray: {len(pending)} jobs launched on {ray.cluster_resources().get('CPU', 0):g} CPUs, "
+            f"{args.ray_cpus_per_job:g} per job")
+        while pending:
+            (ref,), _ = ray.wait(list(pending), num_returns=1)
+            label = pending.pop(ref)
+            try:
+                records = ray.get(ref)
+            except Exception as exc:  # Ray could not run the task (a worker or node lost, unpicklable)
+                log(f"FAILED ray task {label}: {type(exc).__name__}: {exc}; going on")
+                records = [{"job": "ray_task", "label": label, "error": f"{type(exc).__name__}: {exc}"[:4000],
+                            "finished": time.strftime("%Y-%m-%dT%H:%M:%S")}]
+            for record in records:
+                append_record(args.out, {**record, "driver_pid": os.getpid()})
+            log(f"ray: {label} finished; {len(pending)} jobs left")
+            summarize(args)
+    finally:
+        ray.shutdown()
 
 
 if __name__ == "__main__":

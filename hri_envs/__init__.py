@@ -20,5 +20,13 @@ ENVIRONMENTS = {
     "hri_envs/PepperBlindMimic-v0": "hri_envs.envs.blind_mimic:PepperBlindMimicEnv",
 }
 
+#: id -> the native vector env (``gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")``):
+#: N episodes in one process, one batched forecaster call per step.
+VECTOR_ENVIRONMENTS = {
+    "hri_envs/PepperMimic-v0": "hri_envs.envs.vector:PepperMimicVectorEnv",
+    "hri_envs/PepperAnticipate-v0": "hri_envs.envs.vector:PepperAnticipateVectorEnv",
+    "hri_envs/PepperBlindMimic-v0": "hri_envs.envs.vector:PepperBlindMimicVectorEnv",
+}
+
 for _id, _entry_point in ENVIRONMENTS.items():
-    _register(id=_id, entry_point=_entry_point)
+    _register(id=_id, entry_point=_entry_point, vector_entry_point=VECTOR_ENVIRONMENTS[_id])

@@ -134,7 +134,6 @@ def test_long_horizon_discriminator_judges_the_fed_back_rollout(stats):
     """With 4-s training windows the generator rolls out 100 frames (its 25-frame chunks fed
     back), the discriminator reads every second one, and the supervised loss stays on the first
     25: the L2 twin (no adversarial term) on the same windows has the same loss."""
-    import torch
 
     cfg = dict(adv_horizon=100, target_len=100, adv_stride=2)
     adv = Trainer("dct_mlp", _tiny(adv_weight=0.5, **cfg), len(stats.used), seed=0)

@@ -198,7 +198,7 @@ def test_blind_mimic_feeds_forecasts_after_the_prefix():
     assert flags[:50].all() and not flags[50:].any()  # 2 s observed, then blind
     unwrapped = env.unwrapped
     # After blindness the history is the forecaster's belief, not the truth.
-    truth = unwrapped._repr[unwrapped._t - 10: unwrapped._t + 1]
+    truth = unwrapped.truth.encoded[unwrapped.frame_index - 10: unwrapped.frame_index + 1]
     assert not np.allclose(np.array(histories[-11:]), truth, atol=1e-3)
     env.close()
 
@@ -217,7 +217,7 @@ def test_action_labels_reach_a_streaming_forecaster(h36m_dir):
                        predictor=spy, action_labels=labels, episode_steps=3)
         env.reset(seed=0)
         env.step(np.zeros(12))
-        assert spy.seen == ([env.unwrapped._clip.action] if labels else None)
+        assert spy.seen == ([env.unwrapped.clip.action] if labels else None)
         env.close()
 
 
@@ -346,7 +346,7 @@ def test_warmup_and_the_replayed_person_do_not_depend_on_the_forecaster():
         env = gym.make("hri_envs/PepperMimic-v0", predictor=predictor, episode_steps=5)
         obs, info = env.reset(seed=7)
         infos[predictor] = (env.unwrapped.warmup, info["frame"], obs["history"].copy(),
-                            env.unwrapped._clip.angles[:80].copy())
+                            env.unwrapped.clip.angles[:80].copy())
         env.close()
     a, b = infos[None], infos["zero_velocity"]
     assert a[0] == b[0] == 50 and a[1] == b[1] == 49
@@ -377,7 +377,7 @@ def test_blind_continuation_rollout_plays_one_long_forecast(continuation):
     for _ in range(40):
         _, _, _, trunc, info = env.step(np.zeros(12))
         if not info["observed"]:
-            believed.append(np.asarray(env.unwrapped._belief[-1]))
+            believed.append(env.unwrapped.belief.belief[0, -1].copy())
     assert len(believed) == 31  # steps 10..40 return a blind observation
     asked = fc.horizons[10:]  # reset + 9 observed steps forecast 10 frames each
     if continuation == "rollout":

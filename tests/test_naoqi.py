@@ -16,6 +16,8 @@ import signal
 import socket
 import subprocess
 import sys
+import textwrap
+import threading
 import time
 from pathlib import Path
 
@@ -82,6 +84,76 @@ def test_bridge_modules_import_without_qi():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["False", "False"]
+
+
+#: PyBulletPepper.camera_intrinsics before the camera table moved to pepper_model:
+#: camera -> {(width, height): (fx, fy, cx, cy)}.
+OLD_INTRINSICS = {
+    "CameraTop": {(320, 240): (299.0250324796905, 299.263744733179, 159.5, 119.5),
+                  (640, 480): (598.050064959381, 598.527489466358, 319.5, 239.5)},
+    "CameraBottom": {(320, 240): (299.0250324796905, 299.263744733179, 159.5, 119.5),
+                     (640, 480): (598.050064959381, 598.527489466358, 319.5, 239.5)},
+    "CameraDepth": {(320, 240): (288.6476408434278, 289.7056274847714, 159.5, 119.5),
+                    (640, 480): (577.2952816868556, 579.4112549695428, 319.5, 239.5)},
+}
+
+
+def test_real_robot_path_runs_without_pybullet():
+    """With pybullet unimportable, the real-robot modules import, the camera models and the
+    depth registration work, and the intrinsics are the ones the simulator had."""
+    code = textwrap.dedent("""
+        import json, sys
+        sys.modules["pybullet"] = None  # every "import pybullet" now raises ImportError
+        import numpy as np
+        import hri_envs.robots.naoqi, hri_envs.robots.naoqi_camera, hri_envs.robots.fake_naoqi
+        robots_import_perception = "hri_envs.perception" in sys.modules
+        import agents.camera_stream
+        from hri_envs.perception import register_rgbd
+        from hri_envs.robots import pepper_model as pm
+        from hri_envs.robots.naoqi_camera import decode_image, encode_image
+
+        top = decode_image(encode_image(np.zeros((240, 320, 3), np.uint8), camera=0))
+        depth = decode_image(encode_image(np.full((240, 320), 2.0, np.float32), camera=2))
+        frame = register_rgbd(top, depth, (0.1, 0.17))
+        print(json.dumps({
+            "intrinsics": {c: {f"{w}x{h}": pm.camera_intrinsics(c, w, h) for w, h in ((320, 240), (640, 480))}
+                           for c in pm.CAMERAS},
+            "robots_import_perception": robots_import_perception,
+            "registered": float(np.isfinite(frame.depth).mean()),
+            "fx": frame.camera.fx,
+        }))
+    """)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert out.returncode == 0, out.stderr
+    import json
+
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert not got["robots_import_perception"]
+    assert set(got["intrinsics"]) == set(OLD_INTRINSICS)
+    for camera, sizes in OLD_INTRINSICS.items():
+        for (w, h), old in sizes.items():
+            assert got["intrinsics"][camera][f"{w}x{h}"] == pytest.approx(old, rel=1e-12), (camera, w, h)
+    assert got["fx"] == pytest.approx(OLD_INTRINSICS["CameraTop"][(320, 240)][0])
+    assert got["registered"] > 0.8  # a wall at 2 m fills most of the top camera's view
+
+
+def test_robots_do_not_import_perception():
+    """Layering: perception builds on robots (pepper_model), never the other way round,
+    not even inside a function."""
+    import ast
+
+    offenders = []
+    for path in sorted((ROOT / "hri_envs" / "robots").glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.ImportFrom):
+                names = [("." * node.level) + (node.module or "")]
+            elif isinstance(node, ast.Import):
+                names = [alias.name for alias in node.names]
+            else:
+                continue
+            offenders += [f"{path.name}:{node.lineno}: {n}" for n in names
+                          if n.startswith(("..perception", "hri_envs.perception"))]
+    assert not offenders, offenders
 
 
 def test_url_normalisation():
@@ -385,6 +457,45 @@ def test_fake_camera_images_come_out_as_arrays(fake):
     assert [c.method for c in fake.calls].count("unsubscribe") == 2
 
 
+@needs_qi
+def test_camera_grabber_processes_in_its_thread_and_hands_errors_over(fake):
+    from hri_envs.robots.naoqi_camera import CameraGrab, CameraGrabber
+
+    fake.set_joint("HeadYaw", 0.2)
+    fake.set_joint("HeadPitch", -0.1)
+    robot = _bridge(fake.url, dry_run=True)
+    threads = []
+
+    def process(grab):
+        threads.append(threading.current_thread().name)
+        return ("processed", grab)
+
+    try:
+        with CameraGrabber(robot, fps=30, process=process) as grabber:
+            deadline = time.monotonic() + 10
+            while grabber.latest() is None and time.monotonic() < deadline:
+                time.sleep(0.01)
+            tag, grab = grabber.latest()
+            assert tag == "processed" and isinstance(grab, CameraGrab) and grabber.frames >= 1
+            assert grab.rgb.data.shape == (240, 320, 3) and grab.depth.data.shape == (240, 320)
+            assert grab.head == pytest.approx((0.2, -0.1))
+            assert set(threads) == {"pepper-camera"}
+            assert isinstance(grabber.grab(), CameraGrab)
+
+        def broken(grab):
+            raise RuntimeError("no registration today")
+
+        with CameraGrabber(robot, fps=30, rgb=False, process=broken) as grabber:
+            deadline = time.monotonic() + 10
+            with pytest.raises(RuntimeError, match="no registration today"):
+                while time.monotonic() < deadline:
+                    grabber.latest()
+                    time.sleep(0.01)
+    finally:
+        robot.close()
+    assert [c.method for c in fake.calls].count("unsubscribe") == 3
+
+
 perception_lifting = importlib.util.find_spec("hri_envs.perception.lifting") is not None
 
 
@@ -439,8 +550,7 @@ def _person_scene(head=(0.0, 0.17)):
     """A rendered person at 2 m: (top RGB, depth-camera depth (m), truth BODY_25 (25, 3), the
     top camera, the depth camera), both cameras at ``head`` with the fake's fields of view."""
     from hri_envs.motion import in_place_joints, synthetic_clip
-    from hri_envs.perception import h36m_to_body25, render_rgbd
-    from hri_envs.robots.naoqi_camera import pepper_camera
+    from hri_envs.perception import h36m_to_body25, pepper_camera, render_rgbd
     from hri_envs.sim.scene import Scene
 
     scene = Scene()
@@ -469,28 +579,6 @@ def _openpose_json(path: Path, camera, body) -> None:
     conf[list(EVALUATED)] = 0.9
     flat = np.concatenate([np.where(conf[:, None] > 0, uv, 0.0), conf[:, None]], axis=1).reshape(-1)
     path.write_text(json.dumps({"version": 1.3, "people": [{"person_id": [-1], "pose_keypoints_2d": flat.tolist()}]}))
-
-
-@needs_perception
-def test_depth_registration_matches_the_camera_models():
-    from hri_envs.robots.naoqi_camera import pepper_camera, register_depth
-
-    top = pepper_camera("CameraTop", 320, 240, 0.1, 0.17)
-    depth_cam = pepper_camera("CameraDepth", 320, 240, 0.1, 0.17)
-    depth = np.random.default_rng(3).uniform(0.8, 4.0, (240, 320)).astype(np.float32)
-    depth[:20, :20] = np.nan
-    rows, cols = np.nonzero(np.isfinite(depth))
-    points = depth_cam.back_project(np.stack([cols, rows], -1).astype(float), depth[rows, cols].astype(float))
-    uv, z = top.project(points)
-    u, v = np.rint(uv[:, 0]).astype(int), np.rint(uv[:, 1]).astype(int)
-    inside = (u >= 0) & (u < 320) & (v >= 0) & (v < 240)
-    ref = np.full(320 * 240, np.inf)
-    np.minimum.at(ref, v[inside] * 320 + u[inside], z[inside])
-    ref = np.where(np.isfinite(ref), ref, np.nan).reshape(240, 320)
-    exact = register_depth(depth, depth_cam, top, splat=False)
-    np.testing.assert_allclose(exact, ref, atol=1e-5, equal_nan=True)
-    splat = register_depth(depth, depth_cam, top)
-    assert np.isnan(splat).mean() < np.isnan(exact).mean()  # the splat fills holes
 
 
 @needs_qi
@@ -683,45 +771,29 @@ def test_demonstrate_refuses_random_agent_on_a_robot(fake):
     assert fake.calls == []
 
 
-@pytest.mark.parametrize("continuation", ["rollout", "rollout_1s_hold", "feedback"])
-def test_demonstration_loop_is_blind_mimic_step_for_step(continuation):
-    """On the sim, the demonstration loop issues exactly PepperBlindMimic-v0's commands and rewards."""
-    import gymnasium as gym
-
-    import hri_envs  # noqa: F401
-    from agents.demonstrate import ClipPerson, Demonstration, SimRobot, build_env
-    from agents.scripted import ForecastRetargetAgent
-    from hri_envs.envs.base import action_to_angles
+def test_demonstration_runs_the_envs_episode_core():
+    """The demonstration loop holds the envs' ForecastBelief (no loop of its own): on the sim it
+    scores the observed and the blind phase, and the blind belief is the forecaster's rollout."""
+    from agents.demonstrate import ClipPerson, Demonstration, SimRobot, build_settings
+    from agents.scripted import RetargetAgent
+    from hri_envs.envs.episode import ForecastBelief
     from hri_envs.motion import synthetic_clip
 
-    steps, blind = 40, 0.8
-    env = build_env("constant_velocity", blind, {"blind_continuation": continuation})
-    clip = synthetic_clip("pointing", 2, duration=(env.warmup + steps + env.forecast_len + 1) / 25)
-
-    class Fixed:
-        def sample(self, rng, n):
-            return clip
-
-    genv = gym.make("hri_envs/PepperBlindMimic-v0", predictor="constant_velocity", motion=Fixed(), observed_s=blind,
-                    episode_steps=steps, blind_continuation=continuation)
-    agent = ForecastRetargetAgent(genv)
-    obs, _ = genv.reset(seed=0)
-    actions, rewards = [], []
-    for _ in range(steps):
-        a, _ = agent.predict(obs)
-        actions.append(a)
-        obs, r, _, _, _ = genv.step(a)
-        rewards.append(r)
-    genv.close()
+    steps, blind = 30, 0.4
+    settings = build_settings("constant_velocity", blind, steps)
+    clip = synthetic_clip("pointing", 2, duration=settings.clip_frames / 25)
     robot = SimRobot(ghost=False)
     try:
-        demo = Demonstration(env, ForecastRetargetAgent(env), robot, ClipPerson(clip), blind, steps, settle_s=0)
+        demo = Demonstration(settings, settings.make_forecaster(), RetargetAgent(settings), robot, ClipPerson(clip),
+                             steps, settle_s=0)
         result = demo.run()
     finally:
         robot.close()
-    np.testing.assert_allclose(np.array(demo.log["commanded"]), action_to_angles(np.array(actions)), atol=1e-9)
-    np.testing.assert_allclose(demo.log["reward"], rewards, atol=1e-9)
-    assert result["observed_steps"] == 20
+    assert isinstance(demo.belief, ForecastBelief)
+    assert result["steps"] == steps and result["observed_steps"] == 10
+    assert 0.5 < result["observed_reward"] <= 1.0 and 0.0 < result["blind_reward"] <= 1.0
+    # once blind, the believed frames are not the clip's any more
+    assert not np.allclose(demo.belief.belief[0, -1], clip.angles[int(demo.belief.t[0])], atol=1e-3)
 
 
 def test_demonstrate_sim_with_an_sb3_model(tmp_path, capsys):

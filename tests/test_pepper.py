@@ -241,6 +241,17 @@ def test_camera_intrinsics_match_rendering(sim):
     assert depth[int(round(v)), int(round(u))] == pytest.approx(xo[2] - 0.03, abs=0.02)
 
 
+def test_simulator_cameras_are_the_numpy_models():
+    """One camera table: the simulator's names are the numpy model's, and its intrinsics the
+    ones the real robot's camera models use (no pybullet there)."""
+    assert CAMERAS is pm.CAMERAS
+    for camera in pm.CAMERAS:
+        for w, h in ((320, 240), (640, 480), (160, 120)):
+            assert PyBulletPepper.camera_intrinsics(camera, w, h) == pm.camera_intrinsics(camera, w, h)
+    fx, fy, cx, cy = pm.camera_intrinsics()  # CameraTop, 320 x 240
+    assert (fx, fy, cx, cy) == pytest.approx((299.025, 299.264, 159.5, 119.5), abs=1e-3)
+
+
 def test_compiled_fk_matches_generic_tree_walk():
     """The compiled, level-batched FK behind link_poses / arm_keypoints / limb_directions /
     head_rotation equals the generic per-joint URDF chain traversal (PepperModel.fk, the

@@ -20,12 +20,26 @@ from hri_envs.motion import forward_kinematics, in_place_joints, integrate_root,
 from hri_envs.motion import skeleton as sk
 from hri_envs.perception import (EVALUATED, EVALUATED_H36M, NEUTRAL_FRAME, PERCEPTION_CAMERA, PERCEPTION_HEAD,
                                  ExpmapConverter, Keypoints2D, OpenPoseDirectory, OpenPoseFormatError,
-                                 PinholeCamera, SimulatedDetector, draw_keypoints, h36m_to_body25, lift,
-                                 read_openpose_json, reconstruction_errors)
+                                 PinholeCamera, RGBDFrame, SimulatedDetector, draw_keypoints, h36m_to_body25, lift,
+                                 pepper_camera, read_openpose_json, reconstruction_errors, register_depth,
+                                 register_rgbd)
 from hri_envs.perception.conversion import HINGE_BLEND_DEG, HINGED_LIMBS, root_rotation_data
 from hri_envs.perception.keypoints import BODY25_TO_H36M, NUM_KEYPOINTS
 
-DEFAULT_DISTANCE = inspect.signature(PepperHRIEnv.__init__).parameters["distance"].default
+
+def _default_distance() -> float:
+    """The envs' default person distance, from whichever signature declares the keyword
+    (``PepperHRIEnv.__init__``, or the settings object it forwards its keywords to)."""
+    from hri_envs.envs import base
+
+    for init in (PepperHRIEnv.__init__, getattr(getattr(base, "EnvSettings", None), "__init__", None)):
+        params = inspect.signature(init).parameters if init is not None else {}
+        if "distance" in params:
+            return params["distance"].default
+    raise LookupError("no env signature declares a 'distance' keyword")
+
+
+DEFAULT_DISTANCE = _default_distance()
 FACE_ROBOT = np.diag([-1.0, -1.0, 1.0])
 
 
@@ -117,6 +131,54 @@ def test_lifting_puts_implausible_and_hidden_limb_keypoints_at_the_bone_length()
     assert np.linalg.norm(k3.points[[le, lw]] - points[[le, lw]], axis=1).max() < 0.05
     assert k3.confidence[le] == pytest.approx(0.05) and k3.confidence[lw] == pytest.approx(0.45)
     assert not lift(Keypoints2D(uv * 0, conf * 0), depth, cam).person
+
+
+# --------------------------------------------------------------------------- depth registration
+def test_depth_registration_matches_the_camera_models():
+    top = pepper_camera("CameraTop", 320, 240, 0.1, 0.17)
+    depth_cam = pepper_camera("CameraDepth", 320, 240, 0.1, 0.17)
+    depth = np.random.default_rng(3).uniform(0.8, 4.0, (240, 320)).astype(np.float32)
+    depth[:20, :20] = np.nan
+    rows, cols = np.nonzero(np.isfinite(depth))
+    points = depth_cam.back_project(np.stack([cols, rows], -1).astype(float), depth[rows, cols].astype(float))
+    uv, z = top.project(points)
+    u, v = np.rint(uv[:, 0]).astype(int), np.rint(uv[:, 1]).astype(int)
+    inside = (u >= 0) & (u < 320) & (v >= 0) & (v < 240)
+    ref = np.full(320 * 240, np.inf)
+    np.minimum.at(ref, v[inside] * 320 + u[inside], z[inside])
+    ref = np.where(np.isfinite(ref), ref, np.nan).reshape(240, 320)
+    exact = register_depth(depth, depth_cam, top, splat=False)
+    np.testing.assert_allclose(exact, ref, atol=1e-5, equal_nan=True)
+    splat = register_depth(depth, depth_cam, top)
+    assert np.isnan(splat).mean() < np.isnan(exact).mean()  # the splat fills holes
+
+
+def test_register_rgbd_places_both_cameras_at_the_head_angles_and_uses_the_reported_fov():
+    """One frame: the cameras follow the measured head angles, the images' own fields of view
+    replace the model's focal lengths, and a flat wall seen by the depth camera comes out
+    at the top camera's planar depth of that wall."""
+    from types import SimpleNamespace
+
+    head, fov = (0.1, 0.17), (1.0, 0.75)
+    depth_cam = pepper_camera("CameraDepth", 320, 240, *head)
+    # A wall facing the depth camera 2.5 m away: a planar depth of 2.5 m at every pixel.
+    normal = depth_cam.optical_rotation[:, 2]
+    wall = depth_cam.position + 2.5 * normal
+    rgb = SimpleNamespace(data=np.zeros((240, 320, 3), np.uint8), width=320, height=240, timestamp=12.5, fov=fov)
+    depth = SimpleNamespace(data=np.full((240, 320), 2.5, np.float32), width=320, height=240, timestamp=12.5,
+                            fov=None)
+    frame = register_rgbd(rgb, depth, head)
+    assert isinstance(frame, RGBDFrame) and frame.head == head and frame.timestamp == 12.5
+    assert frame.camera.fx == pytest.approx(160 / np.tan(0.5)) and frame.camera.fy == pytest.approx(120 / np.tan(0.375))
+    expected = pepper_camera("CameraTop", 320, 240, *head, fov=fov)
+    np.testing.assert_allclose(frame.camera.position, expected.position)
+    np.testing.assert_allclose(frame.camera.rotation, expected.rotation)
+    rows, cols = np.nonzero(np.isfinite(frame.depth))
+    assert len(rows) > 0.8 * 320 * 240
+    points = frame.camera.back_project(np.stack([cols, rows], -1).astype(float), frame.depth[rows, cols])
+    np.testing.assert_allclose((points - wall) @ normal, 0.0, atol=0.02)  # every registered pixel on the wall
+    assert pepper_camera("CameraTop", 320, 240, *head, fov=(float("nan"), 0.7)).fx == pytest.approx(
+        PinholeCamera.from_pepper("CameraTop", 320, 240, *head).fx)  # implausible fov: the model's
 
 
 def test_perception_camera_is_the_head_camera_at_the_fixed_pose(scene):

@@ -316,3 +316,43 @@ def test_batched_solver_equals_per_frame_and_per_arm():
         np.testing.assert_allclose(rt.solve_arm("L", dirs[k, 0], dirs[k, 1], thumbs[k, 0]), left[k], atol=1e-12)
     np.testing.assert_allclose(rt.retarget_from_directions(dirs)[:, 2:7], rt.solve_arm("L", dirs[:, 0], dirs[:, 1]),
                                atol=1e-12)
+
+
+def test_solver_constants_are_frozen_dataclasses():
+    import dataclasses
+
+    from hri_envs.retarget import solver_constants as sc
+
+    assert dataclasses.is_dataclass(sc.SolverThresholds) and dataclasses.is_dataclass(sc.ArmConstants)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        rt.THRESHOLDS.shoulder_singular = 0.2
+    k = sc.arm_constants("LR", 3)
+    assert k is sc.arm_constants("LR", 3)  # cached
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        k.bicep_x = k.bicep_y
+    assert k.bicep_x.shape == (2 * 2 * 3,) and not k.bicep_x.flags.writeable  # shared: read-only
+    # (branch, arm, frame) layout: the left arm's constants first in each branch, then the right's
+    assert np.all(k.flexion_sign.reshape(2, 2, 3) == np.array([-1.0, 1.0])[None, :, None])
+    lo, hi = rt.joint_limits()
+    np.testing.assert_array_equal(k.shoulder_roll_hi.reshape(2, 2, 3)[0, :, 0],
+                                  hi[[J["LShoulderRoll"], J["RShoulderRoll"]]])
+
+
+def test_human_joints_are_the_skeleton_joints():
+    """The retargeting reads the Human3.6M joints it documents, by the skeleton's names."""
+    from hri_envs.motion import skeleton as sk
+
+    names = {sk.L_SHOULDER: "LeftArm", sk.L_ELBOW: "LeftForeArm", sk.L_WRIST: "LeftHand",
+             sk.L_THUMB: "LeftHandThumb", sk.L_THUMB_TIP: "LeftThumbSite", sk.R_SHOULDER: "RightArm",
+             sk.R_ELBOW: "RightForeArm", sk.R_WRIST: "RightHand", sk.R_THUMB: "RightHandThumb",
+             sk.R_THUMB_TIP: "RightThumbSite", sk.PELVIS: "Hips", sk.R_HIP: "RightUpLeg", sk.L_HIP: "LeftUpLeg",
+             sk.THORAX: "Neck", sk.HEAD_TOP: "HeadSite"}
+    for index, name in names.items():
+        assert sk.JOINT_NAMES[index] == name
+    # the thumb tip (not the base) gives WristYaw when it is away from the wrist
+    rng = np.random.default_rng(9)
+    a = random_regular_poses(rng, 20)
+    human = pepper_to_human(a)
+    moved_base = human.copy()
+    moved_base[:, [sk.L_THUMB, sk.R_THUMB]] += 0.05
+    np.testing.assert_array_equal(rt.retarget(moved_base, mirror=False), rt.retarget(human, mirror=False))

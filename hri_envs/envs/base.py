@@ -22,17 +22,20 @@ Observation (a Dict of bounded float32 Boxes, scaled by fixed constants, not sta
 * ``robot`` (24,): the 12 joint positions mapped like actions onto [-1, 1], then the 12 joint
   velocities divided by their limits (clipped to [-1, 1]).
 
-Representations (``representation=``):
-
-* ``"pepper"`` (default, D = 12): each frame retargeted onto Pepper (:func:`hri_envs.retarget.retarget`)
-  and mapped like an action onto [-1, 1]; a policy reads the person in its own action units.
-* ``"positions"`` (D = 96): the 32 joints' 3D positions relative to the pelvis, in the
-  pelvis frame, metres (bounded by +-2.5).
-* ``"expmap"`` (D = 99): the raw exp-map frame, root translation increments / 100 mm, every
-  other column / pi, clipped to +-3.
+Representations (``representation=``, :mod:`.representation`): ``"pepper"`` (default, D = 12:
+each frame retargeted onto Pepper in action units), ``"positions"`` (D = 96: joint positions
+in the pelvis frame) or ``"expmap"`` (D = 99: the scaled exp-map frame).
 
 Action: a Box in [-1, 1]^12, absolute position targets mapped linearly onto Pepper's limits
 (:func:`action_to_angles`, :func:`angles_to_action`) in ``CONTROLLED_JOINTS`` order.
+
+Motor model (``robot_model=``): ``"pybullet"`` (default, the reference) steps PyBullet's
+position motors; ``"kinematic"`` (:class:`hri_envs.robots.pepper_kinematic.KinematicPepper`)
+integrates the same motor law in numpy, and PyBullet is then only loaded to render.
+
+The person's belief, history and forecasts are the episode core's
+(:class:`hri_envs.envs.episode.ForecastBelief`, one episode here); this class adds the scene,
+the clip, the motor and the reward.
 
 Observation source (``observation_source=``): ``"mocap"`` (default) observes the clip's true
 frames; ``"camera"`` observes what the robot's camera shows, through
@@ -45,8 +48,6 @@ target and the reward still come from the true frames.
 
 from __future__ import annotations
 
-import inspect
-from collections import deque
 from typing import Any
 
 import gymnasium as gym
@@ -54,27 +55,20 @@ import numpy as np
 from gymnasium import spaces
 
 from .. import forecasting
-from ..motion import ACTIONS, FPS, forward_kinematics, in_place_joints, skeleton as sk
+from ..motion import ACTIONS, FPS
 from ..motion.sources import make_motion_source
-from ..retarget import human_limb_directions, retarget
 from ..rewards import tracking_reward
 from ..robots.base import CONTROLLED_JOINTS
-from ..robots.pepper_model import limits as _pepper_limits
+from .episode import BLIND_CONTINUATIONS, HOLD_AFTER_FRAMES, ClipTruth, ForecastBelief, blind_plan, ghost_joints
+from .representation import (BOUNDS, DIMENSIONS, EXPMAP_BOUND, EXPMAP_TRANSLATION_SCALE, POSITION_BOUND,
+                             REPRESENTATIONS, action_to_angles, angles_to_action, encode)
 
-REPRESENTATIONS = ("pepper", "positions", "expmap")
+__all__ = ["PepperHRIEnv", "action_to_angles", "angles_to_action", "blind_plan", "BLIND_CONTINUATIONS",
+           "HOLD_AFTER_FRAMES", "REPRESENTATIONS", "OBSERVATION_SOURCES", "ROBOT_MODELS", "POSITION_BOUND",
+           "EXPMAP_BOUND", "EXPMAP_TRANSLATION_SCALE"]
+
 OBSERVATION_SOURCES = ("mocap", "camera")
-#: How a blinded forecaster continues: one long forecast made when the person disappears
-#: ("rollout"); the first second of it, then its last frame held ("rollout_1s_hold": the
-#: benchmark horizon the forecasters are trained for); or its own first forecast frame fed
-#: back every step ("feedback").
-BLIND_CONTINUATIONS = ("rollout", "rollout_1s_hold", "feedback")
-HOLD_AFTER_FRAMES = 25
-POSITION_BOUND = 2.5
-EXPMAP_TRANSLATION_SCALE = 100.0  # mm per frame -> ~[-1, 1]
-EXPMAP_BOUND = 3.0
-
-_LOWER, _UPPER, _VMAX = (np.asarray(a, dtype=np.float64) for a in _pepper_limits())
-_MID, _HALF = (_UPPER + _LOWER) / 2.0, (_UPPER - _LOWER) / 2.0
+ROBOT_MODELS = ("pybullet", "kinematic")
 
 
 def _finite(value: Any, name: str) -> float:
@@ -88,55 +82,26 @@ def _finite(value: Any, name: str) -> float:
     return out
 
 
-def blind_plan(continuation: str, forecast, length: int) -> np.ndarray:
-    """The ``length`` frames a robot blinded now plays, for the ``"rollout"`` and
-    ``"rollout_1s_hold"`` continuations; ``forecast(horizon)`` gives the next (horizon, 99)
-    frames from everything seen (the env and the demonstration loop pass their own)."""
-    if continuation == "rollout_1s_hold":
-        first = forecast(min(length, HOLD_AFTER_FRAMES))
-        return np.concatenate([first, np.repeat(first[-1:], length - len(first), axis=0)])
-    return forecast(length)
+class EnvSettings:
+    """The validated keywords every env (single or vector) takes; see :class:`PepperHRIEnv`."""
 
-
-def action_to_angles(action: np.ndarray) -> np.ndarray:
-    """[-1, 1]^12 actions -> joint angles (rad) on Pepper's limits (clipped), CONTROLLED_JOINTS order."""
-    return _MID + _HALF * np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
-
-
-def angles_to_action(angles: np.ndarray) -> np.ndarray:
-    """Joint angles (rad, ..., 12) -> actions in [-1, 1] (the inverse of :func:`action_to_angles`)."""
-    return np.clip((np.asarray(angles, dtype=np.float64) - _MID) / _HALF, -1.0, 1.0)
-
-
-class PepperHRIEnv(gym.Env):
-    """Base class: a PyBullet Pepper faces a replayed person (see the module docstring)."""
-
-    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": FPS}
-
-    #: Target frame offset in frames (0: the current pose); set by subclasses.
-    default_horizon_ms: float = 0.0
-    #: Seconds observed before the person is hidden; None = always observed.
-    default_observed_s: float | None = None
-
-    def __init__(self, motion: Any = "synthetic", data_dir: str | None = None, subjects=None, actions=None,
-                 predictor: Any = "zero_velocity", predictor_kwargs: dict | None = None,
-                 history_len: int = 10, forecast_len: int = 10, representation: str = "pepper",
-                 mirror: bool = True, horizon_ms: float | None = None, distance: float = 2.0,
-                 episode_steps: int = 200, predictor_history_len: int = 50, action_labels: bool = False,
-                 observed_s: float | None = None, blind_continuation: str = "rollout",
+    def __init__(self, *, default_horizon_ms: float, default_observed_s: float | None, motion: Any = "synthetic",
+                 data_dir: str | None = None, subjects=None, actions=None, predictor: Any = "zero_velocity",
+                 predictor_kwargs: dict | None = None, history_len: int = 10, forecast_len: int = 10,
+                 representation: str = "pepper", mirror: bool = True, horizon_ms: float | None = None,
+                 distance: float = 2.0, episode_steps: int = 200, predictor_history_len: int = 50,
+                 action_labels: bool = False, observed_s: float | None = None, blind_continuation: str = "rollout",
                  render_mode: str | None = None, render_forecast: bool = True,
-                 render_size: tuple[int, int] = (480, 320), observation_source: str = "mocap"):
-        if representation not in REPRESENTATIONS:
-            raise ValueError(f"representation={representation!r}: expected one of {REPRESENTATIONS}")
-        if blind_continuation not in BLIND_CONTINUATIONS:
-            raise ValueError(f"blind_continuation={blind_continuation!r}: expected one of {BLIND_CONTINUATIONS}")
-        self.blind_continuation = blind_continuation
-        if observation_source not in OBSERVATION_SOURCES:
-            raise ValueError(f"observation_source={observation_source!r}: expected one of {OBSERVATION_SOURCES}")
-        self.observation_source = observation_source
-        self._perception = None  # built with the scene (camera source only)
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode={render_mode!r}: expected one of {self.metadata['render_modes']} or None")
+                 render_size: tuple[int, int] = (480, 320), observation_source: str = "mocap",
+                 robot_model: str = "pybullet", render_modes=("rgb_array", "human")):
+        for name, value, allowed in (("representation", representation, REPRESENTATIONS),
+                                     ("blind_continuation", blind_continuation, BLIND_CONTINUATIONS),
+                                     ("observation_source", observation_source, OBSERVATION_SOURCES),
+                                     ("robot_model", robot_model, ROBOT_MODELS)):
+            if value not in allowed:
+                raise ValueError(f"{name}={value!r}: expected one of {allowed}")
+        if render_mode is not None and render_mode not in render_modes:
+            raise ValueError(f"render_mode={render_mode!r}: expected one of {list(render_modes)} or None")
         if render_mode == "human":
             from ..sim.display import require_display
 
@@ -159,27 +124,25 @@ class PepperHRIEnv(gym.Env):
             raise TypeError(f"predictor_kwargs must be a dict, got {type(predictor_kwargs).__name__}")
         if data_dir is not None and motion != "h36m":
             raise ValueError(f"data_dir={str(data_dir)!r} is only read with motion='h36m' (motion={motion!r})")
-        self.representation = representation
-        self.mirror = bool(mirror)
+        if observation_source == "camera" and robot_model != "pybullet":
+            raise ValueError("observation_source='camera' renders the robot's camera: it needs robot_model='pybullet'")
+        self.representation, self.mirror = representation, bool(mirror)
+        self.blind_continuation, self.observation_source, self.robot_model = \
+            blind_continuation, observation_source, robot_model
         self.history_len, self.forecast_len = int(history_len), int(forecast_len)
-        self.episode_steps = int(episode_steps)
-        self.distance = distance
-        self.action_labels = bool(action_labels)
+        self.episode_steps, self.distance, self.action_labels = int(episode_steps), distance, bool(action_labels)
         self.render_mode, self.render_forecast, self.render_size = render_mode, render_forecast, tuple(render_size)
-        horizon_ms = self.default_horizon_ms if horizon_ms is None else _finite(horizon_ms, "horizon_ms")
+        horizon_ms = default_horizon_ms if horizon_ms is None else _finite(horizon_ms, "horizon_ms")
         if horizon_ms < 0:
             raise ValueError(f"horizon_ms must be >= 0, got {horizon_ms}")
         self.horizon = int(round(horizon_ms * FPS / 1000.0))
-        self.motion_source = make_motion_source(motion, data_dir=data_dir, subjects=subjects, actions=actions)
-        self.forecaster = forecasting.make(predictor, **(predictor_kwargs or {})) if predictor is not None else None
-        # The streaming form (reset / observe / forecast) when the forecaster has it, else predict.
-        self._streaming = self.forecaster is not None and all(
-            callable(getattr(self.forecaster, m, None)) for m in ("reset", "observe", "forecast"))
+        self.motion, self.data_dir, self.subjects, self.actions = motion, data_dir, subjects, actions
+        self.predictor, self.predictor_kwargs = predictor, dict(predictor_kwargs or {})
         self.predictor_history_len = int(predictor_history_len)
         # The frames seen before step 0 do not depend on whether a forecaster is plugged in, so
         # the same seed replays the same person with and without one.
         self.warmup = max(self.history_len, self.predictor_history_len)
-        observed_s = self.default_observed_s if observed_s is None else _finite(observed_s, "observed_s")
+        observed_s = default_observed_s if observed_s is None else _finite(observed_s, "observed_s")
         if observed_s is not None and observed_s < 0:
             raise ValueError(f"observed_s must be >= 0, got {observed_s}")
         # Steps of the episode during which the person is seen; the warmup before step 0 is
@@ -187,20 +150,75 @@ class PepperHRIEnv(gym.Env):
         self.observed_steps = None if observed_s is None else int(round(observed_s * FPS))
         self.clip_frames = self.warmup + self.episode_steps + max(self.forecast_len, self.horizon) + 1
 
-        dim = {"pepper": 12, "positions": 96, "expmap": 99}[representation]
-        bound = {"pepper": 1.0, "positions": POSITION_BOUND, "expmap": EXPMAP_BOUND}[representation]
+    def make_forecaster(self):
+        return forecasting.make(self.predictor, **self.predictor_kwargs) if self.predictor is not None else None
+
+    def make_belief(self, forecaster, num_episodes: int = 1) -> ForecastBelief:
+        return ForecastBelief(forecaster, num_episodes, representation=self.representation, mirror=self.mirror,
+                              history_len=self.history_len, forecast_len=self.forecast_len,
+                              predictor_history_len=self.predictor_history_len, warmup=self.warmup,
+                              episode_steps=self.episode_steps, observed_steps=self.observed_steps,
+                              blind_continuation=self.blind_continuation)
+
+    def observation_space(self, with_forecast: bool) -> spaces.Dict:
+        dim, bound = DIMENSIONS[self.representation], BOUNDS[self.representation]
         obs = {"history": spaces.Box(-bound, bound, (self.history_len, dim), np.float32)}
-        if self.forecaster is not None:
+        if with_forecast:
             obs["forecast"] = spaces.Box(-bound, bound, (self.forecast_len, dim), np.float32)
         obs["robot"] = spaces.Box(-1.0, 1.0, (24,), np.float32)
         if self.observed_steps is not None:
             obs["observed"] = spaces.Box(0.0, 1.0, (1,), np.float32)
-        self.observation_space = spaces.Dict(obs)
+        return spaces.Dict(obs)
+
+    def label(self, clip) -> str | None:
+        """The action label the forecaster gets for ``clip`` (None without ``action_labels``)."""
+        return clip.action if (self.action_labels and clip.action in ACTIONS) else None
+
+
+def check_action(action, shape) -> np.ndarray:
+    action = np.asarray(action, dtype=np.float64)
+    if action.shape != tuple(shape):
+        raise ValueError(f"action must have shape {tuple(shape)}, got {action.shape}")
+    if not np.all(np.isfinite(action)):
+        raise ValueError(f"action contains NaN or inf: {action}")
+    return action
+
+
+class PepperHRIEnv(gym.Env):
+    """Base class: a PyBullet Pepper faces a replayed person (see the module docstring)."""
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": FPS}
+
+    #: Target frame offset in frames (0: the current pose); set by subclasses.
+    default_horizon_ms: float = 0.0
+    #: Seconds observed before the person is hidden; None = always observed.
+    default_observed_s: float | None = None
+    #: Steps before the episode is truncated, when ``episode_steps`` is not given.
+    default_episode_steps: int = 200
+
+    def __init__(self, **kwargs):
+        kwargs.setdefault("episode_steps", self.default_episode_steps)
+        self.settings = cfg = EnvSettings(default_horizon_ms=self.default_horizon_ms,
+                                          default_observed_s=self.default_observed_s,
+                                          render_modes=self.metadata["render_modes"], **kwargs)
+        # the settings, read by agents, wrappers and tests as env attributes
+        for name in ("representation", "mirror", "blind_continuation", "observation_source", "robot_model",
+                     "history_len", "forecast_len", "episode_steps", "distance", "action_labels", "render_mode",
+                     "render_forecast", "render_size", "horizon", "predictor_history_len", "warmup",
+                     "observed_steps", "clip_frames"):
+            setattr(self, name, getattr(cfg, name))
+        self.motion_source = make_motion_source(cfg.motion, data_dir=cfg.data_dir, subjects=cfg.subjects,
+                                                actions=cfg.actions)
+        self.forecaster = cfg.make_forecaster()
+        self.belief = cfg.make_belief(self.forecaster)
+        self.observation_space = cfg.observation_space(self.forecaster is not None)
         self.action_space = spaces.Box(-1.0, 1.0, (len(CONTROLLED_JOINTS),), np.float32)
         self.joint_names = CONTROLLED_JOINTS
-
+        self._perception = None  # built with the scene (camera source only)
         self._scene = None  # built on first reset, so gym.make stays cheap
-        self._clip = None
+        self._motor = None
+        self.clip = None
+        self.truth: ClipTruth | None = None
 
     # ----------------------------------------------------------------- mapping helpers
     action_to_angles = staticmethod(action_to_angles)
@@ -208,100 +226,54 @@ class PepperHRIEnv(gym.Env):
 
     def encode(self, frames: np.ndarray) -> np.ndarray:
         """(T, 99) exp-map frames -> (T, D) observation rows in the env's representation."""
-        frames = np.asarray(frames, dtype=np.float64)
-        if self.representation == "expmap":
-            out = frames / np.pi
-            out[:, :3] = frames[:, :3] / EXPMAP_TRANSLATION_SCALE
-            return np.clip(out, -EXPMAP_BOUND, EXPMAP_BOUND).astype(np.float32)
-        pos, rots = forward_kinematics(frames, return_rotations=True)
-        if self.representation == "positions":
-            return np.clip(pos.reshape(len(frames), 96), -POSITION_BOUND, POSITION_BOUND).astype(np.float32)
-        return angles_to_action(retarget(pos, head_rotation=rots[:, sk.HEAD], mirror=self.mirror)).astype(np.float32)
+        return encode(frames, self.representation, self.mirror)
+
+    @property
+    def frame_index(self) -> int:
+        """The clip index of the current (latest observed or believed) frame."""
+        return int(self.belief.t[0])
 
     # ----------------------------------------------------------------- gymnasium API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        if self._scene is None:
-            from ..sim.scene import Scene
-
-            self._scene = Scene(distance=self.distance, gui=self.render_mode == "human",
-                                ghost=self.render_forecast and self.forecaster is not None and self.render_mode is not None)
+        self._build()
         clip = self.motion_source.sample(self.np_random, self.clip_frames)
         if len(clip) < self.clip_frames:
             raise ValueError(f"motion source gave a clip of {len(clip)} frames, need {self.clip_frames}")
-        self._clip = clip
-        self._prepare_clip(clip)
-        self._step = 0
-        self._t = self.warmup - 1
-        self._label = [clip.action] if (self.action_labels and clip.action in ACTIONS) else None
-        self._plan, self._plan_t = None, None  # the blind rollout, made when the person disappears
-        seen, seen_repr = clip.angles, self._repr
+        self.clip = clip
+        self.truth = truth = ClipTruth.compute(clip.angles, self.representation, self.mirror)
+        t = self.warmup - 1
+        first_target = truth.targets[t + self.horizon]
         if self.observation_source == "camera":
-            self._scene.robot.reset_pose(self._targets[self._t + self.horizon])  # its arms may be in view
-            seen = self._perceive_warmup()
-            seen_repr = self.encode(seen)
-        # What the robot believes it has seen: observed frames while observed, its forecasts after.
-        self._belief = deque((seen[i] for i in range(self._t + 1)), maxlen=max(self.warmup, 1))
-        self._history = deque((seen_repr[i] for i in range(self._t - self.history_len + 1, self._t + 1)),
-                              maxlen=self.history_len)
-        if self._streaming:
-            self._reset_forecaster()
-            for frame in self._belief:
-                self.forecaster.observe(np.asarray(frame, np.float32)[None])
-        self._forecast_frames = self._run_forecaster()
-        self._scene.robot.reset_pose(self._targets[self._t + self.horizon])
-        self._scene.set_person(self._actor_joints[self._t])
-        self._update_ghost()
+            self._scene.robot.reset_pose(first_target)  # its arms may be in view
+            seen, seen_encoded = self._perceive_warmup(), None
+        else:
+            seen, seen_encoded = clip.angles[:t + 1], truth.encoded[:t + 1]
+        self.belief.begin([0], seen[None], None if seen_encoded is None else seen_encoded[None],
+                          labels=[self.settings.label(clip)], clips=[clip])
+        self._motor.reset_pose(first_target)
+        self._show()
         return self._observation(), self._info()
 
     def step(self, action):
-        if self._clip is None:
+        if self.clip is None:
             raise RuntimeError("call reset() before step()")
-        if self._step >= self.episode_steps:
+        if self.belief.step_count[0] >= self.episode_steps:
             raise RuntimeError(f"the episode is over (truncated after {self.episode_steps} steps): call reset()")
-        action = np.asarray(action, dtype=np.float64)
-        if action.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape}, got {action.shape}")
-        if not np.all(np.isfinite(action)):
-            raise ValueError(f"action contains NaN or inf: {action}")
-        self._scene.robot.command(action_to_angles(action))
-        self._scene.step_physics()
-        state = self._scene.robot.joint_state()
-        angles = state[0]
-        target = self._t + self.horizon
-        reward, terms = tracking_reward(angles, self._targets[target], self._human_dirs[target])
-        self._step += 1
-        self._t += 1
-        observed = self.is_observed()
-        mocap = observed and self.observation_source == "mocap"
-        if mocap:
-            new_frame = self._clip.angles[self._t]
-        elif observed:  # through the camera
-            new_frame = self._perception(self._actor_joints[self._t]).frame.astype(np.float32)
-        elif self._forecast_frames is not None and self.blind_continuation != "feedback":
-            if self._plan is None:  # blinded now: one forecast from everything seen, to the clip's end
-                self._plan_t = self._t
-                length = self.warmup + self.episode_steps + self.forecast_len - self._t
-                t_seen = self._t - 1
-                self._plan = blind_plan(self.blind_continuation,
-                                        lambda h: self._run_forecaster(horizon=h, t=t_seen), length)
-            new_frame = self._plan[self._t - self._plan_t]
-        elif self._forecast_frames is not None:
-            new_frame = self._forecast_frames[0]
-        else:  # blind without a forecaster: the robot holds the last pose it saw
-            new_frame = self._belief[-1]
-        self._belief.append(new_frame)
-        self._history.append(self._repr[self._t] if mocap else self.encode(new_frame[None])[0])
-        if self._plan is not None and not observed:
-            k = self._t - self._plan_t
-            self._forecast_frames = self._plan[k + 1:k + 1 + self.forecast_len]
+        action = check_action(action, self.action_space.shape)
+        self._motor.command(action_to_angles(action))
+        state = self._motor.joint_state()
+        target = self.frame_index + self.horizon
+        reward, terms = tracking_reward(state[0], self.truth.targets[target], self.truth.human_dirs[target])
+        t = self.frame_index + 1
+        observed = self.observed_steps is None or self.belief.step_count[0] + 1 < self.observed_steps
+        if observed and self.observation_source == "camera":
+            frame, encoded = self._perception(self.truth.actor_joints[t]).frame.astype(np.float32), None
         else:
-            if self._streaming:
-                self.forecaster.observe(np.asarray(new_frame, np.float32)[None])
-            self._forecast_frames = self._run_forecaster()
-        self._scene.set_person(self._actor_joints[self._t])
-        self._update_ghost()
-        truncated = self._step >= self.episode_steps
+            frame, encoded = self.clip.angles[t], self.truth.encoded[t][None]
+        self.belief.advance(frame[None], encoded=encoded)
+        self._show()
+        truncated = bool(self.belief.step_count[0] >= self.episode_steps)
         info = self._info()
         info.update({f"reward_{name}": value for name, value in terms.items()})
         return self._observation(state), float(reward), False, truncated, info
@@ -310,6 +282,7 @@ class PepperHRIEnv(gym.Env):
         if self.render_mode == "rgb_array":
             if self._scene is None:
                 raise RuntimeError("call reset() before render()")
+            self._sync_scene_robot()
             return self._scene.render(*self.render_size)
         return None
 
@@ -318,22 +291,35 @@ class PepperHRIEnv(gym.Env):
             self._scene.close()
             self._scene = None
             self._perception = None
-        self._clip = None
+        self._motor = None
+        self.clip = None
 
     # ----------------------------------------------------------------- internals
     def is_observed(self) -> bool:
         """Whether the person is seen at the current frame (always, except in the blind env)."""
-        return self.observed_steps is None or self._step < self.observed_steps
+        return bool(self.belief.is_observed()[0])
 
-    def _prepare_clip(self, clip) -> None:
-        """Everything per-clip, once per reset: FK, retargeted targets, directions, actor poses."""
-        pos, rots = forward_kinematics(clip.angles, return_rotations=True)
-        self._targets = retarget(pos, head_rotation=rots[:, sk.HEAD], mirror=self.mirror)
-        self._human_dirs = human_limb_directions(pos, mirror=self.mirror)
-        actor, self._actor_rot, self._actor_pos = in_place_joints(clip.angles, return_root=True)
-        self._actor_joints = actor
-        self._repr = angles_to_action(self._targets).astype(np.float32) if self.representation == "pepper" \
-            else self.encode(clip.angles)
+    def _build(self) -> None:
+        """The scene (PyBullet: for the motors, or only to render and to look through the
+        camera) and the motor model, once."""
+        needs_scene = self.robot_model == "pybullet" or self.render_mode is not None
+        if self._scene is None and needs_scene:
+            from ..sim.scene import Scene
+
+            self._scene = Scene(distance=self.distance, gui=self.render_mode == "human",
+                                ghost=self.render_forecast and self.forecaster is not None and self.render_mode is not None)
+        if self._motor is None:
+            if self.robot_model == "pybullet":
+                self._motor = _SceneMotor(self._scene)
+            else:
+                from ..robots.pepper_kinematic import KinematicPepper
+
+                self._motor = KinematicPepper(1)
+
+    def _sync_scene_robot(self) -> None:
+        """With the kinematic model, pose the rendered PyBullet robot where the model is."""
+        if self.robot_model == "kinematic" and self._scene is not None and self._motor is not None:
+            self._scene.robot.reset_pose(self._motor.joint_state()[0])
 
     def _perceive_warmup(self) -> np.ndarray:
         """Camera source: the warmup frames 0..t as the robot perceives them, (t + 1, 99)."""
@@ -343,63 +329,43 @@ class PepperHRIEnv(gym.Env):
             self._perception = SimulatedPerception(self._scene)
         # The detector's noise is drawn from the env's RNG, so reset(seed=...) fixes it too.
         self._perception.reset(seed=int(self.np_random.integers(2**31 - 1)))
-        return np.stack([self._perception(self._actor_joints[i]).frame for i in range(self._t + 1)]).astype(np.float32)
-
-    def _reset_forecaster(self) -> None:
-        """Start the forecaster's stream; with ``action_labels``, pass the clip's label to a
-        streaming forecaster whose ``reset`` takes ``actions`` (the label of every stream)."""
-        if self._label is not None and "actions" in inspect.signature(self.forecaster.reset).parameters:
-            self.forecaster.reset(1, actions=self._label)
-        else:
-            self.forecaster.reset(1)
-
-    def _run_forecaster(self, horizon: int | None = None, t: int | None = None) -> np.ndarray | None:
-        """The next ``horizon`` (default ``forecast_len``) frames after frame ``t`` (default the
-        current one) from the frames believed so far."""
-        if self.forecaster is None:
-            return None
-        horizon = self.forecast_len if horizon is None else int(horizon)
-        if hasattr(self.forecaster, "bind_episode"):
-            self.forecaster.bind_episode(self._clip, self._t if t is None else t)
-        if self._streaming:
-            frames = self.forecaster.forecast(horizon)
-        else:
-            history = np.asarray(self._belief, dtype=np.float32)[-self.predictor_history_len:][None]
-            frames = self.forecaster.predict(history, horizon, actions=self._label)
-        frames = np.asarray(frames, dtype=np.float32)
-        if frames.shape != (1, horizon, 99):
-            raise ValueError(f"forecaster {self._forecaster_name()} returned shape {frames.shape}, "
-                             f"expected (1, {horizon}, 99)")
-        if not np.all(np.isfinite(frames)):
-            bad = np.argwhere(~np.isfinite(frames[0]))[0]
-            raise ValueError(f"forecaster {self._forecaster_name()} returned a non-finite forecast "
-                             f"(first at frame {bad[0]}, column {bad[1]}: {frames[0][tuple(bad)]}) at frame {self._t}")
-        return frames[0]
-
-    def _forecaster_name(self) -> str:
-        name = getattr(self.forecaster, "name", None)
-        return repr(name) if isinstance(name, str) else type(self.forecaster).__name__
+        return np.stack([self._perception(self.truth.actor_joints[i]).frame
+                         for i in range(self.warmup)]).astype(np.float32)
 
     def _observation(self, robot_state=None) -> dict:
-        obs = {"history": np.asarray(self._history, dtype=np.float32)}
-        if self.forecaster is not None:
-            obs["forecast"] = self.encode(self._forecast_frames)
         # The robot does not move between the reward and the observation: read it once a step.
-        angles, velocities = robot_state if robot_state is not None else self._scene.robot.joint_state()
-        obs["robot"] = np.concatenate([angles_to_action(angles), np.clip(velocities / _VMAX, -1, 1)]).astype(np.float32)
-        if self.observed_steps is not None:
-            obs["observed"] = np.array([1.0 if self.is_observed() else 0.0], dtype=np.float32)
-        return obs
+        angles, velocities = robot_state if robot_state is not None else self._motor.joint_state()
+        return {k: v[0] for k, v in self.belief.observation(angles[None], velocities[None]).items()}
 
     def _info(self) -> dict:
-        return {"frame": self._t, "observed": self.is_observed(), "action": self._clip.action,
-                "target_angles": self._targets[self._t + self.horizon].copy()}
+        t = self.frame_index
+        return {"frame": t, "observed": self.is_observed(), "action": self.clip.action,
+                "target_angles": self.truth.targets[t + self.horizon].copy()}
 
-    def _update_ghost(self) -> None:
-        if self._scene.ghost is None or self._forecast_frames is None:
+    def _show(self) -> None:
+        """The replayed person and the forecast ghost (the furthest forecast frame: where the
+        robot expects the person to be) in the scene."""
+        if self._scene is None:
             return
-        # The furthest forecast frame: where the robot expects the person to be.
-        frame = self._forecast_frames[-1][None]
-        local = forward_kinematics(frame)[0]
-        placed = local @ self._actor_rot[self._t].T + self._actor_pos[self._t]
-        self._scene.set_ghost(placed)
+        t = self.frame_index
+        self._scene.set_person(self.truth.actor_joints[t])
+        if self._scene.ghost is not None and self.belief.forecast is not None:
+            self._scene.set_ghost(ghost_joints(self.belief.forecast[0, -1], self.truth.actor_rot[t],
+                                               self.truth.actor_pos[t]))
+
+
+class _SceneMotor:
+    """PyBullet's position motors in the scene, behind the motor-model interface."""
+
+    def __init__(self, scene):
+        self.scene = scene
+
+    def reset_pose(self, angles: np.ndarray) -> None:
+        self.scene.robot.reset_pose(angles)
+
+    def command(self, angles: np.ndarray) -> None:
+        self.scene.robot.command(angles)
+        self.scene.step_physics()
+
+    def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.scene.robot.joint_state()

@@ -37,6 +37,4 @@ class PepperBlindMimicEnv(PepperHRIEnv):
 
     default_horizon_ms = 0.0
     default_observed_s = 2.0
-
-    def __init__(self, episode_steps: int = 150, **kwargs):
-        super().__init__(episode_steps=episode_steps, **kwargs)
+    default_episode_steps = 150

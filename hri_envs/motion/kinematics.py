@@ -18,24 +18,55 @@ from __future__ import annotations
 
 import numpy as np
 
-from .rotations import expmap_to_rotmat, rotation_between
+from .rotations import EPS32, expmap_to_rotmat, rotation_between
 from .skeleton import DATA_TO_SUITE, FOOT_JOINTS, NUM_JOINTS, OFFSETS_MM_DATA, PARENTS, PELVIS, THORAX
 
 
-def _tree_levels() -> list[tuple[np.ndarray, np.ndarray]]:
+def _tree_levels(needed: tuple[int, ...] | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
     """Joints grouped by depth in the tree, (joints, their parents) per level, so FK takes
-    ~8 vectorised steps instead of 31 (the per-step forecasts are short, overhead-bound)."""
+    ~8 vectorised steps instead of 31 (the per-step forecasts are short, overhead-bound).
+    With ``needed``, only those joints and their ancestors."""
     depth = [0] * NUM_JOINTS
     for i in range(1, NUM_JOINTS):
         depth[i] = depth[PARENTS[i]] + 1
+    keep = set(range(NUM_JOINTS))
+    if needed is not None:
+        keep = set()
+        for j in needed:
+            while j > 0 and j not in keep:
+                keep.add(j)
+                j = PARENTS[j]
     levels = []
     for d in range(1, max(depth) + 1):
-        joints = np.array([i for i in range(NUM_JOINTS) if depth[i] == d])
-        levels.append((joints, np.array([PARENTS[i] for i in joints])))
+        joints = np.array([i for i in range(NUM_JOINTS) if depth[i] == d and i in keep], dtype=np.int64)
+        if len(joints):
+            levels.append((joints, np.array([PARENTS[i] for i in joints])))
     return levels
 
 
 _LEVELS = _tree_levels()
+#: DATA_TO_SUITE is an axis permutation: suite axis a is data axis _SUITE_AXES[a] (FK applies it by indexing).
+_SUITE_AXES = np.argmax(DATA_TO_SUITE, axis=1)
+assert np.array_equal(DATA_TO_SUITE, np.eye(3)[_SUITE_AXES])
+_SUBSET_LEVELS: dict[tuple[int, ...], list[tuple[np.ndarray, np.ndarray]]] = {}
+_COMPUTED: dict[tuple[int, ...], np.ndarray] = {}
+
+
+def _rodrigues_planes(r: np.ndarray) -> np.ndarray:
+    """Exp-maps (..., 3) -> rotation matrices laid out (3, 3, ...): entry (i, k) is one array
+    over all joints and frames, so the tree's 3x3 products are 27 whole-array multiply-adds
+    instead of a loop over tiny matrices (:func:`~.rotations.expmap_to_rotmat`'s numbers)."""
+    x0, y0, z0 = r[..., 0], r[..., 1], r[..., 2]
+    theta = np.sqrt(x0 * x0 + y0 * y0 + z0 * z0)
+    inv = 1.0 / (theta + EPS32)
+    x, y, z = x0 * inv, y0 * inv, z0 * inv
+    s, c1 = np.sin(theta), 1.0 - np.cos(theta)
+    kk = x * x + y * y + z * z
+    out = np.empty((3, 3) + r.shape[:-1])
+    out[0, 0], out[0, 1], out[0, 2] = 1.0 + c1 * (x * x - kk), c1 * x * y - s * z, c1 * x * z + s * y
+    out[1, 0], out[1, 1], out[1, 2] = c1 * x * y + s * z, 1.0 + c1 * (y * y - kk), c1 * y * z - s * x
+    out[2, 0], out[2, 1], out[2, 2] = c1 * x * z - s * y, c1 * y * z + s * x, 1.0 + c1 * (z * z - kk)
+    return out
 
 
 def _as_frames(angles: np.ndarray) -> tuple[np.ndarray, bool]:
@@ -66,7 +97,8 @@ def integrate_root(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def forward_kinematics(angles: np.ndarray, root_rotation: np.ndarray | None = None,
-                       root_position: np.ndarray | None = None, return_rotations: bool = False):
+                       root_position: np.ndarray | None = None, return_rotations: bool = False,
+                       joints=None):
     """Exp-map frames (..., 99) -> joint positions (..., 32, 3), metres, suite frame.
 
     Args:
@@ -76,28 +108,57 @@ def forward_kinematics(angles: np.ndarray, root_rotation: np.ndarray | None = No
         root_position: optional (..., 3) root positions in metres, suite frame; zero when None.
         return_rotations: also return (..., 32, 3, 3) global joint rotations (suite frame,
             column convention, identity at rest).
+        joints: compute only these joints (and their ancestors); the others are NaN. The envs
+            retarget every forecast frame with the joints the retargeting reads.
     """
     frames, single = _as_frames(angles)
     lead = np.asarray(angles).shape[:-1]
     n = len(frames)
-    local = expmap_to_rotmat(frames[:, 3:].reshape(n, NUM_JOINTS, 3))
-    glob = np.empty((n, NUM_JOINTS, 3, 3))
-    pos = np.zeros((n, NUM_JOINTS, 3))
+    levels, key = _LEVELS, None
+    if joints is not None:
+        key = tuple(sorted(int(j) for j in joints))
+        levels = _SUBSET_LEVELS.get(key) or _SUBSET_LEVELS.setdefault(key, _tree_levels(key))
+    # (3, 3, J, n) planes: a level's joints are whole rows, its products whole-array operations
+    computed = _COMPUTED.get(key) if joints is not None else None
+    if joints is not None and computed is None:
+        computed = _COMPUTED.setdefault(key, np.unique(np.concatenate([[0]] + [lv for lv, _ in levels])))
+    exp = np.ascontiguousarray(np.swapaxes(frames[:, 3:].reshape(n, NUM_JOINTS, 3), 0, 1))  # (J, n, 3)
+    if computed is None:
+        local = _rodrigues_planes(exp)
+        glob = np.empty((3, 3, NUM_JOINTS, n))
+        pos = np.empty((3, NUM_JOINTS, n))
+    else:
+        local = np.full((3, 3, NUM_JOINTS, n), np.nan)
+        local[:, :, computed] = _rodrigues_planes(exp[computed])
+        glob = np.full((3, 3, NUM_JOINTS, n), np.nan)
+        pos = np.full((3, NUM_JOINTS, n), np.nan)
     # The root's own columns are increments, not an orientation: identity unless given.
-    glob[:, 0] = np.eye(3) if root_rotation is None else np.asarray(root_rotation).reshape(n, 3, 3)
-    for joints, parents in _LEVELS:
-        parent_glob = glob[:, parents]
-        pos[:, joints] = np.einsum("jk,tjkl->tjl", OFFSETS_MM_DATA[joints], parent_glob) + pos[:, parents]
-        glob[:, joints] = local[:, joints] @ parent_glob
-    pos = pos @ DATA_TO_SUITE.T / 1000.0
+    if root_rotation is None:
+        glob[:, :, 0] = np.eye(3)[:, :, None]
+    else:
+        glob[:, :, 0] = np.moveaxis(np.asarray(root_rotation, dtype=np.float64).reshape(n, 3, 3), 0, -1)
+    pos[:, 0] = 0.0
+    for level, parents in levels:
+        parent_glob = glob[:, :, parents]  # (3, 3, j, n)
+        offsets = OFFSETS_MM_DATA[level][:, :, None]  # (j, 3, 1)
+        for col in range(3):  # p_i = o_i . G_parent + p_parent (row vectors)
+            pos[col, level] = (offsets[:, 0] * parent_glob[0, col] + offsets[:, 1] * parent_glob[1, col]
+                               + offsets[:, 2] * parent_glob[2, col] + pos[col, parents])
+        rot = local[:, :, level]
+        for i in range(3):  # G_i = R_i . G_parent
+            for k in range(3):
+                glob[i, k, level] = rot[i, 0] * parent_glob[0, k] + rot[i, 1] * parent_glob[1, k] \
+                    + rot[i, 2] * parent_glob[2, k]
+    pos = np.transpose(pos[_SUITE_AXES], (2, 1, 0)) / 1000.0  # (n, J, 3)
     if root_position is not None:
         pos = pos + np.asarray(root_position, dtype=np.float64).reshape(n, 1, 3)
     out_shape = () if single else lead
     pos = pos.reshape(out_shape + (NUM_JOINTS, 3))
     if not return_rotations:
         return pos
-    # Row-convention G (data frame) -> column-convention Q in the suite frame: Q = P G^T P^T.
-    q = DATA_TO_SUITE @ np.swapaxes(glob, -1, -2) @ DATA_TO_SUITE.T
+    # Row-convention G (data frame) -> column-convention Q in the suite frame: Q = P G^T P^T,
+    # i.e. Q[a, b] = G[axis(b), axis(a)] for the axis permutation P.
+    q = np.transpose(glob[_SUITE_AXES][:, _SUITE_AXES], (3, 2, 1, 0))  # (n, J, 3, 3)
     return pos, q.reshape(out_shape + (NUM_JOINTS, 3, 3))
 
 

@@ -111,6 +111,7 @@ R_HIP, R_KNEE, R_ANKLE, R_TOE = 1, 2, 3, 4
 L_HIP, L_KNEE, L_ANKLE, L_TOE = 6, 7, 8, 9
 L_SHOULDER, L_ELBOW, L_WRIST, L_THUMB, L_HAND = 17, 18, 19, 20, 22
 R_SHOULDER, R_ELBOW, R_WRIST, R_THUMB, R_HAND = 25, 26, 27, 28, 30
+L_THUMB_TIP, R_THUMB_TIP = 21, 29  # the thumb end sites (LeftThumbSite, RightThumbSite)
 FOOT_JOINTS = (R_ANKLE, R_TOE, 5, L_ANKLE, L_TOE, 10)
 
 #: Bones drawn by plots and the simulated actor: (parent, child) pairs of non-zero length.

@@ -5,8 +5,9 @@
                  -> the 32-joint exp-map frame of the dataset (conversion) -> forecaster
 
 Modules: :mod:`.keypoints` (BODY_25 and its correspondence to Human3.6M, written down once),
-:mod:`.camera` (pinhole model of Pepper's head cameras), :mod:`.detector` (simulated 2D
-detector), :mod:`.openpose_json` (OpenPose JSON files and a live directory source),
+:mod:`.camera` (pinhole model of Pepper's head cameras), :mod:`.depth_registration` (the
+real robot's depth image re-projected into its top camera's pixels), :mod:`.detector`
+(simulated 2D detector), :mod:`.openpose_json` (OpenPose JSON files and a live directory source),
 :mod:`.lifting` (2D + depth -> 3D), :mod:`.conversion` (3D -> exp-map), :mod:`.pipeline`
 (all of it in one object; what ``observation_source="camera"`` envs run), :mod:`.draw`.
 
@@ -20,6 +21,7 @@ numpy only; pybullet is imported inside the functions that render.
 
 from .camera import PERCEPTION_CAMERA, PERCEPTION_HEAD, PinholeCamera, render_rgbd
 from .conversion import NEUTRAL_FRAME, ConversionResult, ExpmapConverter, body25_to_h36m
+from .depth_registration import RGBDFrame, pepper_camera, register_depth, register_rgbd
 from .detector import SimulatedDetector
 from .draw import draw_keypoints
 from .keypoints import (BODY25_LIMBS, BODY25_NAMES, BODY25_TO_H36M, EVALUATED, EVALUATED_H36M, EVALUATED_NAMES,
@@ -33,7 +35,8 @@ __all__ = [
     "ACTOR_SURFACE_TO_CENTRE_M", "BODY25_LIMBS", "BODY25_NAMES", "BODY25_TO_H36M", "ConversionResult",
     "EVALUATED", "EVALUATED_H36M", "EVALUATED_NAMES", "ExpmapConverter", "Keypoints2D", "Keypoints3D",
     "NEUTRAL_FRAME", "OpenPoseDirectory", "OpenPoseFormatError", "PERCEPTION_CAMERA", "PERCEPTION_HEAD",
-    "PerceptionPipeline", "PerceptionResult", "PinholeCamera", "SURFACE_TO_CENTRE_M", "SimulatedDetector",
-    "SimulatedPerception", "body25_to_h36m", "draw_keypoints", "dumps_openpose", "h36m_to_body25", "lift", "parse_openpose",
-    "read_openpose_json", "reconstruction_errors", "render_rgbd",
+    "PerceptionPipeline", "PerceptionResult", "PinholeCamera", "RGBDFrame", "SURFACE_TO_CENTRE_M",
+    "SimulatedDetector", "SimulatedPerception", "body25_to_h36m", "draw_keypoints", "dumps_openpose", "h36m_to_body25",
+    "lift", "parse_openpose", "pepper_camera", "read_openpose_json", "reconstruction_errors", "register_depth",
+    "register_rgbd", "render_rgbd",
 ]

@@ -6,7 +6,7 @@ Frames. ``rotation`` is the camera frame in the world in the robot convention of
 ``optical = rotation @ OPTICAL_AXES``. A world point ``P`` has optical coordinates
 ``(x, y, z) = optical.T @ (P - position)`` and projects to ``u = fx x / z + cx``,
 ``v = fy y / z + cy`` (pixel centres at integer coordinates, the convention of
-:meth:`~hri_envs.robots.pepper_sim.PyBulletPepper.camera_intrinsics`); depth is planar,
+:func:`hri_envs.robots.pepper_model.camera_intrinsics`); depth is planar,
 ``z``, as the simulated depth image and a depth sensor report it.
 
 The envs' perception camera (:func:`PinholeCamera.from_pepper`) is a head camera at a
@@ -67,13 +67,12 @@ class PinholeCamera:
                     height: int = DEFAULT_SIZE[1], head_yaw: float = PERCEPTION_HEAD[0],
                     head_pitch: float = PERCEPTION_HEAD[1], base_position=(0.0, 0.0, 0.0),
                     base_yaw: float = 0.0) -> "PinholeCamera":
-        """Pepper's ``camera`` (a key of ``pepper_sim.CAMERAS``) at the given head angles, the
+        """Pepper's ``camera`` (a key of ``pepper_model.CAMERAS``) at the given head angles, the
         legs at zero and the base at ``base_position``/``base_yaw`` (the scene's robot
-        stands at the origin facing +x), from the URDF's kinematics."""
+        stands at the origin facing +x), from the URDF's kinematics (no pybullet)."""
         from ..robots import pepper_model as pm
-        from ..robots.pepper_sim import CAMERAS, PyBulletPepper
 
-        spec = CAMERAS[camera]
+        spec = pm.CAMERAS[camera]
         angles = np.zeros(12)
         angles[0], angles[1] = head_yaw, head_pitch
         R_cam, p_cam = pm.link_poses(angles, [spec["link"]])[spec["link"]]
@@ -81,7 +80,7 @@ class PinholeCamera:
         R_base = _yaw(base_yaw)
         position = np.asarray(base_position, dtype=np.float64) + R_base @ (p_torso + R_torso @ p_cam)
         rotation = R_base @ R_torso @ R_cam
-        fx, fy, cx, cy = PyBulletPepper.camera_intrinsics(camera, width, height)
+        fx, fy, cx, cy = pm.camera_intrinsics(camera, width, height)
         return cls(fx, fy, cx, cy, int(width), int(height), position, rotation, name=camera,
                    near=spec["near"], far=spec["far"], valid_range=tuple(spec["valid_range"]))
 
@@ -89,7 +88,7 @@ class PinholeCamera:
     def from_robot(cls, robot, camera: str = PERCEPTION_CAMERA, width: int = DEFAULT_SIZE[0],
                    height: int = DEFAULT_SIZE[1]) -> "PinholeCamera":
         """The camera where a :class:`~hri_envs.robots.pepper_sim.PyBulletPepper`'s head is now."""
-        from ..robots.pepper_sim import CAMERAS
+        from ..robots.pepper_model import CAMERAS
 
         spec = CAMERAS[camera]
         position, rotation = robot.camera_pose(camera)

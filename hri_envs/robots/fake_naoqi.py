@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import math
 import signal
 import threading
 import time
@@ -41,11 +42,12 @@ import numpy as np
 
 from . import pepper_model as pm
 from .base import CONTROLLED_JOINTS
-
 from .naoqi_camera import K_BGR as _BGR, K_DEPTH as _DEPTH, K_RAW_DEPTH as _RAW_DEPTH, RESOLUTIONS as _RESOLUTIONS
 
-#: Horizontal / vertical fields of view (rad) reported in the container's angles.
-_FOV = {0: (0.9826, 0.7627), 1: (0.9826, 0.7627), 2: (1.0123, 0.7854)}
+#: Horizontal / vertical fields of view (rad) reported in the container's angles, per camera
+#: index: the model's, so that the fake's images and the camera models agree.
+_FOV = {index: (math.radians(pm.CAMERAS[name]["hfov_deg"]), math.radians(pm.CAMERAS[name]["vfov_deg"]))
+        for index, name in enumerate(("CameraTop", "CameraBottom", "CameraDepth"))}
 #: The image container's signature: 6 ints, the raw buffer, the camera index, 4 angles.
 IMAGE_SIGNATURE = "(iiiiiiriffff)"
 

@@ -1,4 +1,4 @@
-"""Pepper's cameras over NAOqi: ALVideoDevice subscriptions and image-container decoding.
+"""Pepper's cameras over NAOqi: ALVideoDevice subscriptions, image decoding, a grabbing thread.
 
 :class:`NaoqiCamera` subscribes to the top RGB camera and the depth camera at 320 x 240
 (``kQVGA``) and returns numpy arrays, the ones the perception pipeline takes:
@@ -13,31 +13,34 @@
         rgb = camera.rgb()          # CameraImage: .data (240, 320, 3) uint8, .timestamp, ...
         depth = camera.depth()      # CameraImage: .data (240, 320) float32 metres
 
-For the perception pipeline on a real robot, :class:`CameraFeed` runs the grabbing in a
-background thread: each top-camera image goes out as an MJPEG stream (:class:`MJPEGStream`,
-what an external OpenPose reads with ``--ip_camera http://127.0.0.1:8090/top.mjpg``), and
-each depth image is registered into the top camera's pixels (:func:`register_depth`, with
-both cameras placed by the URDF at the head angles measured when the images were taken),
-so that OpenPose's keypoints and the depth share one pixel grid and one
-:class:`~hri_envs.perception.camera.PinholeCamera`.
+:class:`CameraGrabber` grabs in a background thread at a fixed rate: each :class:`CameraGrab`
+holds the top image, the depth image and the head angles (HeadYaw, HeadPitch) read right
+after them, so that a caller can place the cameras where they were. An optional ``process``
+callable runs on every grab in that thread (registration, streaming, ...) and
+:meth:`CameraGrabber.latest` returns its newest result::
+
+    with CameraGrabber(robot, fps=15) as grabber:
+        grab = grabber.latest()     # None before the first; re-raises the thread's error
+
+Registering the depth image into the top camera's pixels is perception geometry
+(``hri_envs.perception.depth_registration``); the demonstration's MJPEG stream of the top
+camera for OpenPose and its camera feed are in ``agents.camera_stream``.
 
 A NAOqi image container (``ALVideoDevice.getImageRemote``) is ``[width, height, layers,
 colour space, timestamp seconds, timestamp microseconds, bytes, camera index, left angle,
 top angle, right angle, bottom angle]``; :func:`decode_image` reads it (only the first seven
-entries are required). ``qi`` is imported only when a camera connects by URL.
+entries are required). ``qi`` is imported only when a camera connects by URL; numpy is the
+only other dependency (no pybullet).
 """
 
 from __future__ import annotations
 
 import contextlib
-import dataclasses
-import io
-import logging
-import math
 import os
 import threading
 import time
 from dataclasses import dataclass
+from typing import Any, Callable
 
 import numpy as np
 
@@ -48,8 +51,6 @@ RESOLUTIONS = {K_QQVGA: (160, 120), K_QVGA: (320, 240), K_VGA: (640, 480), K_4VG
 K_YUV422, K_RGB, K_BGR, K_DEPTH, K_RAW_DEPTH = 9, 11, 13, 17, 23
 COLOUR_LAYERS = {K_YUV422: 2, K_RGB: 3, K_BGR: 3, K_DEPTH: 2, K_RAW_DEPTH: 2}
 DEPTH_SPACES = (K_DEPTH, K_RAW_DEPTH)
-
-log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -94,8 +95,18 @@ def _buffer(raw) -> memoryview:
 def decode_image(container, invalid_depth: float = float("nan")) -> CameraImage:
     """Decode a NAOqi image container into a :class:`CameraImage`.
 
-    RGB / BGR -> (H, W, 3) uint8 RGB; depth (kDepth / kRawDepth, 2 layers, little-endian
-    uint16 millimetres) -> (H, W) float32 metres with 0 mapped to ``invalid_depth``."""
+    Args:
+        container: what ``ALVideoDevice.getImageRemote`` returns (see the module doc).
+        invalid_depth: the value of depth pixels without a reading (0 on the wire).
+
+    Returns:
+        The image: RGB / BGR -> (H, W, 3) uint8 RGB; depth (kDepth / kRawDepth, 2 layers,
+        little-endian uint16 millimetres) -> (H, W) float32 metres.
+
+    Raises:
+        ValueError: no image, not a container, or a size or colour space that does not fit.
+        TypeError: the pixels are not bytes-like (entry 6).
+    """
     if container is None:
         raise ValueError("no image (ALVideoDevice returned nothing: is the camera subscribed and running?)")
     if not isinstance(container, (list, tuple)) or len(container) < 7:
@@ -131,8 +142,17 @@ def decode_image(container, invalid_depth: float = float("nan")) -> CameraImage:
 
 def encode_image(data: np.ndarray, colorspace: int | None = None, timestamp: float = 0.0,
                  camera: int | None = None) -> list:
-    """The inverse of :func:`decode_image` (for fakes and tests): RGB (H, W, 3) uint8, or
-    depth (H, W) metres (float) / millimetres (uint16) -> a NAOqi image container."""
+    """The inverse of :func:`decode_image`, for fakes and tests.
+
+    Args:
+        data: RGB (H, W, 3) uint8, or depth (H, W) metres (float; NaN: none) or mm (uint16).
+        colorspace: the container's colour space (default kRGB for 3 channels, else kDepth).
+        timestamp: the robot's timestamp in seconds.
+        camera: the camera index to append as entry 7.
+
+    Returns:
+        A NAOqi image container (a list).
+    """
     a = np.asarray(data)
     if a.ndim == 3:
         cs = K_RGB if colorspace is None else colorspace
@@ -151,15 +171,16 @@ def encode_image(data: np.ndarray, colorspace: int | None = None, timestamp: flo
 class NaoqiCamera:
     """ALVideoDevice subscriptions to Pepper's top RGB camera and its depth camera.
 
-    Parameters
-    ----------
-    robot: a :class:`~hri_envs.robots.naoqi.NaoqiPepper` (its session is shared, and its
-        connection-loss handling used), a connected ``qi.Session``, or a URL.
-    resolution: NAOqi resolution index (``K_QVGA``: 320 x 240).
-    fps: requested frame rate.
-    rgb, depth: which streams to subscribe to.
-    name: subscriber name prefix (NAOqi makes it unique).
-    invalid_depth: the value of depth pixels without a reading (NaN by default).
+    Args:
+        robot: a :class:`~hri_envs.robots.naoqi.NaoqiPepper` (its session is shared, and its
+            connection-loss handling used), a connected ``qi.Session``, or a URL.
+        resolution: NAOqi resolution index (``K_QVGA``: 320 x 240).
+        fps: requested frame rate.
+        rgb: subscribe to the top RGB camera.
+        depth: subscribe to the depth camera.
+        name: subscriber name prefix (NAOqi makes it unique).
+        invalid_depth: the value of depth pixels without a reading (NaN by default).
+        timeout: seconds to wait for the connection when ``robot`` is a URL.
     """
 
     def __init__(self, robot, resolution: int = K_QVGA, fps: int = 15, rgb: bool = True, depth: bool = True,
@@ -249,239 +270,91 @@ class NaoqiCamera:
         return False
 
 
-# ----------------------------------------------------------------------------- registration
-def register_depth(depth: np.ndarray, source, target, splat: bool = True) -> np.ndarray:
-    """Re-project a planar metric depth image of camera ``source`` into camera ``target``.
-
-    ``source``, ``target``: :class:`hri_envs.perception.camera.PinholeCamera` (world poses
-    and intrinsics). Every valid depth pixel (finite, inside ``source.valid_range``) is
-    back-projected to the world and projected into ``target``; where several land on one
-    pixel the nearest wins (a z-buffer). With ``splat`` each point also covers the pixels
-    around its sub-pixel position (floor/ceil), which fills the gaps the change of view
-    opens. Returns (target.height, target.width) float32 planar depths of ``target``, NaN
-    where nothing landed."""
-    d = np.asarray(depth, dtype=np.float64)
-    h, w = d.shape
-    lo, hi = source.valid_range
-    with np.errstate(invalid="ignore"):
-        ok = np.isfinite(d) & (d > lo) & (d < hi - 1e-3)
-    rows, cols = np.nonzero(ok)
-    out = np.full(target.height * target.width, np.inf)
-    if len(rows):
-        # source optical frame -> target optical frame in one rigid transform, elementwise
-        # (no BLAS call on 77k points: it is the slow part on a busy machine)
-        Rs, Rt = source.optical_rotation, target.optical_rotation
-        M = Rt.T @ Rs
-        t = Rt.T @ (source.position - target.position)
-        zs = d[rows, cols]
-        xs = (cols - source.cx) / source.fx * zs
-        ys = (rows - source.cy) / source.fy * zs
-        X = M[0, 0] * xs + M[0, 1] * ys + M[0, 2] * zs + t[0]
-        Y = M[1, 0] * xs + M[1, 1] * ys + M[1, 2] * zs + t[1]
-        Z = M[2, 0] * xs + M[2, 1] * ys + M[2, 2] * zs + t[2]
-        front = Z > 1e-6
-        X, Y, z = X[front], Y[front], Z[front]
-        uu = target.fx * X / z + target.cx
-        vv = target.fy * Y / z + target.cy
-        if splat:
-            bu, bv = np.floor(uu).astype(np.int64), np.floor(vv).astype(np.int64)
-            offsets = ((0, 0), (1, 0), (0, 1), (1, 1))
-        else:
-            bu, bv = np.rint(uu).astype(np.int64), np.rint(vv).astype(np.int64)
-            offsets = ((0, 0),)
-        for du, dv in offsets:
-            u, v = bu + du, bv + dv
-            inside = (u >= 0) & (u < target.width) & (v >= 0) & (v < target.height)
-            np.minimum.at(out, v[inside] * target.width + u[inside], z[inside])
-    out[~np.isfinite(out)] = np.nan
-    return out.reshape(target.height, target.width).astype(np.float32)
-
-
-def pepper_camera(name: str, width: int, height: int, head_yaw: float, head_pitch: float, fov=None):
-    """The :class:`~hri_envs.perception.camera.PinholeCamera` of Pepper's ``name`` camera
-    (``CameraTop``, ``CameraDepth``) at the given head angles, robot at the origin facing +x;
-    ``fov`` (horizontal, vertical; rad), e.g. :attr:`CameraImage.fov` from the robot, replaces
-    the focal lengths of the model."""
-    from ..perception.camera import PinholeCamera
-
-    cam = PinholeCamera.from_pepper(name, width, height, head_yaw=float(head_yaw), head_pitch=float(head_pitch))
-    if fov is not None and all(math.isfinite(f) and 0.1 < f < 3.0 for f in fov):
-        cam = dataclasses.replace(cam, fx=0.5 * width / math.tan(fov[0] / 2), fy=0.5 * height / math.tan(fov[1] / 2))
-    return cam
-
-
-# ----------------------------------------------------------------------------- MJPEG
-class MJPEGStream:
-    """The latest RGB frame as an HTTP MJPEG stream (``multipart/x-mixed-replace``).
-
-    ``GET /top.mjpg`` (or ``/``) streams every published frame; ``GET /top.jpg`` is the
-    latest one. Binds ``host`` (127.0.0.1: this machine only; 0.0.0.0 for an OpenPose on
-    another machine) and ``port`` (0: a free one, see :attr:`url`). JPEG encoding needs
-    Pillow (installed with matplotlib)."""
-
-    def __init__(self, host: str = "127.0.0.1", port: int = 8090, quality: int = 90):
-        from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
-
-        self.quality = int(quality)
-        self._cond = threading.Condition()
-        self._jpeg: bytes | None = None
-        self._seq = 0
-        self._stopped = False
-        stream = self
-
-        class Handler(BaseHTTPRequestHandler):
-            def log_message(self, *args):  # quiet
-                pass
-
-            def do_GET(self):
-                path = self.path.split("?")[0]
-                if path == "/top.jpg":
-                    with stream._cond:
-                        stream._cond.wait_for(lambda: stream._jpeg is not None or stream._stopped, timeout=5.0)
-                        jpeg = stream._jpeg
-                    if jpeg is None:
-                        self.send_error(503, "no frame yet")
-                        return
-                    self.send_response(200)
-                    self.send_header("Content-Type", "image/jpeg")
-                    self.send_header("Content-Length", str(len(jpeg)))
-                    self.end_headers()
-                    self.wfile.write(jpeg)
-                    return
-                if path not in ("/", "/top.mjpg"):
-                    self.send_error(404)
-                    return
-                self.send_response(200)
-                self.send_header("Content-Type", "multipart/x-mixed-replace; boundary=frame")
-                self.send_header("Cache-Control", "no-cache")
-                self.end_headers()
-                seen = -1
-                try:
-                    while True:
-                        with stream._cond:
-                            stream._cond.wait_for(lambda: stream._seq != seen or stream._stopped, timeout=1.0)
-                            if stream._stopped:
-                                return
-                            if stream._seq == seen or stream._jpeg is None:
-                                continue
-                            seen, jpeg = stream._seq, stream._jpeg
-                        self.wfile.write(b"--frame\r\nContent-Type: image/jpeg\r\nContent-Length: "
-                                         + str(len(jpeg)).encode() + b"\r\n\r\n" + jpeg + b"\r\n")
-                        self.wfile.flush()
-                except (BrokenPipeError, ConnectionResetError):
-                    return
-
-        self._server = ThreadingHTTPServer((host, int(port)), Handler)
-        self._server.daemon_threads = True
-        self.host, self.port = host, int(self._server.server_address[1])
-        self._thread = threading.Thread(target=self._server.serve_forever, name="mjpeg", daemon=True)
-        self._thread.start()
-
-    @property
-    def url(self) -> str:
-        return f"http://{self.host}:{self.port}/top.mjpg"
-
-    def publish(self, rgb: np.ndarray) -> None:
-        """Encode ``rgb`` (H, W, 3) uint8 as JPEG and hand it to every client."""
-        from PIL import Image
-
-        buf = io.BytesIO()
-        Image.fromarray(np.ascontiguousarray(rgb, dtype=np.uint8)).save(buf, format="JPEG", quality=self.quality)
-        with self._cond:
-            self._jpeg = buf.getvalue()
-            self._seq += 1
-            self._cond.notify_all()
-
-    def close(self) -> None:
-        with self._cond:
-            self._stopped = True
-            self._cond.notify_all()
-        self._server.shutdown()
-        self._server.server_close()
-        self._thread.join(timeout=2.0)
-
-
-# ----------------------------------------------------------------------------- feed
+# ----------------------------------------------------------------------------- grabbing thread
 @dataclass(frozen=True)
-class RGBDFrame:
-    """One frame of :class:`CameraFeed`: the top-camera image, the depth registered into its
-    pixels (float32 metres, NaN: none), its camera model at capture time, the robot's
-    timestamp and the head angles (HeadYaw, HeadPitch) it was taken at."""
+class CameraGrab:
+    """One grab of :class:`CameraGrabber`.
 
-    rgb: np.ndarray | None
-    depth: np.ndarray
-    camera: object
-    timestamp: float
+    Attributes:
+        rgb: the top-camera image (None when not grabbed).
+        depth: the depth image (None when not grabbed).
+        head: (HeadYaw, HeadPitch) in radians, read right after the images.
+    """
+
+    rgb: CameraImage | None
+    depth: CameraImage | None
     head: tuple[float, float]
 
 
-class CameraFeed:
-    """Grab top RGB + depth from the robot in a background thread (see the module doc).
+class CameraGrabber:
+    """Grab the top RGB and the depth camera in a background thread (see the module doc).
 
-    ``robot``: a connected :class:`~hri_envs.robots.naoqi.NaoqiPepper`; ``fps``: grab rate;
-    ``stream_port``: serve the RGB images as MJPEG on it (None: no stream);
-    ``stream_host``: the address the stream binds. :meth:`latest` gives the newest
-    :class:`RGBDFrame` (None before the first), and re-raises an error of the thread
-    (e.g. :class:`~hri_envs.robots.naoqi.ConnectionLostError`)."""
+    The thread starts at construction and grabs every ``1 / fps`` seconds (a slow grab
+    delays the next one rather than piling up). The first error of a grab or of
+    ``process`` (e.g. :class:`~hri_envs.robots.naoqi.ConnectionLostError`) ends the thread
+    and is re-raised by :meth:`latest`.
 
-    def __init__(self, robot, fps: float = 15.0, stream_port: int | None = 8090, stream_host: str = "127.0.0.1",
-                 resolution: int = K_QVGA, rgb_camera: str = "CameraTop", depth_camera: str = "CameraDepth"):
+    Args:
+        robot: a connected :class:`~hri_envs.robots.naoqi.NaoqiPepper` (the head angles
+            are read through it).
+        fps: grab rate (also the frame rate the cameras are subscribed at).
+        resolution: NAOqi resolution index (``K_QVGA``: 320 x 240).
+        rgb: grab the top RGB camera.
+        depth: grab the depth camera.
+        process: called in the thread with every :class:`CameraGrab`; its result is what
+            :meth:`latest` returns (default: the grab itself).
+    """
+
+    def __init__(self, robot, fps: float = 15.0, resolution: int = K_QVGA, rgb: bool = True, depth: bool = True,
+                 process: Callable[[CameraGrab], Any] | None = None):
         self.robot = robot
         self.period = 1.0 / float(fps)
-        self.rgb_camera, self.depth_camera = rgb_camera, depth_camera
-        self.camera = NaoqiCamera(robot, resolution=resolution, fps=int(round(fps)))
-        self.stream = None
-        try:
-            self.stream = MJPEGStream(stream_host, stream_port) if stream_port is not None else None
-        except BaseException:
-            self.camera.close()
-            raise
+        self.process = process
+        self.camera = NaoqiCamera(robot, resolution=resolution, fps=int(round(fps)), rgb=rgb, depth=depth)
         self.frames = 0
-        self._latest: RGBDFrame | None = None
+        self._rgb, self._depth = rgb, depth
+        self._latest: Any = None
         self._error: BaseException | None = None
         self._stop = threading.Event()
         self._lock = threading.Lock()
         self._thread = threading.Thread(target=self._run, name="pepper-camera", daemon=True)
         self._thread.start()
 
-    def grab(self) -> RGBDFrame:
-        """Grab and register one frame now (what the thread does in a loop)."""
-        top = self.camera.rgb()
-        depth = self.camera.depth()
+    def grab(self) -> CameraGrab:
+        """Grab one frame now (what the thread does in a loop, before ``process``)."""
+        top = self.camera.rgb() if self._rgb else None
+        depth = self.camera.depth() if self._depth else None
         head = self.robot.get_angles(["HeadYaw", "HeadPitch"])
-        w, h = top.width, top.height
-        cam_rgb = pepper_camera(self.rgb_camera, w, h, head[0], head[1], top.fov)
-        cam_depth = pepper_camera(self.depth_camera, depth.width, depth.height, head[0], head[1], depth.fov)
-        registered = register_depth(depth.data, cam_depth, cam_rgb)
-        return RGBDFrame(top.data, registered, cam_rgb, top.timestamp, (float(head[0]), float(head[1])))
+        return CameraGrab(top, depth, (float(head[0]), float(head[1])))
 
     def _run(self) -> None:
         next_t = time.monotonic()
         while not self._stop.is_set():
             try:
-                frame = self.grab()
+                grab = self.grab()
+                result = grab if self.process is None else self.process(grab)
             except BaseException as e:  # noqa: BLE001 - handed to the reader
                 self._error = e
                 return
             with self._lock:
-                self._latest = frame
+                self._latest = result
                 self.frames += 1
-            if self.stream is not None:
-                self.stream.publish(frame.rgb)
+            # A grab slower than the period pushes the schedule back instead of bursting.
             next_t = max(next_t + self.period, time.monotonic())
             self._stop.wait(max(0.0, next_t - time.monotonic()))
 
-    def latest(self) -> RGBDFrame | None:
+    def latest(self):
+        """The newest grab (or ``process`` result), None before the first; re-raises the
+        error that ended the thread, if one did."""
         if self._error is not None:
             raise self._error
         with self._lock:
             return self._latest
 
     def close(self) -> None:
+        """Stop the thread and unsubscribe the cameras."""
         self._stop.set()
         self._thread.join(timeout=3.0)
-        if self.stream is not None:
-            self.stream.close()
         self.camera.close()
 
     def __enter__(self):

@@ -20,11 +20,18 @@ Neck       Neck                   HeadYaw = HeadPitch point
 HeadTop    HeadTouchMiddle_frame  top of the head
 ========== ===================== =============================================
 (and the same with R).
+
+Head cameras (:data:`CAMERAS`, :func:`camera_intrinsics`): the frame link of each camera
+in the URDF, its field of view and depth ranges, and the pinhole intrinsics of an image of
+any size. The simulator (:mod:`.pepper_sim`) renders with them and the real robot's camera
+path (:mod:`.naoqi_camera`, :mod:`hri_envs.perception.camera`) models its images with them,
+so both share one table without the real-robot path importing pybullet.
 """
 
 from __future__ import annotations
 
 import functools
+import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -53,6 +60,43 @@ KEYPOINT_LINKS = {
     "RThumb": "RThumb1_link",
     "Neck": "Neck", "HeadTop": "HeadTouchMiddle_frame",
 }
+
+
+#: Head cameras: frame link, field of view (deg), z-buffer near/far planes (m), and the
+#: real sensor's valid depth range (m) for masking.  The camera frame is the robot
+#: convention one (x = optical axis, y left, z up); images are rendered looking along +x
+#: with +z up.
+CAMERAS = {
+    "CameraTop": dict(link="CameraTop_frame", hfov_deg=56.3, vfov_deg=43.7, near=0.1, far=8.0,
+                      valid_range=(0.1, 8.0)),
+    "CameraBottom": dict(link="CameraBottom_frame", hfov_deg=56.3, vfov_deg=43.7, near=0.1, far=8.0,
+                         valid_range=(0.1, 8.0)),
+    "CameraDepth": dict(link="CameraDepth_frame", hfov_deg=58.0, vfov_deg=45.0, near=0.1, far=8.0,
+                        valid_range=(0.4, 8.0)),
+}
+
+
+def camera_intrinsics(camera: str = "CameraTop", width: int = 320,
+                      height: int = 240) -> tuple[float, float, float, float]:
+    """Pinhole intrinsics of a ``width`` x ``height`` image of a head camera.
+
+    Pixel centres are at integer coordinates (OpenCV convention: pixel (0, 0) is centred
+    at u = v = 0), so the principal point is ((W-1)/2, (H-1)/2).  A point (x, y, z) in the
+    optical frame (z forward, x right, y down) projects to u = fx x / z + cx,
+    v = fy y / z + cy.
+
+    Args:
+        camera: a key of :data:`CAMERAS`.
+        width: image width in pixels.
+        height: image height in pixels.
+
+    Returns:
+        ``(fx, fy, cx, cy)`` in pixels.
+    """
+    c = CAMERAS[camera]
+    fx = 0.5 * width / math.tan(math.radians(c["hfov_deg"]) / 2.0)
+    fy = 0.5 * height / math.tan(math.radians(c["vfov_deg"]) / 2.0)
+    return fx, fy, 0.5 * (width - 1), 0.5 * (height - 1)
 
 
 @dataclass(frozen=True)

@@ -38,6 +38,9 @@ import pybullet as p
 
 from . import pepper_model as pm
 from .base import CONTROLLED_JOINTS, Robot
+# The camera table lives in the numpy-only model so the real robot's path needs no pybullet;
+# re-exported here for the simulator's users.
+from .pepper_model import CAMERAS
 
 PHYSICS_DT = 1.0 / 250.0
 SUBSTEPS = 10
@@ -49,20 +52,6 @@ SOLVER_ITERATIONS = 150
 FORCE_SCALE = 3.0
 #: Fraction of the velocity limit used when choosing the position gains.
 VELOCITY_MARGIN = 0.95
-
-#: Head cameras: frame link, field of view (deg), z-buffer near/far planes (m), and the
-#: real sensor's valid depth range (m) for masking.  The camera frame is the robot
-#: convention one (x = optical axis, y left, z up); images are rendered looking along +x
-#: with +z up.
-CAMERAS = {
-    "CameraTop": dict(link="CameraTop_frame", hfov_deg=56.3, vfov_deg=43.7, near=0.1, far=8.0,
-                      valid_range=(0.1, 8.0)),
-    "CameraBottom": dict(link="CameraBottom_frame", hfov_deg=56.3, vfov_deg=43.7, near=0.1, far=8.0,
-                         valid_range=(0.1, 8.0)),
-    "CameraDepth": dict(link="CameraDepth_frame", hfov_deg=58.0, vfov_deg=45.0, near=0.1, far=8.0,
-                        valid_range=(0.4, 8.0)),
-}
-
 
 def setup_physics(client_id: int, gravity: float = -9.81, dt: float = PHYSICS_DT,
                   solver_iterations: int = SOLVER_ITERATIONS) -> None:
@@ -210,19 +199,9 @@ class PyBulletPepper(Robot):
         return (np.asarray(points, dtype=np.float64) - t) @ R
 
     # ------------------------------------------------------------------ cameras
-    @staticmethod
-    def camera_intrinsics(camera: str = "CameraTop", width: int = 320, height: int = 240):
-        """Pinhole (fx, fy, cx, cy) in pixels for an image rendered by :meth:`camera_image`.
-
-        Pixel centres are at integer coordinates (OpenCV convention: pixel (0, 0) is
-        centred at u = v = 0), so the principal point is ((W-1)/2, (H-1)/2).  A point
-        (x, y, z) in the optical frame (z forward, x right, y down) projects to
-        u = fx x / z + cx, v = fy y / z + cy.
-        """
-        c = CAMERAS[camera]
-        fx = 0.5 * width / math.tan(math.radians(c["hfov_deg"]) / 2.0)
-        fy = 0.5 * height / math.tan(math.radians(c["vfov_deg"]) / 2.0)
-        return fx, fy, 0.5 * (width - 1), 0.5 * (height - 1)
+    #: Pinhole (fx, fy, cx, cy) of an image rendered by :meth:`camera_image`: an alias of
+    #: :func:`hri_envs.robots.pepper_model.camera_intrinsics`, kept for existing callers.
+    camera_intrinsics = staticmethod(pm.camera_intrinsics)
 
     def camera_pose(self, camera: str = "CameraTop") -> tuple[np.ndarray, np.ndarray]:
         """World pose (position (3,), rotation (3, 3)) of the camera frame (robot

@@ -1,0 +1,324 @@
+"""The episode core: what is known of the person, for N episodes at once.
+
+Everything between "a frame of the person arrives" and "the policy's observation" lives here,
+shared by the single envs (:class:`hri_envs.envs.base.PepperHRIEnv`, one episode), the native
+vector env (:mod:`hri_envs.envs.vector`, N episodes stepped together) and the demonstration
+loop on a real or simulated robot (:mod:`agents.demonstrate`):
+
+* :class:`ClipTruth`: what is computed once per replayed clip: the retargeted targets, the
+  person's limb directions (both for the reward), the actor's in-place poses and its placement
+  (for the scene), and the clip in the observation's representation.
+* :class:`ForecastBelief`: the frames the robot believes it has seen (observed frames while the
+  person is observed, its own forecasts once it is blinded), the ``history`` window, the
+  forecaster's stream and its forecast. One forecaster call per step serves all N episodes.
+
+The belief's rules, per episode and step (the envs' docstrings are the spec):
+
+* observed and seen: the true (or perceived) frame enters the belief;
+* observed but not seen this step (a live camera without a new detection): the forecast's
+  first frame, or without a forecaster the last believed frame;
+* blinded, with ``blind_continuation`` ``"rollout"`` / ``"rollout_1s_hold"``: when the person
+  disappears one long forecast is made from everything seen (:func:`blind_plan`) and played
+  frame by frame; ``"feedback"``: the previous forecast's first frame, forecast again;
+* blinded without a forecaster: the last frame seen, held.
+
+The forecaster is used in its streaming form (``reset`` / ``observe`` / ``forecast``) when it
+is a :class:`~hri_envs.forecasting.protocol.StreamingForecaster`, else through ``predict`` on
+the last ``predictor_history_len`` believed frames; labels (when given) reach it the same way
+in both. When only some of N streaming episodes start again, every stream is restarted and
+re-fed its episode's believed frames (exact for forecasters that read a window of at most
+``warmup`` frames, as :class:`~hri_envs.forecasting.Forecaster` does; a recurrent state carried
+since the episode's start is then rebuilt from that window).
+
+Numpy only.
+"""
+
+from __future__ import annotations
+
+import inspect
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..forecasting.protocol import StreamingForecaster
+from ..motion import forward_kinematics, in_place_joints, skeleton as sk
+from ..retarget import human_limb_directions, retarget
+from .representation import angles_to_action, encode, robot_features
+
+#: How a blinded forecaster continues (see the module docstring).
+BLIND_CONTINUATIONS = ("rollout", "rollout_1s_hold", "feedback")
+#: ``"rollout_1s_hold"`` plays this many forecast frames (1 s), then holds the last.
+HOLD_AFTER_FRAMES = 25
+
+
+def blind_plan(continuation: str, forecast, length: int) -> np.ndarray:
+    """The ``length`` frames a robot blinded now plays, for the ``"rollout"`` and
+    ``"rollout_1s_hold"`` continuations; ``forecast(horizon)`` gives the next (..., horizon, 99)
+    frames from everything seen (time on the second-to-last axis)."""
+    if continuation == "rollout_1s_hold":
+        first = forecast(min(length, HOLD_AFTER_FRAMES))
+        hold = np.repeat(first[..., -1:, :], length - first.shape[-2], axis=-2)
+        return np.concatenate([first, hold], axis=-2)
+    return forecast(length)
+
+
+@dataclass(frozen=True)
+class ClipTruth:
+    """Per-clip quantities, computed once (all indexed by the clip's frame).
+
+    Attributes:
+        frames: (T, 99) float32 exp-map frames.
+        targets: (T, 12) the person retargeted onto Pepper (rad), the reward's joint targets.
+        human_dirs: (T, 4, 3) the person's limb directions, the reward's direction targets.
+        actor_joints: (T, 32, 3) the person's joints in its own in-place frame (the scene's actor).
+        actor_rot, actor_pos: (T, 3, 3), (T, 3) where that frame sits (to place a forecast ghost).
+        encoded: (T, D) float32, the clip in the observation's representation.
+    """
+
+    frames: np.ndarray
+    targets: np.ndarray
+    human_dirs: np.ndarray
+    actor_joints: np.ndarray
+    actor_rot: np.ndarray
+    actor_pos: np.ndarray
+    encoded: np.ndarray
+
+    @classmethod
+    def compute(cls, frames: np.ndarray, representation: str, mirror: bool = True) -> "ClipTruth":
+        frames = np.asarray(frames, dtype=np.float32)
+        pos, rots = forward_kinematics(frames, return_rotations=True)
+        targets = retarget(pos, head_rotation=rots[:, sk.HEAD], mirror=mirror)
+        actor, actor_rot, actor_pos = in_place_joints(frames, return_root=True)
+        encoded = angles_to_action(targets).astype(np.float32) if representation == "pepper" \
+            else encode(frames, representation, mirror)
+        return cls(frames, targets, human_limb_directions(pos, mirror=mirror), actor, actor_rot, actor_pos, encoded)
+
+
+def ghost_joints(forecast_frame: np.ndarray, actor_rot: np.ndarray, actor_pos: np.ndarray) -> np.ndarray:
+    """(32, 3) joints of a forecast frame, placed where the person's in-place frame is now."""
+    local = forward_kinematics(np.asarray(forecast_frame, np.float64)[None])[0]
+    return local @ np.asarray(actor_rot).T + np.asarray(actor_pos)
+
+
+class ForecastBelief:
+    """The belief, history and forecasts of N episodes (see the module docstring).
+
+    Args:
+        forecaster: a forecaster object (or None: no forecast, the belief holds when blind).
+        num_episodes: N.
+        representation, mirror: the observation's representation (``history``, ``forecast``).
+        history_len, forecast_len: rows of ``history`` and ``forecast``.
+        predictor_history_len: believed frames given to ``predict``.
+        warmup: frames seen before step 0 (at least ``history_len`` and ``predictor_history_len``).
+        episode_steps: steps per episode (a blind rollout covers the rest of the episode).
+        observed_steps: steps during which the person is observed (None: always).
+        blind_continuation: one of :data:`BLIND_CONTINUATIONS`.
+    """
+
+    def __init__(self, forecaster: Any, num_episodes: int = 1, *, representation: str = "pepper",
+                 mirror: bool = True, history_len: int = 10, forecast_len: int = 10,
+                 predictor_history_len: int = 50, warmup: int | None = None, episode_steps: int = 200,
+                 observed_steps: int | None = None, blind_continuation: str = "rollout"):
+        if blind_continuation not in BLIND_CONTINUATIONS:
+            raise ValueError(f"blind_continuation={blind_continuation!r}: expected one of {BLIND_CONTINUATIONS}")
+        self.forecaster = forecaster
+        self.num_episodes = int(num_episodes)
+        self.representation, self.mirror = representation, bool(mirror)
+        self.history_len, self.forecast_len = int(history_len), int(forecast_len)
+        self.predictor_history_len = int(predictor_history_len)
+        self.warmup = max(self.history_len, self.predictor_history_len) if warmup is None else int(warmup)
+        if self.warmup < max(self.history_len, 1):
+            raise ValueError(f"warmup ({self.warmup}) must cover history_len ({self.history_len})")
+        self.episode_steps = int(episode_steps)
+        self.observed_steps = observed_steps
+        self.blind_continuation = blind_continuation
+        self.streaming = forecaster is not None and isinstance(forecaster, StreamingForecaster)
+        self._labelled_reset = self.streaming and "actions" in inspect.signature(forecaster.reset).parameters
+        n, dim = self.num_episodes, None
+        self.belief = np.zeros((n, self.warmup, 99), dtype=np.float32)
+        self.history: np.ndarray | None = None  # (N, history_len, D), set by begin
+        self.forecast: np.ndarray | None = None  # (N, forecast_len, 99) or None without a forecaster
+        self.step_count = np.zeros(n, dtype=np.int64)
+        self.t = np.zeros(n, dtype=np.int64)  # the latest believed frame's index in the clip
+        self.labels: list[str | None] = [None] * n
+        self.clips: list[Any] = [None] * n
+        self._plans: list[np.ndarray | None] = [None] * n
+        self._plan_t = np.zeros(n, dtype=np.int64)
+        self._dim = dim
+        self._started = np.zeros(n, dtype=bool)
+
+    # ------------------------------------------------------------------------------ queries
+    def is_observed(self, rows=None) -> np.ndarray:
+        """(N,) or (len(rows),) bool: whether each episode's person is seen at its current step."""
+        steps = self.step_count if rows is None else self.step_count[rows]
+        if self.observed_steps is None:
+            return np.ones(len(steps), dtype=bool)
+        return steps < self.observed_steps
+
+    def observation(self, angles: np.ndarray, velocities: np.ndarray, rows=None) -> dict[str, np.ndarray]:
+        """The observation dict of episodes ``rows`` (default all), each value (n, ...), from the
+        robots' (n, 12) joint angles and velocities."""
+        rows = np.arange(self.num_episodes) if rows is None else np.asarray(rows)
+        obs = {"history": self.history[rows].copy()}
+        if self.forecast is not None:
+            f = self.forecast[rows]
+            obs["forecast"] = encode(f.reshape(-1, 99), self.representation, self.mirror).reshape(
+                len(rows), self.forecast_len, -1)
+        obs["robot"] = robot_features(np.asarray(angles).reshape(len(rows), 12),
+                                      np.asarray(velocities).reshape(len(rows), 12))
+        if self.observed_steps is not None:
+            obs["observed"] = self.is_observed(rows).astype(np.float32)[:, None]
+        return obs
+
+    # ------------------------------------------------------------------------------ updates
+    def begin(self, rows: Sequence[int], seen: np.ndarray, seen_encoded: np.ndarray | None = None,
+              labels: Sequence[str | None] | None = None, clips: Sequence[Any] | None = None) -> None:
+        """Start episodes ``rows``: ``seen`` (n, warmup, 99) are the frames observed before step 0
+        (``seen_encoded`` (n, >= history_len, D) their representation, computed when None);
+        ``labels`` the action label each forecaster call gets (None: none); ``clips`` the
+        replayed clips (for privileged forecasters' ``bind_episode``; None for a live person)."""
+        rows = np.atleast_1d(np.asarray(rows, dtype=np.int64))
+        seen = np.asarray(seen, dtype=np.float32).reshape(len(rows), self.warmup, 99)
+        if seen_encoded is None:
+            seen_encoded = np.stack([encode(s[-self.history_len:], self.representation, self.mirror) for s in seen])
+        seen_encoded = np.asarray(seen_encoded, dtype=np.float32)[:, -self.history_len:]
+        if self.history is None:
+            self.history = np.zeros((self.num_episodes, self.history_len, seen_encoded.shape[-1]), np.float32)
+        self.belief[rows] = seen
+        self.history[rows] = seen_encoded
+        self.step_count[rows] = 0
+        self.t[rows] = self.warmup - 1
+        for k, r in enumerate(rows):
+            self.labels[r] = None if labels is None else labels[k]
+            self.clips[r] = None if clips is None else clips[k]
+            self._plans[r] = None
+        self._started[rows] = True
+        if self.forecaster is None:
+            return
+        if self.streaming:
+            self._restart_streams(replay_all=len(rows) < self.num_episodes)
+        fresh = self._forecast_now(self.forecast_len)
+        if self.forecast is None:
+            self.forecast = np.zeros((self.num_episodes, self.forecast_len, 99), dtype=np.float32)
+        self.forecast[rows] = fresh[rows]
+
+    def advance(self, frames: np.ndarray, seen: np.ndarray | None = None, encoded: np.ndarray | None = None,
+                active: np.ndarray | None = None) -> np.ndarray:
+        """One step of every episode: the clock moves on, and each episode's newest believed
+        frame is chosen by the rules of the module docstring. ``frames`` (N, 99): the new true
+        or perceived frame of every episode (rows not seen may hold anything); ``seen`` (N,)
+        whether each arrived (default: all); ``encoded`` (N, D) their representation where
+        already known (the replayed clip's), else computed; ``active`` (N,) the episodes that
+        step (default: all; the others are left as they are). Returns the (N, 99) frames believed."""
+        n = self.num_episodes
+        frames = np.asarray(frames, dtype=np.float32).reshape(n, 99)
+        seen = np.ones(n, dtype=bool) if seen is None else np.asarray(seen, dtype=bool).reshape(n)
+        act = np.ones(n, dtype=bool) if active is None else np.asarray(active, dtype=bool).reshape(n)
+        self.step_count[act] += 1
+        self.t[act] += 1
+        observed = self.is_observed()
+        use_truth = observed & seen
+        new = np.where(use_truth[:, None], frames, self.belief[:, -1])
+        has_plan = np.array([p is not None for p in self._plans])
+        if self.forecast is not None:
+            rollout = act & ~observed & (self.blind_continuation != "feedback")
+            self._make_plans(np.flatnonzero(rollout & ~has_plan))
+            has_plan = np.array([p is not None for p in self._plans])
+            for r in np.flatnonzero(rollout):
+                new[r] = self._plans[r][self.t[r] - self._plan_t[r]]
+            feed = ~use_truth & ~rollout  # feedback, or observed without a new frame
+            new[feed] = self.forecast[feed, 0]
+        self.belief[act] = np.concatenate([self.belief[act, 1:], new[act, None]], axis=1)
+        row_repr = np.empty((n, self.history.shape[-1]), dtype=np.float32)
+        known = use_truth & act if encoded is not None else np.zeros(n, dtype=bool)
+        if known.any():
+            row_repr[known] = np.asarray(encoded, dtype=np.float32).reshape(n, -1)[known]
+        unknown = act & ~known
+        if unknown.any():
+            row_repr[unknown] = encode(new[unknown], self.representation, self.mirror)
+        self.history[act] = np.concatenate([self.history[act, 1:], row_repr[act, None]], axis=1)
+        if self.forecast is not None:
+            if self.streaming:
+                self.forecaster.observe(new)
+            planned = has_plan & ~observed
+            fresh_rows = act & ~planned
+            if fresh_rows.any():
+                fresh = self._forecast_now(self.forecast_len)
+                self.forecast[fresh_rows] = fresh[fresh_rows]
+            for r in np.flatnonzero(planned & act):
+                k = self.t[r] - self._plan_t[r]
+                self.forecast[r] = self._plans[r][k + 1:k + 1 + self.forecast_len]
+        return new
+
+    # ------------------------------------------------------------------------------ forecaster
+    def _restart_streams(self, replay_all: bool) -> None:
+        labels = self._labels()
+        if self._labelled_reset and labels is not None:
+            self.forecaster.reset(self.num_episodes, actions=labels)
+        else:
+            self.forecaster.reset(self.num_episodes)
+        for i in range(self.warmup):
+            self.forecaster.observe(self.belief[:, i])
+
+    def _labels(self, rows=None) -> list[str | None] | None:
+        labels = self.labels if rows is None else [self.labels[r] for r in rows]
+        return None if all(lab is None for lab in labels) else list(labels)
+
+    def _bind(self, rows, t) -> None:
+        if not hasattr(self.forecaster, "bind_episode"):
+            return
+        clips = [self.clips[r] for r in rows]
+        if all(c is None for c in clips):
+            return
+        if self.num_episodes == 1:  # a single episode binds its clip itself (any privileged forecaster)
+            self.forecaster.bind_episode(clips[0], int(t[0]))
+        else:
+            self.forecaster.bind_episode(clips, np.asarray(t, dtype=np.int64))
+
+    def _forecast_now(self, horizon: int, rows=None, t=None) -> np.ndarray:
+        """(N or len(rows), horizon, 99) from the frames believed so far (``t``: the latest
+        believed frame's clip index per row, for binding)."""
+        all_rows = np.arange(self.num_episodes)
+        rows = all_rows if rows is None else np.asarray(rows)
+        if self.streaming:
+            self._bind(all_rows, self.t if t is None else self._merge_t(rows, t))
+            out = self.forecaster.forecast(horizon)
+            out = np.asarray(out, dtype=np.float32)
+            self._check(out, self.num_episodes, horizon)
+            return out[rows]
+        self._bind(rows, self.t[rows] if t is None else t)
+        history = self.belief[rows, -self.predictor_history_len:]
+        out = np.asarray(self.forecaster.predict(history, horizon, actions=self._labels(rows)), dtype=np.float32)
+        self._check(out, len(rows), horizon)
+        return out
+
+    def _merge_t(self, rows, t) -> np.ndarray:
+        merged = self.t.copy()
+        merged[rows] = t
+        return merged
+
+    def _make_plans(self, rows: np.ndarray) -> None:
+        """The blind rollouts of the episodes blinded at this step (one forecaster call)."""
+        if len(rows) == 0:
+            return
+        t_seen = self.t[rows] - 1  # the belief ends at the frame before the first blind one
+        length = int(self.warmup + self.episode_steps + self.forecast_len - self.t[rows].min())
+        plans = blind_plan(self.blind_continuation, lambda h: self._forecast_now(h, rows, t_seen), length)
+        for k, r in enumerate(rows):
+            self._plans[r] = plans[k]
+            self._plan_t[r] = self.t[r]
+
+    def _check(self, frames: np.ndarray, batch: int, horizon: int) -> None:
+        if frames.shape != (batch, horizon, 99):
+            raise ValueError(f"forecaster {self.forecaster_name()} returned shape {frames.shape}, "
+                             f"expected ({batch}, {horizon}, 99)")
+        if not np.all(np.isfinite(frames)):
+            bad = np.argwhere(~np.isfinite(frames))[0]
+            raise ValueError(f"forecaster {self.forecaster_name()} returned a non-finite forecast "
+                             f"(first at frame {bad[1]}, column {bad[2]}: {frames[tuple(bad)]}) at frame "
+                             f"{int(self.t[bad[0]])}")
+
+    def forecaster_name(self) -> str:
+        name = getattr(self.forecaster, "name", None)
+        return repr(name) if isinstance(name, str) else type(self.forecaster).__name__

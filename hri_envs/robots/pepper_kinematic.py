@@ -1,0 +1,86 @@
+"""A kinematic motor model of Pepper's 12 joints, for N robots at once (numpy only).
+
+PyBullet's position motor (:class:`hri_envs.robots.pepper_sim.PyBulletPepper`) drives each
+joint's velocity to ``kp * (target - q) / dt`` at every physics step, with the gain chosen once
+per command as ``kp = min(kp0, 0.95 * vmax * dt / |target - q|)`` so that no step exceeds the
+joint's velocity limit. Without torque saturation and with a converged solver, the joint then
+follows::
+
+    q_{k+1} = q_k + kp * (target - q_k)        for the 10 physics steps of a 40 ms env step,
+
+with the velocity read back being that of the last physics step, ``kp * (target - q_9) / dt``.
+This class integrates exactly that law for N robots at once; its fidelity to PyBullet (rewards
+of the scripted agents and the joint trajectories' RMS difference on real motion) is measured by
+``benchmarks/vector_env.py --fidelity`` and reported in the README. The arms' dynamics that
+PyBullet adds (gravity sag of a force-limited motor, coupling between links) are what it leaves
+out.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import pepper_model as pm
+
+#: The physics step and sub-steps of PyBullet's scene (one env step = 40 ms).
+PHYSICS_DT = 1.0 / 250.0
+SUBSTEPS = 10
+#: PyBulletPepper's nominal position gain and the fraction of the velocity limit it aims at.
+POSITION_GAIN = 0.3
+VELOCITY_MARGIN = 0.95
+
+
+class KinematicPepper:
+    """N Pepper robots' controlled joints under the PyBullet motor law (see the module docstring).
+
+    Args:
+        num_robots: N.
+        position_gain: ``kp0``, as :class:`~hri_envs.robots.pepper_sim.PyBulletPepper`'s.
+
+    ``reset_pose(angles, rows=None)``, ``command(targets)`` (one 40 ms env step) and
+    ``joint_state()`` take and return (N, 12) arrays in CONTROLLED_JOINTS order; with N = 1 they
+    also take (12,) arrays and return (12,) ones, like the PyBullet robot.
+    """
+
+    def __init__(self, num_robots: int = 1, position_gain: float = POSITION_GAIN):
+        self.num_robots = int(num_robots)
+        self.position_gain = float(position_gain)
+        lower, upper, vmax = (np.asarray(a, dtype=np.float64) for a in pm.limits())
+        self.lower, self.upper, self.velocity_limits = lower, upper, vmax
+        self._step_limit = VELOCITY_MARGIN * vmax * PHYSICS_DT
+        self.q = np.tile(np.clip(np.asarray(pm.STAND_INIT, dtype=np.float64), lower, upper), (self.num_robots, 1))
+        self.qd = np.zeros_like(self.q)
+
+    def _rows(self, values: np.ndarray, rows) -> np.ndarray:
+        values = np.asarray(values, dtype=np.float64)
+        n = self.num_robots if rows is None else len(np.atleast_1d(rows))
+        return values.reshape(n, 12)
+
+    def reset_pose(self, angles: np.ndarray, rows=None) -> None:
+        """Teleport robots ``rows`` (default all) to ``angles`` (clamped to the limits), at rest."""
+        sel = slice(None) if rows is None else np.atleast_1d(rows)
+        self.q[sel] = np.clip(self._rows(angles, rows), self.lower, self.upper)
+        self.qd[sel] = 0.0
+
+    def command(self, targets: np.ndarray, active: np.ndarray | None = None) -> None:
+        """Move every robot (or those of the (N,) mask ``active``) towards its (N, 12) position
+        targets for one 40 ms env step."""
+        targets = np.clip(self._rows(targets, None), self.lower, self.upper)
+        error = np.abs(targets - self.q)
+        gain = np.minimum(self.position_gain, self._step_limit / np.maximum(error, 1e-12))
+        q = self.q
+        step = gain * (targets - q)
+        for _ in range(SUBSTEPS):
+            step = gain * (targets - q)
+            q = q + step
+        if active is None:
+            self.q, self.qd = q, step / PHYSICS_DT
+        else:
+            rows = np.asarray(active, dtype=bool).reshape(self.num_robots)
+            self.q[rows], self.qd[rows] = q[rows], step[rows] / PHYSICS_DT
+
+    def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(angles, velocities), each (N, 12), or (12,) when N = 1."""
+        if self.num_robots == 1:
+            return self.q[0].copy(), self.qd[0].copy()
+        return self.q.copy(), self.qd.copy()
