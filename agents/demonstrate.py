@@ -33,6 +33,10 @@ seconds the forecaster is fed what the robot sees; after it, its own first predi
   the env settings it was trained with, so the observation matches).
 
 The last line printed is ``steps=<n> observed_reward=<r|nan> blind_reward=<r|nan> command_hz=<x>``.
+
+The person sources and robot backends are in :mod:`agents.demo_backends`; this module keeps the
+loop with the command line that configures it, whose real-robot checks guard it (about 460
+lines, most of them the CLI's options and refusals).
 """
 
 from __future__ import annotations
@@ -49,183 +53,13 @@ import numpy as np
 from hri_envs.motion import FPS
 
 from .common import NONE_WORDS
+from .demo_backends import CameraPerson, ClipPerson, RealRobot, SimRobot
 from .run_config import load_model as load_run_model
+
+__all__ = ["CameraPerson", "ClipPerson", "Demonstration", "RealRobot", "SimRobot", "build_settings", "main"]
 
 DEFAULT_GIF = Path("outputs/demonstrate/demonstrate.gif")
 NEVER_BLIND_S = 1e7
-
-
-# ----------------------------------------------------------------------------- the person
-class ClipPerson:
-    """A motion clip replayed as the observed person, one frame per tick."""
-
-    live = False
-
-    def __init__(self, clip):
-        self.clip = clip
-        self.index = 0
-
-    def read(self) -> np.ndarray | None:
-        if self.index >= len(self.clip):
-            return None
-        frame = np.asarray(self.clip.angles[self.index], dtype=np.float32)
-        self.index += 1
-        return frame
-
-    def close(self) -> None:
-        pass
-
-
-class CameraPerson:
-    """The person in front of a real robot: OpenPose keypoints + the robot's depth camera,
-    through the perception pipeline, as exp-map frames.
-
-    A :class:`~agents.camera_stream.CameraFeed` grabs the top RGB camera (served as an
-    MJPEG stream for OpenPose: ``--ip_camera <stream url>``) and the depth camera (registered
-    into the top camera's pixels); :class:`~hri_envs.perception.OpenPoseDirectory` picks up
-    the JSON files OpenPose writes into ``keypoints_dir``; each new keypoint frame is paired
-    with the latest registered depth and the top camera's model at the head pose of that image,
-    and :class:`~hri_envs.perception.PerceptionPipeline` lifts and converts it. ``read`` gives
-    the newest perceived frame, or None when there is no new one (OpenPose runs slower than
-    25 Hz; the loop then carries on with the forecast) or nobody is seen."""
-
-    live = True
-    clip = None
-
-    def __init__(self, keypoints_dir: str | Path, robot, stream_port: int | None = 8090,
-                 stream_host: str = "127.0.0.1", fps: float = 15.0, **pipeline_kwargs):
-        from hri_envs.perception import OpenPoseDirectory, PerceptionPipeline
-        from agents.camera_stream import CameraFeed
-
-        self.directory = Path(keypoints_dir)
-        self.directory.mkdir(parents=True, exist_ok=True)
-        self.source = OpenPoseDirectory(self.directory)
-        for _ in self.source.frames():  # files of an earlier run: not this person, now
-            pass
-        self.feed = CameraFeed(robot, fps=fps, stream_port=stream_port, stream_host=stream_host)
-        self.pipeline = None
-        self._pipeline_kwargs = pipeline_kwargs
-        self._make_pipeline = PerceptionPipeline
-        self.perceived = 0
-        self.last_result = None
-        self._pending = None
-        self._last_seen = time.monotonic()
-        self._warned = False
-
-    @property
-    def stream_url(self) -> str | None:
-        return None if self.feed.stream is None else self.feed.stream.url
-
-    def read(self) -> np.ndarray | None:
-        new = [k for k in self.source.poll() if k.person]
-        if new:
-            self._pending = new[-1]  # the newest keypoints; older unprocessed ones are stale
-        rgbd = self.feed.latest()  # re-raises a camera/connection error
-        if self._pending is None or rgbd is None:
-            if time.monotonic() - self._last_seen > 3.0 and not self._warned:
-                print(f"warning: no person in new OpenPose files in {self.directory} for 3 s "
-                      "(is OpenPose running with --write_json there?)", flush=True)
-                self._warned = True
-            return None
-        keypoints, self._pending = self._pending, None
-        if self.pipeline is None:
-            self.pipeline = self._make_pipeline(rgbd.camera, **self._pipeline_kwargs)
-        self.pipeline.camera = rgbd.camera  # the head (hence the camera) moves
-        result = self.pipeline.process(keypoints, rgbd.depth)
-        self.last_result = result
-        self._last_seen, self._warned = time.monotonic(), False
-        if not result.keypoints3d.person:
-            return None
-        self.perceived += 1
-        return np.asarray(result.frame, dtype=np.float32).reshape(99)
-
-    def close(self) -> None:
-        self.feed.close()
-
-
-# ----------------------------------------------------------------------------- the robots
-class SimRobot:
-    """The PyBullet scene: Pepper, the replayed person and the forecast ghost."""
-
-    kind = "sim"
-
-    def __init__(self, gui: bool = False, ghost: bool = True, distance: float = 2.0, realtime: bool | None = None):
-        from hri_envs.sim.scene import Scene
-
-        self.scene = Scene(distance=distance, gui=gui, ghost=ghost)
-        self.robot = self.scene.robot
-        self.realtime = gui if realtime is None else realtime
-        self._next = None
-
-    def start(self, target: np.ndarray, settle_s: float = 0.0) -> None:
-        self.robot.reset_pose(target)  # as the env's reset: the robot starts on the first target
-
-    def command(self, angles: np.ndarray) -> np.ndarray:
-        sent = self.robot.command(angles)
-        self.scene.step_physics()
-        if self.realtime:  # the GUI at the real 25 Hz
-            now = time.monotonic()
-            self._next = now if self._next is None else self._next
-            if self._next > now:
-                time.sleep(self._next - now)
-            self._next = max(self._next + 1.0 / FPS, time.monotonic() - 1.0 / FPS)
-        return sent
-
-    def joint_state(self):
-        return self.robot.joint_state()
-
-    def show(self, person_joints: np.ndarray | None, ghost_joints: np.ndarray | None) -> None:
-        if person_joints is not None:
-            self.scene.set_person(person_joints)
-        if ghost_joints is not None:
-            self.scene.set_ghost(ghost_joints)
-
-    def render(self) -> np.ndarray:
-        return self.scene.render(480, 320)
-
-    def command_hz(self) -> float:
-        return float(FPS)
-
-    def close(self) -> None:
-        self.scene.close()
-
-
-class RealRobot:
-    """A Pepper (or a fake) at a NAOqi URL, through :class:`NaoqiPepper`."""
-
-    kind = "naoqi"
-
-    def __init__(self, url: str, speed_fraction: float, dry_run: bool, connect_timeout: float = 5.0, clock=None):
-        from hri_envs.robots.naoqi import NaoqiPepper
-
-        self.robot = NaoqiPepper(url, speed_fraction=speed_fraction, dry_run=dry_run,
-                                 connect_timeout=connect_timeout, clock=clock)
-
-    def start(self, target: np.ndarray, settle_s: float = 1.0) -> None:
-        # Move to the first pose at the speed fraction before the clip starts.
-        for _ in range(max(0, int(round(settle_s * FPS)))):
-            self.robot.command(target)
-
-    def command(self, angles: np.ndarray) -> np.ndarray:
-        return self.robot.command(angles)  # paced at 25 Hz by the bridge
-
-    def joint_state(self):
-        return self.robot.joint_state()
-
-    def show(self, person_joints, ghost_joints) -> None:
-        pass
-
-    def render(self):
-        return None
-
-    def command_hz(self) -> float:
-        times = [c.time for c in self.robot.commands]
-        if len(times) < 2:
-            return float("nan")
-        return (len(times) - 1) / max(times[-1] - times[0], 1e-9)
-
-    def close(self) -> None:
-        self.robot.close()  # rest (unless dry run), then disconnect
 
 
 # ----------------------------------------------------------------------------- agent / model
@@ -464,25 +298,25 @@ def _stop_on_sigterm() -> None:
         pass
 
 
-def main(argv: list[str] | None = None) -> dict:
-    args = build_parser().parse_args(argv)
+def _check_args(args: argparse.Namespace) -> None:
+    """Refuse what cannot or must not run, before anything connects or moves."""
     real = args.robot != "sim"
-    if not real and args.dry_run:
-        raise SystemExit("--dry-run is for a real robot (--robot tcp://HOST:9559); the sim moves nothing real")
-    if args.duration <= 0:
-        raise SystemExit("--duration must be positive")
-    if args.blind_after is not None and args.blind_after < 0:
-        raise SystemExit("--blind-after must be >= 0")
-    if real and args.agent == "random" and not args.dry_run:
-        raise SystemExit("--agent random on a real robot is refused (uniform random targets); "
-                         "use --dry-run or --robot sim")
-    if not 0 < args.speed_fraction <= 1:
-        raise SystemExit("--speed-fraction must be in (0, 1]")
-    if args.source == "camera" and not args.keypoints_dir:
-        raise SystemExit("--source camera needs --keypoints-dir (the directory OpenPose writes its JSON into)")
-    if args.source == "camera" and not real:
-        raise SystemExit("--source camera needs a real robot (its depth camera): --robot tcp://HOST:9559. In "
-                         "simulation the perception pipeline runs in the envs (observation_source='camera')")
+    refusals = [
+        (not real and args.dry_run, "--dry-run is for a real robot (--robot tcp://HOST:9559); the sim moves nothing real"),
+        (args.duration <= 0, "--duration must be positive"),
+        (args.blind_after is not None and args.blind_after < 0, "--blind-after must be >= 0"),
+        (real and args.agent == "random" and not args.dry_run,
+         "--agent random on a real robot is refused (uniform random targets); use --dry-run or --robot sim"),
+        (not 0 < args.speed_fraction <= 1, "--speed-fraction must be in (0, 1]"),
+        (args.source == "camera" and not args.keypoints_dir,
+         "--source camera needs --keypoints-dir (the directory OpenPose writes its JSON into)"),
+        (args.source == "camera" and not real,
+         "--source camera needs a real robot (its depth camera): --robot tcp://HOST:9559. In simulation the "
+         "perception pipeline runs in the envs (observation_source='camera')"),
+    ]
+    for refused, message in refusals:
+        if refused:
+            raise SystemExit(message)
     if args.gui:
         from hri_envs.sim.display import NoDisplayError, require_display
 
@@ -490,26 +324,23 @@ def main(argv: list[str] | None = None) -> dict:
             require_display("--gui", "drop --gui (the run writes a GIF instead)")
         except NoDisplayError as exc:
             raise ValueError(str(exc)) from None  # one line and exit code 2 (run_cli)
-    _stop_on_sigterm()
-    if real:  # the bridge's log: connection, wake-up, rest (and every command in a dry run)
-        import logging
 
-        logging.basicConfig(level=logging.INFO, format="%(message)s")
-        logging.getLogger("hri_envs.robots.naoqi").setLevel(logging.INFO)
+
+def _policy_and_settings(args: argparse.Namespace):
+    """(settings, forecaster, policy, its observation keys or None) for the model or the agent."""
     import hri_envs  # noqa: F401
 
     try:
-        import predictors  # noqa: F401  (registers motion_gan, residual_sup)
+        import predictors  # noqa: F401  (registers the trained forecasters)
     except ImportError:  # pragma: no cover
         pass
-
     model, model_kwargs = (load_model(args.model) if args.model else (None, {}))
     predictor = args.predictor
     if predictor is None:
         predictor = model_kwargs.get("predictor", "motion_gan") if args.model else "motion_gan"
     elif predictor.lower() in NONE_WORDS:
         predictor = None
-    if "torch" in sys.modules:  # one small GRU step per tick: extra threads only contend (2 cores: x8 slower)
+    if "torch" in sys.modules:  # one small forecast per tick: extra threads only contend (2 cores: x8 slower)
         import torch
 
         torch.set_num_threads(1)
@@ -517,49 +348,79 @@ def main(argv: list[str] | None = None) -> dict:
         raise SystemExit("--agent forecast_retarget plays the forecast: it needs a --predictor")
     model_space = model.observation_space if model is not None else None
     observed_key = model_space is None or "observed" in model_space.spaces
-    steps = int(round(args.duration * FPS))
-    settings = build_settings(predictor, args.blind_after, steps, model_kwargs, observed_key=observed_key,
-                              model_space=model_space)
+    settings = build_settings(predictor, args.blind_after, int(round(args.duration * FPS)), model_kwargs,
+                              observed_key=observed_key, model_space=model_space)
     forecaster = settings.make_forecaster()
-    space = settings.observation_space(forecaster is not None)
-    if model is not None:
-        # The policy's keys must be there with its shapes; extra streams (a forecast the policy does
-        # not read, still used for the blind belief) are left out of its observation.
-        want, have = _space_summary(model_space), _space_summary(space)
-        if any(have.get(k) != shape for k, shape in want.items()):
-            raise SystemExit(f"the model's observation {want} does not match this set-up's {have} "
-                             "(check --predictor and the model's config.json)")
-        policy, keys = model, tuple(model_space.spaces)
-    else:
+    if model is None:
         from agents.scripted import make_agent
 
-        policy, keys = make_agent(args.agent, settings), None
+        return settings, forecaster, make_agent(args.agent, settings), None
+    # The policy's keys must be there with its shapes; extra streams (a forecast the policy does
+    # not read, still used for the blind belief) are left out of its observation.
+    want, have = _space_summary(model_space), _space_summary(settings.observation_space(forecaster is not None))
+    if any(have.get(k) != shape for k, shape in want.items()):
+        raise SystemExit(f"the model's observation {want} does not match this set-up's {have} "
+                         "(check --predictor and the model's config.json)")
+    return settings, forecaster, model, tuple(model_space.spaces)
 
+
+def _connect(args: argparse.Namespace, forecaster):
+    """The robot backend: a real Pepper (after the warning and countdown) or the sim."""
+    if args.robot == "sim":
+        return SimRobot(gui=args.gui, ghost=forecaster is not None)
+    robot = RealRobot(args.robot, args.speed_fraction, args.dry_run, args.connect_timeout)
+    mode = "DRY RUN: nothing is sent" if args.dry_run else f"speed fraction {args.speed_fraction:g}"
+    print(f"connected to {args.robot} ({mode}). Pepper will move its head and arms: keep 1 m clear "
+          "around it. Ctrl-C stops and puts it to rest.", flush=True)
+    if args.countdown > 0 and not args.dry_run:
+        for s in range(int(math.ceil(args.countdown)), 0, -1):
+            print(f"  moving in {s} ...", flush=True)
+            time.sleep(min(1.0, args.countdown))
+    return robot
+
+
+def _person(args: argparse.Namespace, settings, robot):
+    if args.source == "clip":
+        from hri_envs.motion import synthetic_clip
+
+        return ClipPerson(synthetic_clip(args.action, args.seed, duration=settings.clip_frames / FPS))
+    person = CameraPerson(args.keypoints_dir, robot.robot, stream_port=args.stream_port, stream_host=args.stream_host)
+    print(f"camera: run OpenPose on {person.stream_url} with --write_json {args.keypoints_dir} "
+          "(see docs/real_robot.md); waiting for a person ...", flush=True)
+    return person
+
+
+def _save(args: argparse.Namespace, demo: "Demonstration", gif: Path | None) -> None:
+    if gif is not None and demo.frames:
+        import imageio.v2 as imageio
+
+        gif.parent.mkdir(parents=True, exist_ok=True)
+        imageio.mimsave(gif, demo.frames, duration=1000 * demo.gif_every / FPS, loop=0)
+        print(f"wrote {gif} ({len(demo.frames)} frames)")
+    if args.record:
+        rec = Path(args.record)
+        rec.parent.mkdir(parents=True, exist_ok=True)
+        np.savez(rec, **{k: np.asarray(v) for k, v in demo.log.items()})
+        print(f"wrote {rec}")
+
+
+def main(argv: list[str] | None = None) -> dict:
+    args = build_parser().parse_args(argv)
+    _check_args(args)
+    real = args.robot != "sim"
+    _stop_on_sigterm()
+    if real:  # the bridge's log: connection, wake-up, rest (and every command in a dry run)
+        import logging
+
+        logging.basicConfig(level=logging.INFO, format="%(message)s")
+        logging.getLogger("hri_envs.robots.naoqi").setLevel(logging.INFO)
+    settings, forecaster, policy, keys = _policy_and_settings(args)
     robot = person = None
     interrupted = False
     result: dict = {}
     try:
-        if real:
-            robot = RealRobot(args.robot, args.speed_fraction, args.dry_run, args.connect_timeout)
-            mode = "DRY RUN: nothing is sent" if args.dry_run else f"speed fraction {args.speed_fraction:g}"
-            print(f"connected to {args.robot} ({mode}). Pepper will move its head and arms: keep 1 m clear "
-                  "around it. Ctrl-C stops and puts it to rest.", flush=True)
-            if args.countdown > 0 and not args.dry_run:
-                for s in range(int(math.ceil(args.countdown)), 0, -1):
-                    print(f"  moving in {s} ...", flush=True)
-                    time.sleep(min(1.0, args.countdown))
-        else:
-            robot = SimRobot(gui=args.gui, ghost=forecaster is not None)
-        if args.source == "clip":
-            from hri_envs.motion import synthetic_clip
-
-            frames = settings.clip_frames
-            person = ClipPerson(synthetic_clip(args.action, args.seed, duration=frames / FPS))
-        else:
-            person = CameraPerson(args.keypoints_dir, robot.robot, stream_port=args.stream_port,
-                                  stream_host=args.stream_host)
-            print(f"camera: run OpenPose on {person.stream_url} with --write_json {args.keypoints_dir} "
-                  "(see docs/real_robot.md); waiting for a person ...", flush=True)
+        robot = _connect(args, forecaster)
+        person = _person(args, settings, robot)
         gif = None if real else (DEFAULT_GIF if args.gif is None else (None if args.gif.lower() in NONE_WORDS
                                                                          else Path(args.gif)))
         head = None
@@ -567,7 +428,7 @@ def main(argv: list[str] | None = None) -> dict:
             from hri_envs.perception import PERCEPTION_HEAD
 
             head = PERCEPTION_HEAD
-        demo = Demonstration(settings, forecaster, policy, robot, person, steps, policy_keys=keys,
+        demo = Demonstration(settings, forecaster, policy, robot, person, settings.episode_steps, policy_keys=keys,
                              settle_s=args.settle if real else 0.0, render=gif is not None and not args.gui, head=head)
         try:
             result = demo.run()
@@ -576,17 +437,7 @@ def main(argv: list[str] | None = None) -> dict:
             print("\ninterrupted: stopping" + (" and putting the robot to rest" if real and not args.dry_run else ""),
                   flush=True)
             result = demo.summary()
-        if gif is not None and demo.frames:
-            import imageio.v2 as imageio
-
-            gif.parent.mkdir(parents=True, exist_ok=True)
-            imageio.mimsave(gif, demo.frames, duration=1000 * demo.gif_every / FPS, loop=0)
-            print(f"wrote {gif} ({len(demo.frames)} frames)")
-        if args.record:
-            rec = Path(args.record)
-            rec.parent.mkdir(parents=True, exist_ok=True)
-            np.savez(rec, **{k: np.asarray(v) for k, v in demo.log.items()})
-            print(f"wrote {rec}")
+        _save(args, demo, gif)
     except KeyboardInterrupt:
         interrupted = True
         print("\ninterrupted", flush=True)

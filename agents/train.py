@@ -230,20 +230,9 @@ def _versions() -> dict:
             "stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__, "numpy": numpy.__version__}
 
 
-def train(args: argparse.Namespace) -> Path:
-    from stable_baselines3 import PPO, SAC
-    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
-
+def _run_config(args: argparse.Namespace, out: Path) -> tuple[dict, dict, dict, dict, dict]:
+    """(config, env kwargs, eval env kwargs, algorithm kwargs, policy kwargs); the config is written."""
     from .features import HRIFeaturesExtractor
-
-    if args.timesteps < 1:
-        raise SystemExit("--timesteps must be >= 1")
-    if args.n_envs < 1:
-        raise SystemExit("--n-envs must be >= 1")
-    args = _prepare_directory(args)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    limit_threads(args.threads)
 
     env_kwargs = env_kwargs_with_predictor(parse_json(args.env_kwargs, "--env-kwargs"), args.predictor,
                                            parse_json(args.predictor_kwargs, "--predictor-kwargs"))
@@ -253,9 +242,8 @@ def train(args: argparse.Namespace) -> Path:
     policy_kwargs.setdefault("features_extractor_class", HRIFeaturesExtractor)
     policy_kwargs.setdefault("features_extractor_kwargs", {})
     policy_kwargs["features_extractor_kwargs"] = {"encoder": args.encoder, **policy_kwargs["features_extractor_kwargs"]}
-
-    config = {"command": " ".join([sys.executable, "-m", "agents.train", *sys.argv[1:]]) if sys.argv else None,
-              "args": vars(args), "env_id": args.env, "algo": args.algo, "env_kwargs": env_kwargs,
+    command = " ".join([sys.executable, "-m", "agents.train", *sys.argv[1:]]) if sys.argv else None
+    config = {"command": command, "args": vars(args), "env_id": args.env, "algo": args.algo, "env_kwargs": env_kwargs,
               "eval_env_kwargs": eval_env_kwargs, "algo_kwargs": algo_kwargs, "policy_kwargs": policy_kwargs,
               "seeds": {"train_envs": [args.seed + i for i in range(args.n_envs)],
                         "eval_env": args.seed + EVAL_SEED_OFFSET, "algo": args.seed},
@@ -265,40 +253,70 @@ def train(args: argparse.Namespace) -> Path:
 
         previous = read_config(out)
         config["command"] = previous.get("command", config["command"])
-        config["resumed"] = list(previous.get("resumed", [])) + [
-            " ".join([sys.executable, "-m", "agents.train", *sys.argv[1:]]) if sys.argv else "resume"]
+        config["resumed"] = list(previous.get("resumed", [])) + [command or "resume"]
     write_json(out / "config.json", config)
+    return config, env_kwargs, eval_env_kwargs, algo_kwargs, policy_kwargs
+
+
+def _callbacks(args: argparse.Namespace, out: Path, eval_env) -> tuple[list, bool]:
+    """(the evaluation, checkpoint and progress callbacks, whether SB3 draws its own bar)."""
+    from stable_baselines3.common.callbacks import CheckpointCallback
+
+    callbacks = []
+    if eval_env is not None:
+        callbacks.append(_eval_callback(eval_env, out, args.eval_freq, args.n_envs, args.eval_episodes,
+                                        args.seed + EVAL_SEED_OFFSET))
+    if args.checkpoint_freq > 0:
+        callbacks.append(CheckpointCallback(save_freq=max(args.checkpoint_freq // args.n_envs, 1),
+                                            save_path=str(out / "checkpoints"), name_prefix="model",
+                                            save_replay_buffer=args.algo == "sac"))
+    progress = False
+    if not args.no_progress_bar:
+        cb, progress = _progress_callback(args.timesteps)
+        if cb is not None:
+            callbacks.append(cb)
+    return callbacks, progress
+
+
+def _model(args: argparse.Namespace, out: Path, venv, callbacks: list, algo_kwargs: dict, policy_kwargs: dict):
+    """A new model, or the run's latest checkpoint (``--resume``, with its evaluations and buffer)."""
+    from stable_baselines3 import PPO, SAC
+
+    cls = {"ppo": PPO, "sac": SAC}[args.algo]
+    if not args.resume:
+        return cls("MultiInputPolicy", venv, policy_kwargs=policy_kwargs, tensorboard_log=str(out / "tb"),
+                   seed=args.seed, device=args.device, verbose=args.verbose, **algo_kwargs)
+    ckpt, steps = latest_checkpoint(out)
+    model = cls.load(ckpt, env=venv, device=args.device, tensorboard_log=str(out / "tb"))
+    buffer = ckpt.with_name(f"model_replay_buffer_{steps}_steps.pkl")
+    if args.algo == "sac" and buffer.is_file():
+        model.load_replay_buffer(buffer)
+    if args.eval_freq > 0:
+        _restore_evaluations(callbacks[0], out)
+    print(f"resumed {ckpt} at {model.num_timesteps} steps", flush=True)
+    return model
+
+
+def train(args: argparse.Namespace) -> Path:
+    from stable_baselines3.common.callbacks import CallbackList
+
+    if args.timesteps < 1:
+        raise SystemExit("--timesteps must be >= 1")
+    if args.n_envs < 1:
+        raise SystemExit("--n-envs must be >= 1")
+    args = _prepare_directory(args)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    limit_threads(args.threads)
+    config, env_kwargs, eval_env_kwargs, algo_kwargs, policy_kwargs = _run_config(args, out)
 
     venv = make_vec_env(args.env, args.n_envs, args.seed, env_kwargs, vec=args.vec)
     eval_env = None
     try:
-        callbacks = []
         if args.eval_freq > 0:
             eval_env = make_vec_env(args.env, 1, args.seed + EVAL_SEED_OFFSET, eval_env_kwargs, vec="dummy")
-            callbacks.append(_eval_callback(eval_env, out, args.eval_freq, args.n_envs, args.eval_episodes,
-                                            args.seed + EVAL_SEED_OFFSET))
-        if args.checkpoint_freq > 0:
-            callbacks.append(CheckpointCallback(save_freq=max(args.checkpoint_freq // args.n_envs, 1),
-                                                save_path=str(out / "checkpoints"), name_prefix="model",
-                                                save_replay_buffer=args.algo == "sac"))
-        progress = False
-        if not args.no_progress_bar:
-            cb, progress = _progress_callback(args.timesteps)
-            if cb is not None:
-                callbacks.append(cb)
-        cls = {"ppo": PPO, "sac": SAC}[args.algo]
-        if args.resume:
-            ckpt, steps = latest_checkpoint(out)
-            model = cls.load(ckpt, env=venv, device=args.device, tensorboard_log=str(out / "tb"))
-            buffer = ckpt.with_name(f"model_replay_buffer_{steps}_steps.pkl")
-            if args.algo == "sac" and buffer.is_file():
-                model.load_replay_buffer(buffer)
-            if args.eval_freq > 0:
-                _restore_evaluations(callbacks[0], out)
-            print(f"resumed {ckpt} at {model.num_timesteps} steps", flush=True)
-        else:
-            model = cls("MultiInputPolicy", venv, policy_kwargs=policy_kwargs, tensorboard_log=str(out / "tb"),
-                        seed=args.seed, device=args.device, verbose=args.verbose, **algo_kwargs)
+        callbacks, progress = _callbacks(args, out, eval_env)
+        model = _model(args, out, venv, callbacks, algo_kwargs, policy_kwargs)
         start = time.time()
         interrupted = False
         try:

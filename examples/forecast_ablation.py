@@ -1,4 +1,4 @@
-"""Do forecasts help an RL policy? The forecast ablation of issue #6.
+"""Do forecasts help an RL policy? The forecast ablation.
 
 On ``hri_envs/PepperAnticipate-v0`` (target: the person's pose 400 ms ahead) with real
 motion (``motion="h36m"``; training episodes from subjects 1, 6, 7, 8, 9, evaluation episodes
@@ -10,7 +10,9 @@ from S11; ``action_labels=True``), PPO with the same seeds and the same budget f
 * ``oracle``: the clip's true future (the upper bound);
 
 plus the scripted agents ``retarget``, ``forecast_retarget`` (with each forecaster) and
-``random``, evaluated on the same S11 episodes.
+``random``, evaluated on the same S11 episodes. PPO trains on ``--n-envs`` (32) episodes of one
+native vector env (``--vec native``) with the kinematic motor model (``--robot-model``); every
+evaluation uses PyBullet's motors, the reference.
 
 ::
 
@@ -93,8 +95,10 @@ def env_kwargs(args, subjects) -> dict:
 
 
 def eval_overrides(args) -> dict:
-    """What the evaluation env changes in a PPO run's training kwargs: S11 instead of the training subjects."""
-    return {} if args.motion == "synthetic" else {"subjects": EVAL_SUBJECTS}
+    """What the evaluation env changes in a PPO run's training kwargs: S11 instead of the training
+    subjects, and always the reference PyBullet motors (training may use the kinematic model)."""
+    subjects = {} if args.motion == "synthetic" else {"subjects": EVAL_SUBJECTS}
+    return {**subjects, "robot_model": "pybullet"}
 
 
 def weights_info(arm: str | None) -> dict | None:
@@ -143,7 +147,7 @@ def ppo_job(args, arm: str, seed: int, records: list | None = None) -> None:
         log(f"skip ppo_{arm}/seed{seed}: {result} exists")
         return
     py = sys.executable
-    train_kwargs = env_kwargs(args, TRAIN_SUBJECTS)
+    train_kwargs = {**env_kwargs(args, TRAIN_SUBJECTS), "robot_model": args.robot_model}
     if not (run_dir / "model.zip").is_file() or not _config_done(run_dir):
         if run_dir.exists():
             shutil.rmtree(run_dir)  # an interrupted run: start it again
@@ -151,7 +155,7 @@ def ppo_job(args, arm: str, seed: int, records: list | None = None) -> None:
                "--out", str(run_dir), "--predictor", arm, "--env-kwargs", json.dumps(train_kwargs),
                "--eval-env-kwargs", json.dumps(eval_overrides(args)), "--n-envs", str(args.n_envs),
                "--seed", str(seed), "--eval-freq", str(args.eval_freq), "--eval-episodes", str(args.curve_episodes),
-               "--checkpoint-freq", str(args.checkpoint_freq), "--no-progress-bar"]
+               "--checkpoint-freq", str(args.checkpoint_freq), "--vec", args.vec, "--no-progress-bar"]
         if not run_job(cmd, args.out, {"job": "train", "arm": arm, "seed": seed, "weights": weights_info(arm)},
                        records):
             log(f"FAILED training ppo_{arm}/seed{seed}; going on")
@@ -349,7 +353,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scripted", nargs="*", default=None,
                    help="scripted entries to run (names like retarget, forecast_retarget_oracle); default: all "
                         "whose forecaster is among --arms or is none")
-    p.add_argument("--n-envs", type=int, default=2)
+    p.add_argument("--n-envs", type=int, default=32, help="training envs per PPO run")
+    p.add_argument("--vec", choices=("native", "subproc", "dummy"), default="native",
+                   help="how the training envs run (agents.train --vec; native: one vector env in the job's process)")
+    p.add_argument("--robot-model", choices=("kinematic", "pybullet"), default="kinematic",
+                   help="training envs' motor model (evaluation always uses PyBullet's)")
     p.add_argument("--eval-episodes", type=int, default=20, help="S11 episodes of the final evaluation")
     p.add_argument("--eval-freq", type=int, default=10_000, help="env steps between learning-curve evaluations")
     p.add_argument("--curve-episodes", type=int, default=5)

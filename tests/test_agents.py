@@ -280,3 +280,41 @@ def test_no_tracked_file_names_a_machine_path():
             if "/work/shared" in text or "/work/main" in text or "/home/" in text:
                 offenders.append(name)
     assert offenders == []
+
+
+def test_native_vec_env_trains_ppo_and_matches_sb3s_vec_env_contract(tmp_path):
+    """``--vec native``: the N envs are one native vector env behind SB3's VecEnv interface
+    (same-step autoreset, terminal observations and episode statistics), trained with the
+    kinematic motor model and evaluated on PyBullet's."""
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    from agents.common import make_vec_env
+    from agents.vec_env import NativeVecEnv
+
+    venv = make_vec_env("hri_envs/PepperMimic-v0", 4, 7, {"episode_steps": 6, "robot_model": "kinematic"},
+                        vec="native")
+    assert isinstance(venv.venv, NativeVecEnv) and venv.num_envs == 4
+    obs = venv.reset()
+    assert obs["history"].shape == (4, 10, 12)
+    for step in range(6):
+        obs, rewards, dones, infos = venv.step(np.zeros((4, 12), np.float32))
+    assert dones.all() and all(info["TimeLimit.truncated"] for info in infos)
+    assert all(info["terminal_observation"]["history"].shape == (10, 12) for info in infos)
+    assert all(info["episode"]["l"] == 6 for info in infos)
+    assert [info["frame"] for info in infos] == [49] * 4  # the new episodes' first frames
+    agent = make_agent("retarget", venv)  # the settings reach agents through get_attr
+    mean, _ = evaluate_policy(agent, venv, n_eval_episodes=4, warn=False)
+    assert 4.0 < mean <= 6.0
+    venv.close()
+
+    out = tmp_path / "native"
+    train_cli.main(["--env", "hri_envs/PepperMimic-v0", "--algo", "ppo", "--timesteps", "256", "--out", str(out),
+                    "--predictor", "zero_velocity", "--vec", "native", "--n-envs", "4",
+                    "--env-kwargs", json.dumps({"episode_steps": 20, "robot_model": "kinematic"}),
+                    "--eval-env-kwargs", json.dumps({"robot_model": "pybullet"}), "--eval-freq", "128",
+                    "--eval-episodes", "1", "--checkpoint-freq", "0",
+                    "--algo-kwargs", json.dumps({"n_steps": 32, "batch_size": 64, "n_epochs": 1}),
+                    "--no-progress-bar"])
+    config = json.loads((out / "config.json").read_text())
+    assert config["status"] == "done" and config["timesteps_done"] >= 256 and config["args"]["vec"] == "native"
+    assert len(np.load(out / "eval" / "evaluations.npz")["timesteps"]) >= 1

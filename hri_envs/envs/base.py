@@ -94,10 +94,11 @@ class EnvSettings:
                  render_mode: str | None = None, render_forecast: bool = True,
                  render_size: tuple[int, int] = (480, 320), observation_source: str = "mocap",
                  robot_model: str = "pybullet", render_modes=("rgb_array", "human")):
-        for name, value, allowed in (("representation", representation, REPRESENTATIONS),
+        choices: tuple[tuple[str, Any, tuple[str, ...]], ...] = (("representation", representation, REPRESENTATIONS),
                                      ("blind_continuation", blind_continuation, BLIND_CONTINUATIONS),
                                      ("observation_source", observation_source, OBSERVATION_SOURCES),
-                                     ("robot_model", robot_model, ROBOT_MODELS)):
+                                     ("robot_model", robot_model, ROBOT_MODELS))
+        for name, value, allowed in choices:
             if value not in allowed:
                 raise ValueError(f"{name}={value!r}: expected one of {allowed}")
         if render_mode is not None and render_mode not in render_modes:
@@ -106,14 +107,18 @@ class EnvSettings:
             from ..sim.display import require_display
 
             require_display()  # PyBullet's GUI would end the interpreter instead
-        for name, value in (("history_len", history_len), ("forecast_len", forecast_len),
-                            ("episode_steps", episode_steps), ("predictor_history_len", predictor_history_len)):
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer, float)) or int(value) != value \
-                    or value < 1:
-                raise ValueError(f"{name} must be a positive integer, got {value!r}")
-        for name, value in (("mirror", mirror), ("action_labels", action_labels), ("render_forecast", render_forecast)):
-            if not isinstance(value, (bool, np.bool_)):
-                raise TypeError(f"{name} must be True or False, got {value!r}")
+        counts: tuple[tuple[str, Any], ...] = (("history_len", history_len), ("forecast_len", forecast_len),
+                                               ("episode_steps", episode_steps),
+                                               ("predictor_history_len", predictor_history_len))
+        for name, count in counts:
+            if isinstance(count, bool) or not isinstance(count, (int, np.integer, float)) or int(count) != count \
+                    or count < 1:
+                raise ValueError(f"{name} must be a positive integer, got {count!r}")
+        flags: tuple[tuple[str, Any], ...] = (("mirror", mirror), ("action_labels", action_labels),
+                                              ("render_forecast", render_forecast))
+        for name, flag in flags:
+            if not isinstance(flag, (bool, np.bool_)):
+                raise TypeError(f"{name} must be True or False, got {flag!r}")
         distance = _finite(distance, "distance")
         if distance <= 0:
             raise ValueError(f"distance must be > 0 (metres between robot and person), got {distance!r}")
@@ -162,7 +167,7 @@ class EnvSettings:
 
     def observation_space(self, with_forecast: bool) -> spaces.Dict:
         dim, bound = DIMENSIONS[self.representation], BOUNDS[self.representation]
-        obs = {"history": spaces.Box(-bound, bound, (self.history_len, dim), np.float32)}
+        obs: dict[str, spaces.Space] = {"history": spaces.Box(-bound, bound, (self.history_len, dim), np.float32)}
         if with_forecast:
             obs["forecast"] = spaces.Box(-bound, bound, (self.forecast_len, dim), np.float32)
         obs["robot"] = spaces.Box(-1.0, 1.0, (24,), np.float32)
@@ -184,7 +189,33 @@ def check_action(action, shape) -> np.ndarray:
     return action
 
 
-class PepperHRIEnv(gym.Env):
+class SettingsAttributes:
+    """The validated settings as attributes of an env (agents, wrappers and tests read them)."""
+
+    representation: str
+    mirror: bool
+    blind_continuation: str
+    observation_source: str
+    robot_model: str
+    history_len: int
+    forecast_len: int
+    episode_steps: int
+    distance: float
+    action_labels: bool
+    render_forecast: bool
+    render_size: tuple[int, int]
+    horizon: int
+    predictor_history_len: int
+    warmup: int
+    observed_steps: int | None
+    clip_frames: int
+
+    def _adopt(self, settings: EnvSettings) -> None:
+        for name in SettingsAttributes.__annotations__:
+            setattr(self, name, getattr(settings, name))
+
+
+class PepperHRIEnv(SettingsAttributes, gym.Env):
     """Base class: a PyBullet Pepper faces a replayed person (see the module docstring)."""
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": FPS}
@@ -201,12 +232,8 @@ class PepperHRIEnv(gym.Env):
         self.settings = cfg = EnvSettings(default_horizon_ms=self.default_horizon_ms,
                                           default_observed_s=self.default_observed_s,
                                           render_modes=self.metadata["render_modes"], **kwargs)
-        # the settings, read by agents, wrappers and tests as env attributes
-        for name in ("representation", "mirror", "blind_continuation", "observation_source", "robot_model",
-                     "history_len", "forecast_len", "episode_steps", "distance", "action_labels", "render_mode",
-                     "render_forecast", "render_size", "horizon", "predictor_history_len", "warmup",
-                     "observed_steps", "clip_frames"):
-            setattr(self, name, getattr(cfg, name))
+        self._adopt(cfg)
+        self.render_mode = cfg.render_mode
         self.motion_source = make_motion_source(cfg.motion, data_dir=cfg.data_dir, subjects=cfg.subjects,
                                                 actions=cfg.actions)
         self.forecaster = cfg.make_forecaster()
@@ -216,8 +243,8 @@ class PepperHRIEnv(gym.Env):
         self.joint_names = CONTROLLED_JOINTS
         self._perception = None  # built with the scene (camera source only)
         self._scene = None  # built on first reset, so gym.make stays cheap
-        self._motor = None
-        self.clip = None
+        self._motor: Any = None
+        self.clip: Any = None
         self.truth: ClipTruth | None = None
 
     # ----------------------------------------------------------------- mapping helpers
@@ -299,6 +326,11 @@ class PepperHRIEnv(gym.Env):
         """Whether the person is seen at the current frame (always, except in the blind env)."""
         return bool(self.belief.is_observed()[0])
 
+    def _clip_truth(self) -> ClipTruth:
+        if self.truth is None:
+            raise RuntimeError("call reset() first")
+        return self.truth
+
     def _build(self) -> None:
         """The scene (PyBullet: for the motors, or only to render and to look through the
         camera) and the motor model, once."""
@@ -329,7 +361,7 @@ class PepperHRIEnv(gym.Env):
             self._perception = SimulatedPerception(self._scene)
         # The detector's noise is drawn from the env's RNG, so reset(seed=...) fixes it too.
         self._perception.reset(seed=int(self.np_random.integers(2**31 - 1)))
-        return np.stack([self._perception(self.truth.actor_joints[i]).frame
+        return np.stack([self._perception(self._clip_truth().actor_joints[i]).frame
                          for i in range(self.warmup)]).astype(np.float32)
 
     def _observation(self, robot_state=None) -> dict:
@@ -340,18 +372,17 @@ class PepperHRIEnv(gym.Env):
     def _info(self) -> dict:
         t = self.frame_index
         return {"frame": t, "observed": self.is_observed(), "action": self.clip.action,
-                "target_angles": self.truth.targets[t + self.horizon].copy()}
+                "target_angles": self._clip_truth().targets[t + self.horizon].copy()}
 
     def _show(self) -> None:
         """The replayed person and the forecast ghost (the furthest forecast frame: where the
         robot expects the person to be) in the scene."""
         if self._scene is None:
             return
-        t = self.frame_index
-        self._scene.set_person(self.truth.actor_joints[t])
+        t, truth = self.frame_index, self._clip_truth()
+        self._scene.set_person(truth.actor_joints[t])
         if self._scene.ghost is not None and self.belief.forecast is not None:
-            self._scene.set_ghost(ghost_joints(self.belief.forecast[0, -1], self.truth.actor_rot[t],
-                                               self.truth.actor_pos[t]))
+            self._scene.set_ghost(ghost_joints(self.belief.forecast[0, -1], truth.actor_rot[t], truth.actor_pos[t]))
 
 
 class _SceneMotor:

@@ -44,7 +44,7 @@ import numpy as np
 from ..forecasting.protocol import StreamingForecaster
 from ..motion import forward_kinematics, in_place_joints, skeleton as sk
 from ..retarget import human_limb_directions, retarget
-from .representation import angles_to_action, encode, robot_features
+from .representation import DIMENSIONS, angles_to_action, encode, robot_features
 
 #: How a blinded forecaster continues (see the module docstring).
 BLIND_CONTINUATIONS = ("rollout", "rollout_1s_hold", "feedback")
@@ -135,9 +135,9 @@ class ForecastBelief:
         self.blind_continuation = blind_continuation
         self.streaming = forecaster is not None and isinstance(forecaster, StreamingForecaster)
         self._labelled_reset = self.streaming and "actions" in inspect.signature(forecaster.reset).parameters
-        n, dim = self.num_episodes, None
+        n = self.num_episodes
         self.belief = np.zeros((n, self.warmup, 99), dtype=np.float32)
-        self.history: np.ndarray | None = None  # (N, history_len, D), set by begin
+        self.history = np.zeros((n, self.history_len, DIMENSIONS[representation]), dtype=np.float32)
         self.forecast: np.ndarray | None = None  # (N, forecast_len, 99) or None without a forecaster
         self.step_count = np.zeros(n, dtype=np.int64)
         self.t = np.zeros(n, dtype=np.int64)  # the latest believed frame's index in the clip
@@ -145,7 +145,6 @@ class ForecastBelief:
         self.clips: list[Any] = [None] * n
         self._plans: list[np.ndarray | None] = [None] * n
         self._plan_t = np.zeros(n, dtype=np.int64)
-        self._dim = dim
         self._started = np.zeros(n, dtype=bool)
 
     # ------------------------------------------------------------------------------ queries
@@ -172,36 +171,34 @@ class ForecastBelief:
         return obs
 
     # ------------------------------------------------------------------------------ updates
-    def begin(self, rows: Sequence[int], seen: np.ndarray, seen_encoded: np.ndarray | None = None,
+    def begin(self, rows: Sequence[int] | np.ndarray, seen: np.ndarray, seen_encoded: np.ndarray | None = None,
               labels: Sequence[str | None] | None = None, clips: Sequence[Any] | None = None) -> None:
         """Start episodes ``rows``: ``seen`` (n, warmup, 99) are the frames observed before step 0
         (``seen_encoded`` (n, >= history_len, D) their representation, computed when None);
         ``labels`` the action label each forecaster call gets (None: none); ``clips`` the
         replayed clips (for privileged forecasters' ``bind_episode``; None for a live person)."""
-        rows = np.atleast_1d(np.asarray(rows, dtype=np.int64))
-        seen = np.asarray(seen, dtype=np.float32).reshape(len(rows), self.warmup, 99)
+        idx = np.atleast_1d(np.asarray(rows, dtype=np.int64))
+        seen = np.asarray(seen, dtype=np.float32).reshape(len(idx), self.warmup, 99)
         if seen_encoded is None:
             seen_encoded = np.stack([encode(s[-self.history_len:], self.representation, self.mirror) for s in seen])
         seen_encoded = np.asarray(seen_encoded, dtype=np.float32)[:, -self.history_len:]
-        if self.history is None:
-            self.history = np.zeros((self.num_episodes, self.history_len, seen_encoded.shape[-1]), np.float32)
-        self.belief[rows] = seen
-        self.history[rows] = seen_encoded
-        self.step_count[rows] = 0
-        self.t[rows] = self.warmup - 1
-        for k, r in enumerate(rows):
+        self.belief[idx] = seen
+        self.history[idx] = seen_encoded
+        self.step_count[idx] = 0
+        self.t[idx] = self.warmup - 1
+        for k, r in enumerate(idx):
             self.labels[r] = None if labels is None else labels[k]
             self.clips[r] = None if clips is None else clips[k]
             self._plans[r] = None
-        self._started[rows] = True
+        self._started[idx] = True
         if self.forecaster is None:
             return
         if self.streaming:
-            self._restart_streams(replay_all=len(rows) < self.num_episodes)
+            self._restart_streams()
         fresh = self._forecast_now(self.forecast_len)
         if self.forecast is None:
             self.forecast = np.zeros((self.num_episodes, self.forecast_len, 99), dtype=np.float32)
-        self.forecast[rows] = fresh[rows]
+        self.forecast[idx] = fresh[idx]
 
     def advance(self, frames: np.ndarray, seen: np.ndarray | None = None, encoded: np.ndarray | None = None,
                 active: np.ndarray | None = None) -> np.ndarray:
@@ -221,14 +218,17 @@ class ForecastBelief:
         use_truth = observed & seen
         new = np.where(use_truth[:, None], frames, self.belief[:, -1])
         has_plan = np.array([p is not None for p in self._plans])
-        if self.forecast is not None:
+        forecast = self.forecast
+        if forecast is not None:
             rollout = act & ~observed & (self.blind_continuation != "feedback")
             self._make_plans(np.flatnonzero(rollout & ~has_plan))
             has_plan = np.array([p is not None for p in self._plans])
             for r in np.flatnonzero(rollout):
-                new[r] = self._plans[r][self.t[r] - self._plan_t[r]]
+                plan = self._plans[r]
+                assert plan is not None  # made above for every newly blind episode
+                new[r] = plan[self.t[r] - self._plan_t[r]]
             feed = ~use_truth & ~rollout  # feedback, or observed without a new frame
-            new[feed] = self.forecast[feed, 0]
+            new[feed] = forecast[feed, 0]
         self.belief[act] = np.concatenate([self.belief[act, 1:], new[act, None]], axis=1)
         row_repr = np.empty((n, self.history.shape[-1]), dtype=np.float32)
         known = use_truth & act if encoded is not None else np.zeros(n, dtype=bool)
@@ -238,21 +238,23 @@ class ForecastBelief:
         if unknown.any():
             row_repr[unknown] = encode(new[unknown], self.representation, self.mirror)
         self.history[act] = np.concatenate([self.history[act, 1:], row_repr[act, None]], axis=1)
-        if self.forecast is not None:
+        if forecast is not None:
             if self.streaming:
                 self.forecaster.observe(new)
             planned = has_plan & ~observed
             fresh_rows = act & ~planned
             if fresh_rows.any():
                 fresh = self._forecast_now(self.forecast_len)
-                self.forecast[fresh_rows] = fresh[fresh_rows]
+                forecast[fresh_rows] = fresh[fresh_rows]
             for r in np.flatnonzero(planned & act):
+                plan = self._plans[r]
+                assert plan is not None  # a planned row holds its plan
                 k = self.t[r] - self._plan_t[r]
-                self.forecast[r] = self._plans[r][k + 1:k + 1 + self.forecast_len]
+                forecast[r] = plan[k + 1:k + 1 + self.forecast_len]
         return new
 
     # ------------------------------------------------------------------------------ forecaster
-    def _restart_streams(self, replay_all: bool) -> None:
+    def _restart_streams(self) -> None:
         labels = self._labels()
         if self._labelled_reset and labels is not None:
             self.forecaster.reset(self.num_episodes, actions=labels)

@@ -36,14 +36,14 @@ from ..motion.sources import make_motion_source
 from ..rewards import tracking_reward
 from ..robots.base import CONTROLLED_JOINTS
 from .anticipate import PepperAnticipateEnv
-from .base import EnvSettings, PepperHRIEnv, check_action
+from .base import EnvSettings, PepperHRIEnv, SettingsAttributes, check_action
 from .blind_mimic import PepperBlindMimicEnv
 from .episode import ClipTruth, ghost_joints
 from .mimic import PepperMimicEnv
 from .representation import action_to_angles
 
 
-class PepperHRIVectorEnv(VectorEnv):
+class PepperHRIVectorEnv(SettingsAttributes, VectorEnv):
     """N episodes of ``single_env_class`` at once (see the module docstring).
 
     Args:
@@ -80,14 +80,13 @@ class PepperHRIVectorEnv(VectorEnv):
         self.single_action_space = spaces.Box(-1.0, 1.0, (len(CONTROLLED_JOINTS),), np.float32)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        for name in ("representation", "mirror", "horizon", "history_len", "forecast_len", "episode_steps",
-                     "warmup", "observed_steps", "robot_model", "clip_frames", "blind_continuation"):
-            setattr(self, name, getattr(cfg, name))
+        self._adopt(cfg)
         self._rngs = [seeding.np_random()[0] for _ in range(self.num_envs)]
         self.clips: list[Any] = [None] * self.num_envs
-        self.truths: list[ClipTruth | None] = [None] * self.num_envs
-        self._motors = None
+        self.truths: list[Any] = [None] * self.num_envs  # a ClipTruth per episode once reset
+        self._motors: Any = None
         self._scenes: list[Any] = []
+        self._render_scene: Any = None
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
         self._started = False
 
@@ -184,13 +183,13 @@ class PepperHRIVectorEnv(VectorEnv):
     def close_extras(self, **kwargs: Any) -> None:
         for scene in self._scenes:
             scene.close()
-        if getattr(self, "_render_scene", None) is not None:
+        if self._render_scene is not None:
             self._render_scene.close()
             self._render_scene = None
         self._scenes, self._motors = [], None
 
     # ------------------------------------------------------------------------------ internals
-    def _begin(self, rows: np.ndarray) -> None:
+    def _begin(self, rows: np.ndarray | list[int]) -> None:
         """New clips for episodes ``rows``: truth, belief, robots on their first targets."""
         if len(rows) == 0:
             return
@@ -234,7 +233,7 @@ class PepperHRIVectorEnv(VectorEnv):
         if self.robot_model == "pybullet":
             scene = self._scenes[i]
         else:
-            if getattr(self, "_render_scene", None) is None:
+            if self._render_scene is None:
                 from ..sim.scene import Scene
 
                 self._render_scene = Scene(distance=self.settings.distance,
