@@ -27,6 +27,8 @@ test: $(STAMP)
 
 lint: $(STAMP)
 	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
+	$(PY) -m mypy hri_envs
 
 bench: $(STAMP)
 	$(PY) benchmarks/env_step.py

@@ -8,8 +8,10 @@
 Further options: ``--eval-env-kwargs JSON`` (merged over the env kwargs for the evaluation
 env, e.g. ``{"subjects": [11]}``), ``--eval-freq``/``--eval-episodes``, ``--checkpoint-freq``,
 ``--encoder {conv,gru}``, ``--policy-kwargs JSON``, ``--algo-kwargs JSON`` (override the
-defaults below), ``--vec {subproc,dummy,native}`` (``native``: the ``--n-envs`` episodes in one
-native vector env, :mod:`agents.vec_env`), ``--no-progress-bar``.
+defaults below), ``--vec {native,subproc,dummy}`` (default ``native``: the ``--n-envs`` (32)
+episodes in one native vector env, :mod:`agents.vec_env`), ``--robot-model {kinematic,pybullet}``
+(the training envs' motors; default kinematic with ``--vec native``; the evaluation env always
+uses PyBullet's), ``--no-progress-bar``.
 
 Writes into DIR: ``model.zip`` (the final model), ``config.json`` (the exact configuration:
 arguments, resolved env/policy/algorithm kwargs, versions, wall time, steps/s),
@@ -39,16 +41,18 @@ from .common import VEC_KINDS, env_kwargs_with_predictor, limit_threads, make_ve
 ALGOS = ("ppo", "sac")
 EVAL_SEED_OFFSET = 1000
 
-#: Default hyper-parameters (``--algo-kwargs`` overrides any of them). Tracking is nearly
-#: myopic (the reward scores the pose reached 40 ms after each action), hence gamma 0.95.
+#: Default hyper-parameters (``--algo-kwargs`` overrides any of them), tuned on PepperMimic-v0
+#: with 32 native vector envs (the README's "PPO that learns the task"). Tracking is nearly
+#: myopic (the reward scores the pose reached 40 ms after each action): gamma 0.8 gives lower-
+#: variance advantages than 0.95 and learned faster; 64 steps x 32 envs per rollout.
 DEFAULT_ALGO_KWARGS = {
-    "ppo": dict(n_steps=512, batch_size=256, n_epochs=10, learning_rate=3e-4, gamma=0.95, gae_lambda=0.9,
+    "ppo": dict(n_steps=64, batch_size=512, n_epochs=5, learning_rate=3e-4, gamma=0.8, gae_lambda=0.9,
                 clip_range=0.2, ent_coef=0.0),
     "sac": dict(buffer_size=100_000, learning_starts=1_000, batch_size=256, learning_rate=3e-4, gamma=0.95,
                 train_freq=1, gradient_steps=1),
 }
 DEFAULT_POLICY_KWARGS = {
-    "ppo": dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), log_std_init=-1.0),
+    "ppo": dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), log_std_init=-1.5),
     "sac": dict(net_arch=[128, 128]),
 }
 
@@ -64,9 +68,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--predictor-kwargs", default=None, help="JSON object passed to the forecaster")
     p.add_argument("--env-kwargs", default=None, help="JSON object of gym.make keywords")
     p.add_argument("--eval-env-kwargs", default=None, help="JSON merged over --env-kwargs for the evaluation env")
-    p.add_argument("--n-envs", type=int, default=2)
+    p.add_argument("--n-envs", type=int, default=32)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--vec", choices=VEC_KINDS, default="subproc",
+    p.add_argument("--robot-model", choices=("kinematic", "pybullet"), default=None,
+                   help="motor model of the training envs (default: kinematic with --vec native, else the "
+                        "env's); the evaluation env always uses PyBullet's, the reference")
+    p.add_argument("--vec", choices=VEC_KINDS, default="native",
                    help="subproc: one process per env; dummy: in turn in this process; native: the envs' "
                         "own vector env (one batched forecaster call per step)")
     p.add_argument("--eval-freq", type=int, default=10_000, help="env steps between evaluations (0: none)")
@@ -133,27 +140,45 @@ def _prepare_directory(args: argparse.Namespace) -> argparse.Namespace:
     return args
 
 
-class _SignalToInterrupt:
-    """SIGTERM raises KeyboardInterrupt like Ctrl-C, so both save a checkpoint."""
+class _StopOnSignal:
+    """Ctrl-C and SIGTERM set a flag instead of raising wherever the learner happens to be (in
+    the middle of writing best_model.zip, say); a callback reads it at the next env step and
+    ends ``learn`` there, so the checkpoint written after it is whole."""
+
+    def __init__(self):
+        self.signum: int | None = None
+        self.previous: dict = {}
 
     def __enter__(self):
         import signal
 
         def handler(signum, frame):
-            raise KeyboardInterrupt
+            self.signum = signum
 
-        try:
-            self.previous = signal.signal(signal.SIGTERM, handler)
-        except ValueError:  # not the main thread
-            self.previous = None
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                self.previous[sig] = signal.signal(sig, handler)
+            except ValueError:  # not the main thread: signals stay as they are
+                pass
         return self
 
     def __exit__(self, *exc):
         import signal
 
-        if self.previous is not None:
-            signal.signal(signal.SIGTERM, self.previous)
+        for sig, handler in self.previous.items():
+            signal.signal(sig, handler)
         return False
+
+    def callback(self):
+        from stable_baselines3.common.callbacks import BaseCallback
+
+        flag = self
+
+        class StopOnSignal(BaseCallback):
+            def _on_step(self) -> bool:
+                return flag.signum is None
+
+        return StopOnSignal()
 
 
 def _progress_callback(total: int):
@@ -236,7 +261,12 @@ def _run_config(args: argparse.Namespace, out: Path) -> tuple[dict, dict, dict, 
 
     env_kwargs = env_kwargs_with_predictor(parse_json(args.env_kwargs, "--env-kwargs"), args.predictor,
                                            parse_json(args.predictor_kwargs, "--predictor-kwargs"))
-    eval_env_kwargs = {**env_kwargs, **parse_json(args.eval_env_kwargs, "--eval-env-kwargs")}
+    robot_model = getattr(args, "robot_model", None) or ("kinematic" if args.vec == "native" else None)
+    if robot_model is not None and "robot_model" not in env_kwargs:
+        env_kwargs["robot_model"] = robot_model
+    # the evaluation env is the reference: PyBullet's motors, whatever the training envs use
+    eval_env_kwargs = {**env_kwargs, "robot_model": "pybullet",
+                       **parse_json(args.eval_env_kwargs, "--eval-env-kwargs")}
     algo_kwargs = {**DEFAULT_ALGO_KWARGS[args.algo], **parse_json(args.algo_kwargs, "--algo-kwargs")}
     policy_kwargs = {**DEFAULT_POLICY_KWARGS[args.algo], **parse_json(args.policy_kwargs, "--policy-kwargs")}
     policy_kwargs.setdefault("features_extractor_class", HRIFeaturesExtractor)
@@ -319,12 +349,14 @@ def train(args: argparse.Namespace) -> Path:
         model = _model(args, out, venv, callbacks, algo_kwargs, policy_kwargs)
         start = time.time()
         interrupted = False
+        stop = _StopOnSignal()
         try:
-            with _SignalToInterrupt():
+            with stop:
                 model.learn(total_timesteps=max(args.timesteps - model.num_timesteps, 0),
-                            callback=CallbackList(callbacks), progress_bar=progress, tb_log_name=args.algo,
-                            reset_num_timesteps=not args.resume)
-        except KeyboardInterrupt:
+                            callback=CallbackList([stop.callback(), *callbacks]), progress_bar=progress,
+                            tb_log_name=args.algo, reset_num_timesteps=not args.resume)
+            interrupted = stop.signum is not None
+        except KeyboardInterrupt:  # a signal before the handlers were in place
             interrupted = True
         wall = time.time() - start
         if interrupted:

@@ -4,28 +4,25 @@ reward = sum_i  w_i * exp(-k_i * e_i)      in [0, 1]   (the weights sum to 1)
 
 Terms (:data:`REWARD_TERMS`, name -> (weight w, scale k)); errors e are in radians^2:
 
-================== ====== ===== ===================================================
-term               weight scale error e
-================== ====== ===== ===================================================
-upper_arm_direction 0.30   2.0  mean over both arms of the squared angle between
-                                Pepper's upper-arm direction (its own FK) and the
-                                person's (mirrored) upper-arm direction
-forearm_direction   0.30   2.0  the same for the forearms
-arm_joints          0.30   1.0  mean squared error of the 10 arm joints to the
-                                retargeted target angles
-head_joints         0.10   2.0  mean squared error of HeadYaw, HeadPitch to target
-================== ====== ===== ===================================================
+    upper_arm_direction (w 0.30, k 2.0): mean over both arms of the squared angle between
+        Pepper's upper-arm direction (its own FK) and the person's (mirrored) upper-arm
+        direction.
+    forearm_direction (w 0.30, k 2.0): the same for the forearms.
+    arm_joints (w 0.30, k 1.0): mean squared error of the 10 arm joints to the retargeted
+        target angles.
+    head_joints (w 0.10, k 2.0): mean squared error of HeadYaw, HeadPitch to target.
 
 60 % of the weight is on limb-direction agreement (Pepper's own forward kinematics
 against the person's directions in the human torso frame, see
 :func:`hri_envs.retarget.human_limb_directions`), 40 % on joint angles.
 
-Scales: with k = 2 rad^-2 a direction term keeps 0.79 of its weight at 20 deg error on
+Scales: with k = 2 rad^-2 a direction term keeps 0.78 of its weight at 20 deg error on
 every limb, 0.54 at 32 deg and 0.29 at 45 deg; with k = 1 the arm-joint term keeps 0.91
 at 0.3 rad RMS error and 0.37 at 1 rad.  A perfect retarget scores 1 (minus the
-direction error of unreachable human poses), a random pose ~0.19 (uniform random
-Pepper poses scored against each other: mean 0.19, std 0.12); Gaussian joint noise of
-0.1 / 0.3 / 0.5 rad around the target scores ~0.97 / 0.81 / 0.65.
+direction error of unreachable human poses); uniformly random Pepper poses score far
+below it, and Gaussian joint noise around the target lowers the score the more the
+larger it is (the measured scores are in docs/results/; ``tests/test_rewards.py``
+checks their bounds).
 """
 
 from __future__ import annotations
@@ -94,11 +91,16 @@ def tracking_terms(robot_angles12, target_angles12, human_dirs) -> dict[str, np.
 def tracking_reward(robot_angles12, target_angles12, human_dirs):
     """Tracking reward in [0, 1] and its weighted terms.
 
-    ``robot_angles12``: Pepper's joint angles (12,) in CONTROLLED_JOINTS order;
-    ``target_angles12``: retargeted targets (12,); ``human_dirs`` (4, 3): the person's
-    limb directions laid out like ``pepper_model.limb_directions``.  Returns
-    ``(reward: float, terms: dict name -> float)`` with ``sum(terms) == reward``.
     Leading batch dimensions are supported (then arrays instead of floats).
+
+    Args:
+        robot_angles12: Pepper's joint angles (12,) in CONTROLLED_JOINTS order.
+        target_angles12: retargeted targets (12,).
+        human_dirs: (4, 3) the person's limb directions, laid out like
+            ``pepper_model.limb_directions``.
+
+    Returns:
+        ``(reward: float, terms: dict name -> float)`` with ``sum(terms) == reward``.
     """
     t = _W * np.exp(_NEG_K * _errors(robot_angles12, target_angles12, human_dirs))
     if t.ndim == 1:

@@ -10,10 +10,10 @@ Modules (imported on demand; ``import predictors`` never imports torch):
 * :mod:`predictors.plot`: Figure-3-style stick figures and error-vs-horizon plots.
 
 The package's own models are declared in :data:`MODELS` as lazy ``"module:attribute"``
-strings and registered only when their module file is present (another issue builds them).
-To make a name resolve in every process (SubprocVecEnv workers start fresh and may never
-``import predictors``), the same string also goes in ``pyproject.toml`` under
-``[project.entry-points."hri_envs.forecasters"]`` once the module exists.
+strings, registered when their module file is present (a trimmed install may leave a model
+out). To make a name resolve in every process (SubprocVecEnv workers start fresh and may never
+``import predictors``), the same string is in ``pyproject.toml`` under
+``[project.entry-points."hri_envs.forecasters"]``; a test checks that the two agree.
 """
 
 from __future__ import annotations

@@ -84,7 +84,9 @@ def test_train_then_evaluate_end_to_end(tmp_path, capsys):
     assert model_path == out / "model.zip" and model_path.is_file()
     config = json.loads((out / "config.json").read_text())
     assert config["status"] == "done" and config["timesteps_done"] >= 256
-    assert config["env_kwargs"] == {"episode_steps": 40, "predictor": "zero_velocity"}
+    # the defaults: one native vector env with the kinematic motors; the evaluation on PyBullet's
+    assert config["env_kwargs"] == {"episode_steps": 40, "predictor": "zero_velocity", "robot_model": "kinematic"}
+    assert config["eval_env_kwargs"]["robot_model"] == "pybullet" and config["args"]["vec"] == "native"
     assert config["algo_kwargs"]["n_steps"] == 64
     evals = np.load(out / "eval" / "evaluations.npz")
     assert len(evals["timesteps"]) >= 1

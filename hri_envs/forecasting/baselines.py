@@ -99,6 +99,7 @@ class Oracle(Forecaster):
                 "the oracle forecaster reads the replayed clip's true future: call "
                 "bind_episode(clip, t) first (the env does this; it is for simulation only)")
         history = check_history(history, horizon)
+        assert self._t is not None  # bind_episode sets the clips and their indices together
         batch = history.shape[0]
         rows = len(self._clips)
         if rows not in (1, batch):

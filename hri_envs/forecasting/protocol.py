@@ -130,8 +130,8 @@ class Forecaster:
         history_length: how many observed frames the streaming buffer keeps (the most recent
             ones); ``forecast`` passes them all to ``predict``. None keeps every frame.
 
-    Class attributes:
-        privileged: True for forecasters that read the replayed clip's future
+    Attributes:
+        privileged: (class attribute) True for forecasters that read the replayed clip's future
             (``bind_episode``); such forecasters only make sense in simulation.
     """
 

@@ -129,7 +129,13 @@ def register(name: str, entry_point: str | Callable[..., Any], *, description: s
         overwrite: replace an existing registration of ``name``. Without it, registering a
             taken name raises ValueError, except when the target is the same (a no-op).
 
-    Returns the :class:`ForecasterSpec`.
+    Returns:
+        The :class:`ForecasterSpec`.
+
+    Raises:
+        ValueError: ``name`` is taken by another target (and not ``overwrite``), or is not a
+            valid name, or ``entry_point`` is a string that is not ``"module:attribute"``.
+        TypeError: ``entry_point`` is neither a string nor callable.
     """
     _check_name(name)
     if not isinstance(entry_point, str) and not callable(entry_point):

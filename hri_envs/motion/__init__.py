@@ -38,7 +38,8 @@ __all__ = [
 
 
 def __getattr__(name):
-    # The generator is imported on first use: it is the largest module here.
+    # The generator (with its pose model and actions) is imported on first use: it is the
+    # largest part of this package.
     if name in ("synthetic_clip", "SYNTHETIC_ACTIONS", "SyntheticMotion"):
         from . import synthetic
 

@@ -23,11 +23,14 @@ its own figure on the Agg canvas, so it never touches the pyplot backend.
 from __future__ import annotations
 
 import os
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence, cast
 
 import numpy as np
 
 from .skeleton import BONES, NUM_JOINTS, SIDES
+
+if TYPE_CHECKING:
+    from mpl_toolkits.mplot3d import Axes3D
 
 #: Bone colours by side when ``color=None``.
 SIDE_COLORS = {"left": "tab:blue", "right": "tab:red", "centre": "0.3"}
@@ -75,7 +78,8 @@ def draw_skeleton(ax, joints: np.ndarray, color="k", lw: float = 2.0, alpha: flo
         ax: a matplotlib Axes (a 3-D one for ``view="3d"``).
         joints: (32, 3) suite-frame positions in metres.
         color: one matplotlib colour for all bones, or None for left blue / right red.
-        lw, alpha: line width and opacity.
+        lw: line width.
+        alpha: line opacity.
         view: ``"front"``, ``"side"`` or ``"3d"`` (see the module docstring).
         offset: added to the image coordinates (2-D views) or to (x, y) (3-D), e.g. to lay
             poses out in a row.
@@ -115,7 +119,8 @@ def _update_skeleton(artists: list, joints: np.ndarray, view: str) -> None:
 def view_limits(joints: np.ndarray, view: str = "front", pad: float = 0.1) -> np.ndarray:
     """Axis limits covering every pose of ``joints`` (..., 32, 3), equal scale on all axes.
 
-    Returns (2, 2) ``[[xmin, xmax], [ymin, ymax]]`` for 2-D views, (3, 2) for ``"3d"``.
+    Returns:
+        (2, 2) ``[[xmin, xmax], [ymin, ymax]]`` for 2-D views, (3, 2) for ``"3d"``.
     """
     joints = _as_joints(joints).reshape(-1, NUM_JOINTS, 3)
     pts = joints.reshape(-1, 3) if view == "3d" else project(joints, view).reshape(-1, 2)
@@ -167,7 +172,7 @@ def render_frames(joints, view: str | Sequence[str] = "front", title: str | None
         ax = fig.add_subplot(1, len(views), k + 1, projection="3d" if v == "3d" else None)
         set_view_limits(ax, view_limits(joints, v), v)
         if v == "3d":
-            ax.view_init(elev=15, azim=20)
+            cast("Axes3D", ax).view_init(elev=15, azim=20)  # made with projection="3d" above
         else:
             ax.set_title(v, fontsize=8, color="0.4")
             # The floor, where the lowest foot touched it over the clip.
@@ -230,9 +235,13 @@ def figure_row(joints: np.ndarray, frames: Sequence[int], ax_row, colors="k", vi
         colors: one colour (None: by side) or a sequence with one colour per frame, e.g.
             ``["k"] * n_observed + ["tab:red"] * n_predicted``.
         view: ``"front"`` or ``"side"`` for a single Axes; any view with one Axes per frame.
+        lw: line width.
         spacing: distance between poses on a single Axes (default: the widest pose + 0.15 m).
         labels: optional text under each pose (e.g. times).
-    Returns the Axes drawn on (a list).
+        alpha: line opacity.
+
+    Returns:
+        The Axes drawn on (a list).
     """
     joints = _as_joints(joints)
     frames = [int(f) for f in frames]

@@ -149,10 +149,13 @@ def load_recording(path: str | os.PathLike, use_cache: bool = True) -> np.ndarra
 
 @dataclass(frozen=True)
 class NormalizationStats:
-    """Per-column statistics of the protocol (section 3).
+    """Per-column normalisation statistics of the benchmark protocol.
 
-    ``std`` has the ignored columns (std < 1e-4) set to 1; ``used`` lists the columns models
-    see and predict (54 on the full training set); ``ignored`` the rest.
+    Attributes:
+        mean: (99,) mean of every column over the frames (the protocol: every 50 Hz training frame).
+        std: (99,) their standard deviation, with the ignored columns (std < 1e-4) set to 1.
+        used: the columns models see and predict (54 on the full training set).
+        ignored: the other columns.
     """
 
     mean: np.ndarray

@@ -1,7 +1,7 @@
 """Forward kinematics of the Human3.6M skeleton, vectorised over frames.
 
-Convention (``h36m_skeleton.json``, ``forward_kinematics``): in the data frame, with row
-vectors, ``p_i = o_i . G_parent + p_parent`` and ``G_i = R_i . G_parent``, ``R_i`` the
+Convention (that of the exp-map release's forward-kinematics code, whose parents and bone
+offsets are :mod:`.skeleton`'s): in the data frame, with row vectors, ``p_i = o_i . G_parent + p_parent`` and ``G_i = R_i . G_parent``, ``R_i`` the
 Rodrigues matrix of joint i's exp-map and ``G_0`` the root rotation. Results are returned in
 the suite frame (x forward, y the subject's left, z up; metres). Rotations are returned as
 column-convention matrices in the suite frame: ``Q_i @ v`` maps a joint-local vector (suite
@@ -23,9 +23,11 @@ from .skeleton import DATA_TO_SUITE, FOOT_JOINTS, NUM_JOINTS, OFFSETS_MM_DATA, P
 
 
 def _tree_levels(needed: tuple[int, ...] | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Joints grouped by depth in the tree, (joints, their parents) per level, so FK takes
-    ~8 vectorised steps instead of 31 (the per-step forecasts are short, overhead-bound).
-    With ``needed``, only those joints and their ancestors."""
+    """Joints grouped by depth in the tree: (joints, their parents) per level.
+
+    FK then takes ~8 vectorised steps instead of 31 (the per-step forecasts are short,
+    overhead-bound). With ``needed``, only those joints and their ancestors.
+    """
     depth = [0] * NUM_JOINTS
     for i in range(1, NUM_JOINTS):
         depth[i] = depth[PARENTS[i]] + 1
@@ -80,9 +82,11 @@ def _as_frames(angles: np.ndarray) -> tuple[np.ndarray, bool]:
 def integrate_root(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Integrate the differential root columns of a clip.
 
-    Returns ``(R, T)``: per-frame root rotations (T, 3, 3) in the data frame's row
-    convention (``G_0`` of the FK) and root positions (T, 3) in metres, suite frame.
     ``T_t = T_{t-1} + R_{t-1}^T d_t``, ``R_t = exp(c_t) R_{t-1}``, starting from the identity.
+
+    Returns:
+        ``(R, T)``: per-frame root rotations (T, 3, 3) in the data frame's row convention
+        (``G_0`` of the FK) and root positions (T, 3) in metres, suite frame.
     """
     frames, _ = _as_frames(angles)
     incs = expmap_to_rotmat(frames[:, 3:6])
@@ -114,15 +118,17 @@ def forward_kinematics(angles: np.ndarray, root_rotation: np.ndarray | None = No
     frames, single = _as_frames(angles)
     lead = np.asarray(angles).shape[:-1]
     n = len(frames)
-    levels, key = _LEVELS, None
+    levels = _LEVELS
+    computed: np.ndarray | None = None
     if joints is not None:
         key = tuple(sorted(int(j) for j in joints))
         levels = _SUBSET_LEVELS.get(key) or _SUBSET_LEVELS.setdefault(key, _tree_levels(key))
+        computed = _COMPUTED.get(key)
+        if computed is None:
+            computed = _COMPUTED.setdefault(key, np.unique(np.concatenate([[0]] + [lv for lv, _ in levels])))
     # (3, 3, J, n) planes: a level's joints are whole rows, its products whole-array operations
-    computed = _COMPUTED.get(key) if joints is not None else None
-    if joints is not None and computed is None:
-        computed = _COMPUTED.setdefault(key, np.unique(np.concatenate([[0]] + [lv for lv, _ in levels])))
     exp = np.ascontiguousarray(np.swapaxes(frames[:, 3:].reshape(n, NUM_JOINTS, 3), 0, 1))  # (J, n, 3)
+    pos: np.ndarray
     if computed is None:
         local = _rodrigues_planes(exp)
         glob = np.empty((3, 3, NUM_JOINTS, n))
@@ -198,7 +204,7 @@ def in_place_joints(angles: np.ndarray, return_rotations: bool = False, return_r
     pos = np.einsum("tij,tkj->tki", unhead, pos)
     rots = np.einsum("tij,tkjl->tkil", unhead, rots)
     pos[:, :, 2] -= pos[:, list(FOOT_JOINTS), 2].min(axis=1, keepdims=True)
-    out = (pos,)
+    out: tuple[np.ndarray, ...] = (pos,)
     if return_rotations:
         out += (rots,)
     if return_root:

@@ -1,4 +1,14 @@
-"""The protocol's Euler-angle error: one function that the evaluator and training both call."""
+"""The protocol's Euler-angle error: one function that the evaluator and training both call.
+
+The error of a predicted window against the true one, as the motion-prediction literature
+computes it:
+
+1. every exp-map triplet (columns 3-98) becomes Euler angles (:func:`~.rotations.expmap_to_euler`);
+2. columns 0-5 (the global translation and rotation) are set to zero;
+3. only the columns whose standard deviation over the window's target frames is above a
+   threshold are kept;
+4. a frame's error is the Euclidean norm of (target - prediction) over the kept columns.
+"""
 
 from __future__ import annotations
 
@@ -13,7 +23,7 @@ HORIZONS_MS = (80, 160, 320, 400, 560, 1000)
 
 def to_euler_columns(angles: np.ndarray) -> np.ndarray:
     """(..., 99) exp-map vectors -> (..., 99) with every joint triplet as Euler angles and
-    columns 0..5 (global translation and rotation) set to zero (protocol steps 1-2)."""
+    columns 0..5 (global translation and rotation) set to zero (steps 1-2 above)."""
     angles = np.asarray(angles, dtype=np.float64)
     joints = angles[..., 3:].reshape(angles.shape[:-1] + (32, 3))
     euler = _expmap_to_euler_triplets(joints).reshape(angles.shape[:-1] + (96,))
@@ -26,10 +36,12 @@ def euler_error(prediction: np.ndarray, target: np.ndarray, std_threshold: float
     """Per-frame Euler-angle error of the Human3.6M protocol.
 
     Args:
-        prediction, target: (..., T, 99) un-normalised exp-map frames of one or more windows
-            (T is the predicted horizon, 25 in the benchmark).
+        prediction: (..., T, 99) un-normalised exp-map frames of one or more windows (T is
+            the predicted horizon, 25 in the benchmark).
+        target: the true frames, the same shape.
         std_threshold: a column is kept when its standard deviation over the T target frames
-            of that window (after conversion and zeroing) is above this (protocol step 3).
+            of that window (after conversion and zeroing) is above this (step 3 of the
+            module docstring).
 
     Returns:
         (..., T): the Euclidean norm of (target - prediction) over the kept columns, per frame.

@@ -1,6 +1,7 @@
 """Rotation maths of the motion-prediction literature, vectorised over leading axes (numpy).
 
-Conventions (``motion_prediction_protocol.md``, section 5):
+Conventions (those of the Human3.6M motion-prediction protocol, which :mod:`.metrics` and
+the benchmark follow):
 
 * exp-map ``r`` (axis * angle) -> rotation matrix by Rodrigues with the literature's
   epsilon: ``theta = |r|``, ``k = r / (theta + eps32)``,
@@ -16,6 +17,7 @@ The torch twin, for predictors that need gradients or a GPU, is
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 #: float32 machine epsilon, the literature's Rodrigues epsilon.
 EPS32 = float(np.finfo(np.float32).eps)
@@ -124,7 +126,7 @@ def expmap_to_euler(r: np.ndarray) -> np.ndarray:
     return rotmat_to_euler(expmap_to_rotmat(r))
 
 
-def axis_angle_rotmat(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+def axis_angle_rotmat(axis: ArrayLike, angle: ArrayLike) -> np.ndarray:
     """Rotation by ``angle`` (...,) about ``axis`` (..., 3; normalised here), broadcast.
 
     Exact Rodrigues on the unit axis (no eps32 dilution, unlike :func:`expmap_to_rotmat`,

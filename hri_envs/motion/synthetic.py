@@ -8,7 +8,7 @@ mimic and for pipelines to run end to end; it is no substitute for the real reco
 training or evaluating forecasters.
 
 Every clip is a :class:`~hri_envs.motion.clip.MotionClip` of (T, 99) float32 frames in the
-same layout as the real data (``h36m_skeleton.json``): columns 0-5 are the root increments
+same layout as the real data (:mod:`.skeleton`): columns 0-5 are the root increments
 (always zero here: the person stands, or walks on the spot as on a treadmill, which is how
 the env's actor replays any clip), joint i's local exp-map is in columns ``3+3i .. 5+3i``,
 expressed in the data frame (y up, z forward, x the subject's left).
@@ -17,7 +17,7 @@ How a pose is built. Each frame is described by a few anatomical parameters (tru
 side bend and twist; neck nod, head turn and tilt; per arm the shoulder flexion, abduction,
 humeral rotation, shrug, elbow and wrist flexion; per leg the hip flexion, abduction and
 rotation, knee flexion, foot pitch and toe bend). Actions move these parameters over time;
-:func:`_frames` turns them into exp-maps. For an arm it builds the upper-arm frame in the
+``_frames`` (in :mod:`._synthetic_pose`) turns them into exp-maps. For an arm it builds the upper-arm frame in the
 thorax (bone along the swung direction, elbow flexing toward the frame's +z) and converts it
 to a local rotation below the clavicle, whose neutral rotation of 1.9 rad about the forward
 axis is what brings the arms down from the all-zero pose (arms straight up) to the sides,
@@ -53,6 +53,10 @@ env's episode source), :func:`neutral_pose`, :data:`HUMAN_RANGES` / :func:`human
 Limits. :data:`HUMAN_RANGES` bounds every joint column (see its comment for the rule), and
 the generator stays inside it; :data:`MAX_COLUMN_RATE` and :data:`MAX_COLUMN_ACCEL` bound
 how fast any joint column changes. Both are checked by ``tests/test_synthetic.py``.
+
+Layout. This module holds the limits and the public API; the pose model (the neutral pose
+and the parameters -> exp-map conversion) is :mod:`._synthetic_pose` and the actions are
+:mod:`._synthetic_actions`. Import everything from here.
 """
 
 from __future__ import annotations
@@ -62,16 +66,22 @@ from typing import Sequence
 
 import numpy as np
 
+from ._synthetic_actions import _GENERATORS
+from ._synthetic_pose import NEUTRAL, _frames, neutral_pose
 from .clip import MotionClip
-from .rotations import axis_angle_rotmat, expmap_to_rotmat, rotmat_to_expmap
 from .skeleton import JOINT_NAMES, NUM_COLUMNS
+
+__all__ = [
+    "SYNTHETIC_ACTIONS", "HUMAN_RANGES", "ROOT_RANGES", "MAX_COLUMN_RATE", "MAX_COLUMN_ACCEL", "human_range_arrays",
+    "NEUTRAL", "neutral_pose", "synthetic_clip", "SyntheticMotion",
+]
 
 SYNTHETIC_ACTIONS: tuple[str, ...] = ("walking", "waving", "pointing", "reaching", "dancing", "idle")
 
 # ----------------------------------------------------------------------------------------
 # Human ranges.
 #
-# Rule: for each joint column, over every frame of the shared Human3.6M recordings (six
+# Rule: for each joint column, over every frame of the Human3.6M training recordings (six
 # subjects S1, S6, S7, S8, S9, S11, all 15 actions, both subactions, 50 Hz: about 348k
 # frames), take the 0.5th and 99.5th percentiles, widen them by a margin of 0.15 rad, round
 # outward to 0.05 rad, and never go beyond the recordings' own minimum and maximum.
@@ -143,428 +153,6 @@ def human_range_arrays() -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
-# ----------------------------------------------------------------------------------------
-# Neutral pose: the few hand-written constants (rounded from looking at real frames) that
-# turn the all-zero pose (arms straight up) into a person standing with arms at the sides.
-
-_CLAVICLE_Z = 1.9     # clavicles rotated about the forward axis: the arms come down (real ~1.9)
-_NECK_X = -0.65       # the neck leans forward ...
-_HEAD_X = 0.70        # ... and the head tips back over it, so the face looks ahead
-_FOOT_PITCH = -0.25   # ankle-to-ball bone slopes down to the floor ...
-_TOE_X = 0.30         # ... and the toes bend back up, flat on the floor
-
-#: Neutral values of the pose parameters (radians). Per side, "l_"/"r_" prefixes.
-NEUTRAL: dict[str, float] = {
-    "trunk_flex": 0.0, "trunk_side": 0.0, "trunk_twist": 0.0,
-    "neck_flex": 0.0, "head_turn": 0.0, "head_tilt": 0.0,
-}
-for _s in ("l_", "r_"):
-    NEUTRAL.update({
-        _s + "shrug": 0.0, _s + "protract": 0.0,
-        _s + "arm_flex": 0.05, _s + "arm_abd": 0.25, _s + "arm_twist": -0.4, _s + "elbow": 0.3,
-        _s + "wrist_flex": 0.0, _s + "wrist_dev": 0.2,
-        _s + "hip_flex": 0.02, _s + "hip_abd": 0.03, _s + "hip_rot": 0.08, _s + "knee": 0.04,
-        _s + "ankle": 0.0, _s + "toe": 0.0,
-    })
-del _s
-
-_SIGN = {"l_": 1.0, "r_": -1.0}  # +1 for the subject's left (data +x), -1 for the right
-_ARM_JOINTS = {"l_": (16, 17, 18, 19), "r_": (24, 25, 26, 27)}
-_LEG_JOINTS = {"l_": (6, 7, 8, 9), "r_": (1, 2, 3, 4)}
-_SPINE, _SPINE1, _NECK, _HEAD = 11, 12, 13, 14
-# The upper arm's frame at neutral twist hanging straight down, columns = local axes in the
-# thorax frame: bone (+y local) down, elbow flexing toward +z local = forward.
-_ARM_REST = np.diag([-1.0, -1.0, 1.0])
-
-
-def _swing_direction(flex: np.ndarray, abd: np.ndarray, sign: float) -> np.ndarray:
-    """Rotation vectors (T, 3) swinging a hanging arm: ``flex`` forward, ``abd`` outward."""
-    return np.stack([-flex, np.zeros_like(flex), sign * abd], axis=-1)
-
-
-def _shoulder_rhythm(elevation: np.ndarray) -> np.ndarray:
-    """Clavicle elevation accompanying an arm raised past ~75 degrees (0.45 rad per rad).
-
-    As in people, the shoulder girdle takes part of a high arm raise, which also keeps
-    the upper arm's rotation below the clavicle inside :data:`HUMAN_RANGES`. Smooth
-    (softplus), and below 1e-3 rad for an arm within 0.3 rad of hanging.
-    """
-    return 0.45 * 0.15 * np.logaddexp(0.0, (elevation - 1.3) / 0.15)
-
-
-def _hinge(flexion: np.ndarray) -> np.ndarray:
-    """Knees and elbows only flex: a smooth floor (softplus, 0.035 rad at 0, exact above 0.3)."""
-    return 0.05 * np.logaddexp(0.0, np.asarray(flexion) / 0.05)
-
-
-def _frames(p: dict[str, np.ndarray]) -> np.ndarray:
-    """Pose parameters (each (T,)) -> (T, 99) exp-map frames (float64)."""
-    T = len(p["trunk_flex"])
-    out = np.zeros((T, NUM_COLUMNS))
-
-    def put(joint: int, x, y, z) -> None:
-        out[:, 3 + 3 * joint] = x
-        out[:, 4 + 3 * joint] = y
-        out[:, 5 + 3 * joint] = z
-
-    # Trunk, split evenly over the two spine joints. Data frame: -x is a forward bend,
-    # -y a turn to the left, +z a bend to the left.
-    for j in (_SPINE, _SPINE1):
-        put(j, -0.5 * p["trunk_flex"], -0.5 * p["trunk_twist"], 0.5 * p["trunk_side"])
-    put(_NECK, _NECK_X - 0.5 * p["neck_flex"], -0.5 * p["head_turn"], 0.5 * p["head_tilt"])
-    put(_HEAD, _HEAD_X - 0.5 * p["neck_flex"], -0.5 * p["head_turn"], 0.5 * p["head_tilt"])
-
-    for s, sign in _SIGN.items():
-        # Legs: hip (flexion, rotation, abduction); hinge knee; the ankle keeps the foot's
-        # pitch at _FOOT_PITCH + ankle whatever the hip and knee do.
-        hip, knee, ankle, toe = _LEG_JOINTS[s]
-        hf, kf = p[s + "hip_flex"], p[s + "knee"]
-        put(hip, hf, -sign * p[s + "hip_rot"], -sign * p[s + "hip_abd"])
-        put(knee, -_hinge(kf), 0.0, 0.0)
-        put(ankle, _FOOT_PITCH - hf + _hinge(kf) + p[s + "ankle"], 0.0, 0.0)
-        put(toe, _TOE_X + p[s + "toe"], 0.0, 0.0)
-
-        # Arms: clavicle, then the upper arm's frame in the thorax, converted to a local
-        # rotation below the clavicle (row convention: R_arm = M^T R_clav^T).
-        clav, arm, elbow, hand = _ARM_JOINTS[s]
-        elevation = np.hypot(p[s + "arm_flex"], p[s + "arm_abd"])
-        shrug = p[s + "shrug"] + _shoulder_rhythm(elevation)
-        r_clav = np.stack([np.zeros(T), sign * p[s + "protract"], sign * (_CLAVICLE_Z - shrug)], axis=-1)
-        put(clav, *r_clav.T)
-        swing = expmap_to_rotmat(_swing_direction(p[s + "arm_flex"], p[s + "arm_abd"], sign))
-        m = swing @ _ARM_REST
-        bone = m[:, :, 1]
-        twist = axis_angle_rotmat(bone, -sign * p[s + "arm_twist"])
-        m = twist @ m
-        r_arm = rotmat_to_expmap(np.swapaxes(m, 1, 2) @ np.swapaxes(expmap_to_rotmat(r_clav), 1, 2))
-        put(arm, *r_arm.T)
-        put(elbow, -_hinge(p[s + "elbow"]), 0.0, 0.0)
-        put(hand, -p[s + "wrist_flex"], 0.0, -sign * p[s + "wrist_dev"])
-    return out
-
-
-def neutral_pose() -> np.ndarray:
-    """The generator's neutral standing pose as one (99,) float32 frame (arms at the sides)."""
-    return _frames({k: np.array([v]) for k, v in NEUTRAL.items()})[0].astype(np.float32)
-
-
-# ----------------------------------------------------------------------------------------
-# Smooth building blocks.
-
-_TAU = 2.0 * np.pi
-
-
-def _min_jerk(x: np.ndarray) -> np.ndarray:
-    """0 -> 1 minimum-jerk profile over x in [0, 1] (zero velocity and acceleration at ends)."""
-    x = np.clip(x, 0.0, 1.0)
-    return x ** 3 * (10.0 - 15.0 * x + 6.0 * x * x)
-
-
-def _sway(rng: np.random.Generator, t: np.ndarray, max_hz: float, n: int = 5) -> np.ndarray:
-    """Band-limited random signal in [-1, 1]: a sum of ``n`` sines up to ``max_hz``."""
-    freq = rng.uniform(0.05, max_hz, n)
-    phase = rng.uniform(0.0, _TAU, n)
-    amp = rng.uniform(0.5, 1.0, n)
-    amp /= amp.sum()
-    return (amp[:, None] * np.sin(_TAU * freq[:, None] * t[None] + phase[:, None])).sum(axis=0)
-
-
-def _bump(cycle: np.ndarray, centre: float, kappa: float) -> np.ndarray:
-    """Periodic bump (von Mises shape, peak 1) at ``centre`` of a cycle in [0, 1)."""
-    return np.exp(kappa * (np.cos(_TAU * (cycle - centre)) - 1.0))
-
-
-def _gestures(rng: np.random.Generator, duration: float, first_rest, rise, hold, fall, rest):
-    """Non-overlapping gesture timings ``(start, rise, hold, fall)`` filling the clip."""
-    out, t0 = [], rng.uniform(*first_rest)
-    while t0 < duration - 0.3 or not out:
-        g = (t0, rng.uniform(*rise), rng.uniform(*hold), rng.uniform(*fall))
-        out.append(g)
-        t0 = g[0] + g[1] + g[2] + g[3] + rng.uniform(*rest)
-    return out
-
-
-def _activation(t: np.ndarray, g) -> np.ndarray:
-    """0 -> 1 -> 0 over one gesture, minimum jerk up and down."""
-    start, rise, hold, fall = g
-    return _min_jerk((t - start) / rise) - _min_jerk((t - start - rise - hold) / fall)
-
-
-def _blend(p: dict, key: str, target, weight: np.ndarray) -> None:
-    """Move parameter ``key`` toward ``target`` by ``weight`` in [0, 1] (in place)."""
-    p[key] = p[key] + weight * (target - p[key])
-
-
-# ----------------------------------------------------------------------------------------
-# Posture and idle behaviour shared by every action.
-
-def _base(rng: np.random.Generator, t: np.ndarray, amount: float = 1.0) -> dict[str, np.ndarray]:
-    """Per-seed posture around :data:`NEUTRAL` plus idle sway (breathing, weight, gaze)."""
-    T = len(t)
-    p = {k: np.full(T, v) for k, v in NEUTRAL.items()}
-    # Posture differences between "people" / seeds.
-    p["trunk_flex"] += rng.uniform(-0.03, 0.05)
-    p["neck_flex"] += rng.uniform(-0.10, 0.15)
-    stance = rng.uniform(-0.02, 0.06)
-    knee = rng.uniform(0.0, 0.10)
-    for s in ("l_", "r_"):
-        p[s + "elbow"] += rng.uniform(-0.1, 0.2)
-        p[s + "arm_abd"] += rng.uniform(-0.07, 0.07)
-        p[s + "arm_flex"] += rng.uniform(-0.08, 0.10)
-        p[s + "arm_twist"] += rng.uniform(-0.2, 0.2)
-        p[s + "hip_abd"] += stance
-        p[s + "hip_rot"] += rng.uniform(-0.06, 0.08)
-        p[s + "knee"] += knee
-        p[s + "hip_flex"] += 0.5 * knee
-    # Idle sway: slow, small and smooth.
-    a = amount
-    p["trunk_flex"] += a * 0.025 * _sway(rng, t, 0.4)
-    p["trunk_side"] += a * 0.025 * _sway(rng, t, 0.4)
-    p["trunk_twist"] += a * 0.04 * _sway(rng, t, 0.3)
-    p["neck_flex"] += a * 0.08 * _sway(rng, t, 0.4)
-    p["head_turn"] += a * 0.25 * _sway(rng, t, 0.25)
-    p["head_tilt"] += a * 0.06 * _sway(rng, t, 0.3)
-    weight = a * 0.04 * _sway(rng, t, 0.25)  # pelvis over one foot, then the other
-    p["l_hip_abd"] += weight
-    p["r_hip_abd"] -= weight
-    breath = np.sin(_TAU * rng.uniform(0.2, 0.3) * t + rng.uniform(0, _TAU))
-    for s in ("l_", "r_"):
-        p[s + "shrug"] += a * 0.03 * breath
-        p[s + "arm_flex"] += a * 0.05 * _sway(rng, t, 0.5)
-        p[s + "arm_abd"] += a * 0.03 * _sway(rng, t, 0.5)
-        p[s + "elbow"] += a * 0.06 * _sway(rng, t, 0.5)
-        p[s + "wrist_flex"] += a * 0.1 * _sway(rng, t, 0.5)
-    return p
-
-
-def _pick_side(rng: np.random.Generator) -> str:
-    return "r_" if rng.random() < 0.6 else "l_"
-
-
-# ----------------------------------------------------------------------------------------
-# Actions.
-
-def _idle(rng, t, duration):
-    return _base(rng, t, amount=1.5)
-
-
-def _walking(rng, t, duration):
-    p = _base(rng, t, amount=0.5)
-    stride_hz = rng.uniform(0.7, 0.9)
-    phase = _TAU * stride_hz * t + rng.uniform(0, _TAU) + 0.4 * _sway(rng, t, 0.15)
-    hip_amp, hip_mean = rng.uniform(0.28, 0.38), rng.uniform(0.05, 0.12)
-    knee_swing, knee_load = rng.uniform(0.80, 1.00), rng.uniform(0.12, 0.25)
-    arm_amp, arm_mean = rng.uniform(0.20, 0.42), rng.uniform(0.0, 0.12)
-    elbow_mean, elbow_amp = rng.uniform(0.3, 0.6), rng.uniform(0.05, 0.2)
-    twist_amp = rng.uniform(0.05, 0.12)
-    p["trunk_flex"] += rng.uniform(0.0, 0.05)
-    cycles = {"l_": phase / _TAU % 1.0, "r_": (phase / _TAU + 0.5) % 1.0}
-    for s, other in (("l_", "r_"), ("r_", "l_")):
-        c = cycles[s]
-        p[s + "hip_flex"] += hip_mean + hip_amp * np.cos(_TAU * (c - 0.95))
-        p[s + "knee"] += knee_load * _bump(c, 0.13, 12.0) + knee_swing * _bump(c, 0.71, 3.0)
-        # Stance (cycle 0-0.6): the foot stays flat, toe up at heel strike, push off at the
-        # end. Swing: the foot follows the shin instead of staying level.
-        shin = p[s + "hip_flex"] - p[s + "knee"]
-        p[s + "ankle"] += (0.15 * _bump(c, 0.0, 10.0) - 0.25 * _bump(c, 0.56, 10.0)
-                           + _bump(c, 0.8, 3.0) * (shin + 0.1))
-        p[s + "toe"] += 0.25 * _bump(c, 0.55, 10.0)
-        # The arm swings with the opposite leg; a little more elbow bend when forward.
-        swing = np.cos(_TAU * (cycles[other] - 0.97))
-        p[s + "arm_flex"] += arm_mean + arm_amp * swing
-        p[s + "elbow"] += elbow_mean - 0.3 + elbow_amp * swing
-        p[s + "arm_abd"] -= 0.05
-    # Thorax counter-rotation (left shoulder forward with the right leg) and lateral sway.
-    right_fwd = np.cos(_TAU * (cycles["r_"] - 0.95))
-    p["trunk_twist"] -= twist_amp * right_fwd
-    p["head_turn"] += 0.7 * twist_amp * right_fwd
-    p["trunk_side"] += 0.03 * np.sin(phase)
-    return p
-
-
-def _waving(rng, t, duration):
-    p = _base(rng, t)
-    side = _pick_side(rng)
-    sign = _SIGN[side]
-    for g in _gestures(rng, duration, (0.3, 1.2), (0.6, 0.9), (1.6, 3.2), (0.6, 0.9), (0.8, 2.0)):
-        a = _activation(t, g)
-        if rng.random() < 0.15:  # now and then the other hand
-            side = "l_" if side == "r_" else "r_"
-            sign = _SIGN[side]
-        _blend(p, side + "arm_abd", rng.uniform(1.3, 1.6), a)
-        _blend(p, side + "arm_flex", rng.uniform(0.25, 0.5), a)
-        _blend(p, side + "arm_twist", rng.uniform(0.8, 1.0), a)
-        _blend(p, side + "elbow", rng.uniform(1.3, 1.6), a)
-        _blend(p, side + "wrist_dev", 0.0, a)
-        p[side + "shrug"] += 0.15 * a
-        # The wave: elbow flexion swinging the hand side to side, the hand flapping along.
-        hz, amp = rng.uniform(1.6, 2.6), rng.uniform(0.28, 0.42)
-        env = a ** 3
-        osc = np.sin(_TAU * hz * (t - g[0]))
-        p[side + "elbow"] += env * amp * osc
-        p[side + "wrist_dev"] += env * 0.25 * np.sin(_TAU * hz * (t - g[0]) - 0.8)
-        p["trunk_side"] -= sign * 0.04 * a
-        p["head_tilt"] += sign * 0.05 * a
-        p["trunk_side"] += env * 0.015 * osc
-    return p
-
-
-def _pointing(rng, t, duration):
-    p = _base(rng, t)
-    side = _pick_side(rng)
-    sign = _SIGN[side]
-    for i, g in enumerate(_gestures(rng, duration, (0.3, 1.0), (0.5, 0.8), (0.8, 2.0), (0.6, 0.9),
-                                    (0.6, 1.6))):
-        a = _activation(t, g)
-        # Target: azimuth 0 straight ahead, + toward the pointing arm's side; elevation
-        # from the hanging arm, pi/2 at shoulder height. The first one is ahead.
-        az = rng.uniform(-0.1, 0.45) if i == 0 else rng.uniform(-0.1, 1.2)
-        el = rng.uniform(1.25, 1.75)
-        _blend(p, side + "arm_flex", el * np.cos(az), a)
-        _blend(p, side + "arm_abd", el * np.sin(az), a)
-        _blend(p, side + "arm_twist", rng.uniform(-0.4, 0.0), a)
-        _blend(p, side + "elbow", rng.uniform(0.05, 0.2), a)
-        _blend(p, side + "wrist_flex", -0.2, a)
-        p["head_turn"] += sign * 0.7 * az * a
-        p["neck_flex"] -= 0.4 * (el - np.pi / 2) * a
-        p["trunk_twist"] += sign * 0.2 * az * a
-    return p
-
-
-def _reaching(rng, t, duration):
-    p = _base(rng, t)
-    side = _pick_side(rng)
-    sign = _SIGN[side]
-    for g in _gestures(rng, duration, (0.3, 1.0), (0.7, 1.0), (0.4, 0.9), (0.7, 1.0), (0.5, 1.4)):
-        a = _activation(t, g)
-        both = rng.random() < 0.3
-        az = rng.uniform(-0.1, 0.4) if both else rng.uniform(-0.25, 0.6)
-        el = rng.uniform(0.95, 1.45)         # world elevation of the arm: waist to chest
-        lean = rng.uniform(0.12, 0.24) * (1.6 - el) / 0.6
-        reach_elbow = rng.uniform(0.1, 0.35)
-        arms = ("l_", "r_") if both else (side,)
-        # Through the move the elbow first bends, lifting the hand on an arc.
-        transit = (np.sin(np.pi * np.clip((t - g[0]) / g[1], 0, 1)) ** 2
-                   + np.sin(np.pi * np.clip((t - g[0] - g[1] - g[2]) / g[3], 0, 1)) ** 2)
-        for s in arms:
-            _blend(p, s + "arm_flex", (el + lean) * np.cos(az), a)
-            _blend(p, s + "arm_abd", el * np.sin(az), a)
-            _blend(p, s + "arm_twist", rng.uniform(-0.5, -0.1), a)
-            _blend(p, s + "elbow", reach_elbow, a)
-            p[s + "elbow"] += 0.35 * transit
-            # Grasp: the wrist flexes once the hand is there.
-            p[s + "wrist_flex"] += 0.35 * a ** 4
-        p["trunk_flex"] += lean * a
-        p["neck_flex"] += 0.25 * a
-        if not both:
-            p["trunk_twist"] -= sign * 0.1 * a
-            p["head_turn"] += sign * 0.4 * az * a
-        for s in ("l_", "r_"):
-            p[s + "knee"] += 0.4 * lean * a
-            p[s + "hip_flex"] += 0.2 * lean * a
-    return p
-
-
-def _dancing(rng, t, duration):
-    p = _base(rng, t, amount=0.5)
-    beat_hz = rng.uniform(1.7, 2.2)
-    beat = _TAU * beat_hz * t + rng.uniform(0, _TAU)      # one beat per 2 pi
-    half = 0.5 * beat                                      # one cycle per two beats
-    one = np.ones_like(t)
-    # Whole body: knee bounce on every beat, weight shift and sway over two beats.
-    bounce = 0.5 * (1 - np.cos(beat)) * rng.uniform(0.10, 0.22)
-    shift = np.sin(half) * rng.uniform(0.05, 0.10)
-    for s in ("l_", "r_"):
-        p[s + "knee"] += bounce
-        p[s + "hip_flex"] += 0.5 * bounce
-    p["l_hip_abd"] += shift
-    p["r_hip_abd"] -= shift
-    p["trunk_side"] += rng.uniform(0.07, 0.12) * np.sin(half)
-    p["neck_flex"] += 0.08 * np.sin(beat)
-    p["head_tilt"] -= 0.1 * np.sin(half)
-
-    def v_arms():  # arms raised sideways in a V, swaying with the body
-        q = {}
-        for s, sign in _SIGN.items():
-            q[s + "arm_abd"] = 2.0 + sign * 0.25 * np.sin(half) + 0.2 * np.sin(beat)
-            q[s + "arm_flex"] = 0.25 * one
-            q[s + "arm_twist"] = 0.4 * one
-            q[s + "elbow"] = 0.45 + 0.3 * np.sin(beat)
-            q[s + "shrug"] = 0.0 * one
-        return q
-
-    def pumps():  # alternating overhead pumps: one arm up straight, the other bent down
-        q = {}
-        for s, sign in _SIGN.items():
-            up = 0.5 * (1 + sign * np.sin(half))
-            q[s + "arm_abd"] = 1.4 + 1.0 * up
-            q[s + "arm_flex"] = 0.35 * one
-            q[s + "arm_twist"] = 0.6 * one
-            q[s + "elbow"] = 1.5 - 1.2 * up
-            q[s + "shrug"] = 0.0 * one
-        return q
-
-    def cross_swing():  # bent arms swinging across the chest, torso twisting
-        q = {}
-        swing = np.sin(half)
-        for s, sign in _SIGN.items():
-            q[s + "arm_abd"] = 0.6 + sign * 0.45 * swing
-            q[s + "arm_flex"] = 0.9 * one
-            q[s + "arm_twist"] = -0.2 * one
-            q[s + "elbow"] = 1.5 * one
-            q[s + "shrug"] = 0.0 * one
-        q["trunk_twist"] = 0.25 * swing
-        return q
-
-    def side_wave():  # arms out to the sides, a wave travelling from one hand to the other
-        q = {}
-        for s, sign in _SIGN.items():
-            w = np.sin(half + sign * 0.9)
-            q[s + "arm_abd"] = 1.55 + 0.3 * w
-            q[s + "arm_flex"] = 0.1 * one
-            q[s + "arm_twist"] = 0.3 * w
-            q[s + "elbow"] = 0.6 + 0.5 * np.sin(half + sign * 0.9 - 1.2)
-            q[s + "shrug"] = 0.1 + 0.1 * w
-        return q
-
-    figures = [v_arms, cross_swing, pumps, side_wave]
-    # Every clip opens with the arms raised sideways and the low, bent-arm swing (in either
-    # order), then the other figures in a random order.
-    order = [0, 1] if rng.random() < 0.5 else [1, 0]
-    order += list(2 + rng.permutation(2))
-    bar = 4.0 / beat_hz                       # four beats
-    seg = 2.0 * bar                           # each figure lasts two bars
-    fade = 2.0 / beat_hz                      # crossfade over two beats
-    n_seg = int(np.ceil(duration / seg)) + 1
-    # Smooth partition of unity over the figure segments, then mix each into the pose.
-    edges = np.arange(1, n_seg) * seg
-    weights = np.zeros((n_seg, len(t)))
-    prev = np.ones(len(t))
-    for k in range(n_seg):
-        nxt = _min_jerk((t - edges[k] + 0.5 * fade) / fade) if k < n_seg - 1 else np.zeros(len(t))
-        weights[k] = prev - nxt
-        prev = nxt
-    mixed: dict[str, np.ndarray] = {}
-    for k in range(n_seg):
-        q = figures[order[k % len(figures)]]()
-        for key, value in q.items():
-            mixed[key] = mixed.get(key, 0.0) + weights[k] * value
-    for key, value in mixed.items():
-        if key.endswith("shrug") or key == "trunk_twist":
-            p[key] = p[key] + value
-        else:
-            p[key] = value + (p[key] - NEUTRAL[key])  # keep the seed's posture and sway
-    return p
-
-
-_GENERATORS = {
-    "walking": _walking,
-    "waving": _waving,
-    "pointing": _pointing,
-    "reaching": _reaching,
-    "dancing": _dancing,
-    "idle": _idle,
-}
 assert set(_GENERATORS) == set(SYNTHETIC_ACTIONS)
 
 

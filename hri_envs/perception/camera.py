@@ -15,13 +15,14 @@ the policy commands HeadYaw/HeadPitch for mimicry, and a camera that followed th
 lose the person's feet whenever the head mirrored a person looking straight ahead (at
 HeadPitch 0 every frame of the generated motion has an ankle below the image at 2 m).
 HeadPitch 0.17 rad (9.7 deg down) is what keeps a standing person's 14 evaluated joints
-in CameraDepth's 58 x 45 deg view at the default 2.0 m, with margins of about 18 px at
-the top and 24 px at the bottom of a 320 x 240 image (tested in ``tests/test_perception.py``).
+in CameraDepth's 58 x 45 deg view at the default 2.0 m, more than 10 px inside a 320 x 240
+image (tested in ``tests/test_perception.py``).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -33,6 +34,11 @@ PERCEPTION_HEAD = (0.0, 0.17)
 DEFAULT_SIZE = (320, 240)
 
 
+def _range(values) -> tuple[float, float]:
+    """A camera table's ``valid_range`` as the (low, high) tuple a :class:`PinholeCamera` holds."""
+    return cast("tuple[float, float]", tuple(values))
+
+
 def _yaw(yaw: float) -> np.ndarray:
     c, s = np.cos(yaw), np.sin(yaw)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
@@ -40,8 +46,22 @@ def _yaw(yaw: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class PinholeCamera:
-    """A calibrated camera: ``fx, fy, cx, cy`` (pixels), image ``width x height``, and the
-    camera frame's world ``position`` (3,) and ``rotation`` (3, 3) (robot convention)."""
+    """A calibrated camera (see the module docstring for the frames).
+
+    Attributes:
+        fx: focal length along the image columns (pixels).
+        fy: focal length along the image rows (pixels).
+        cx: principal point column (pixels; pixel centres at integer coordinates).
+        cy: principal point row (pixels).
+        width: image width in pixels.
+        height: image height in pixels.
+        position: (3,) world position of the camera frame.
+        rotation: (3, 3) world rotation of the camera frame (robot convention).
+        name: the Pepper camera (a key of ``pepper_model.CAMERAS``), or empty.
+        near: near plane of the renders (m).
+        far: far plane of the renders (m); the background's depth.
+        valid_range: depth values outside this range (m) are invalid (sensor range).
+    """
 
     fx: float
     fy: float
@@ -54,7 +74,6 @@ class PinholeCamera:
     name: str = ""
     near: float = 0.1
     far: float = 8.0
-    #: Depth values outside this range (m) are invalid (sensor range; background = far).
     valid_range: tuple[float, float] = (0.1, 8.0)
 
     def __post_init__(self):
@@ -82,7 +101,7 @@ class PinholeCamera:
         rotation = R_base @ R_torso @ R_cam
         fx, fy, cx, cy = pm.camera_intrinsics(camera, width, height)
         return cls(fx, fy, cx, cy, int(width), int(height), position, rotation, name=camera,
-                   near=spec["near"], far=spec["far"], valid_range=tuple(spec["valid_range"]))
+                   near=spec["near"], far=spec["far"], valid_range=_range(spec["valid_range"]))
 
     @classmethod
     def from_robot(cls, robot, camera: str = PERCEPTION_CAMERA, width: int = DEFAULT_SIZE[0],
@@ -94,7 +113,7 @@ class PinholeCamera:
         position, rotation = robot.camera_pose(camera)
         fx, fy, cx, cy = robot.camera_intrinsics(camera, width, height)
         return cls(fx, fy, cx, cy, int(width), int(height), position, rotation, name=camera,
-                   near=spec["near"], far=spec["far"], valid_range=tuple(spec["valid_range"]))
+                   near=spec["near"], far=spec["far"], valid_range=_range(spec["valid_range"]))
 
     # ----------------------------------------------------------------- geometry
     @property
@@ -168,14 +187,23 @@ def render_rgbd(client: int, camera: PinholeCamera, segmentation: bool = False,
                 roi: tuple[int, int, int, int] | None = None):
     """Render ``camera`` (a Pepper camera by name, at any pose) in a pybullet client.
 
-    Returns ``rgb`` uint8 (H, W, 3) and ``depth`` float32 (H, W), metric planar depth
-    (background = ``camera.far``), plus the int32 segmentation mask with
-    ``segmentation=True``; the same images as
+    The images are the ones
     :meth:`~hri_envs.robots.pepper_sim.PyBulletPepper.camera_image` gives at that pose
-    (TinyRenderer, half-pixel corrected projection). With ``roi`` = (column, row, width,
-    height) only that window is rendered (its pixels are the full render's; rendering
-    costs about in proportion to the pixels) and the rest of the image is left black, at
-    the far plane and -1."""
+    (TinyRenderer, half-pixel corrected projection).
+
+    Args:
+        client: the pybullet client id.
+        camera: the camera to render (its ``name`` picks the field of view).
+        segmentation: also return the segmentation mask.
+        roi: (column, row, width, height): render only that window (its pixels are the
+            full render's; rendering costs about in proportion to the pixels) and leave the
+            rest of the image black, at the far plane and -1.
+
+    Returns:
+        ``(rgb, depth)``: uint8 (H, W, 3) and float32 (H, W) metric planar depth
+        (background = ``camera.far``); ``(rgb, depth, seg)`` with the int32 (H, W)
+        segmentation mask when ``segmentation=True``.
+    """
     import pybullet as p
 
     from ..robots.pepper_sim import PyBulletPepper
@@ -208,6 +236,7 @@ def render_rgbd(client: int, camera: PinholeCamera, segmentation: bool = False,
         return (c, d, sg) if segmentation else (c, d)
     rgb[r0:r0 + h, c0:c0 + w], depth[r0:r0 + h, c0:c0 + w] = c, d
     if segmentation:
+        assert sg is not None  # rendered with the mask
         seg[r0:r0 + h, c0:c0 + w] = sg
         return rgb, depth, seg
     return rgb, depth

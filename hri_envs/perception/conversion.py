@@ -9,8 +9,8 @@ Targets. :func:`body25_to_h36m` turns the keypoints into Human3.6M joint positio
   clavicles start, ``L`` = 0.151 m (the clavicle bone) from each shoulder joint. With both
   shoulders seen, ``w`` half their distance, the thorax is placed ``sqrt(L^2 - w^2)`` above
   the Neck, "above" being MidHip -> Neck made perpendicular to the shoulder line (the
-  clavicles assumed in the body's frontal plane); with only the Neck, 0.051 m above it
-  (the reference's median gap).
+  clavicles assumed in the body's frontal plane); with only the Neck,
+  :data:`NECK_TO_THORAX_M` (0.051 m, the median gap over the training subjects) above it.
 
 Rotations, down the kinematic tree (suite frame, column convention: ``Q_child = Q_parent
 L_child`` with ``Q_parent @ OFFSETS_M[c]`` the bone to child ``c``; a local ``L`` is the
@@ -156,7 +156,7 @@ def thorax_from_neck(neck, l_shoulder=None, r_shoulder=None, pelvis=None) -> np.
     up = neck - np.asarray(pelvis, dtype=np.float64)
     if l_shoulder is not None and r_shoulder is not None:
         across = np.asarray(l_shoulder, dtype=np.float64) - np.asarray(r_shoulder, dtype=np.float64)
-        half = 0.5 * np.linalg.norm(across)
+        half = 0.5 * float(np.linalg.norm(across))
         a = _unit(across)
         if a is not None:
             up = up - np.dot(up, a) * a
@@ -202,9 +202,18 @@ def _hinge(Q_parent: np.ndarray, rest: np.ndarray, u: np.ndarray, f: np.ndarray,
 
 
 def solve_rotations(X: np.ndarray, observed: np.ndarray, fallback: np.ndarray):
-    """Local rotations (32, 3, 3) (entry 0: the root's global rotation) from joint targets
-    ``X`` (32, 3) with mask ``observed``; joints the targets do not determine keep
-    ``fallback`` (32, 3, 3). Returns ``(L, solved (32,) bool, root_position or None)``."""
+    """Local rotations of the skeleton from Human3.6M joint targets (see the module doc).
+
+    Args:
+        X: (32, 3) joint targets.
+        observed: (32,) bool mask of the targets that are set.
+        fallback: (32, 3, 3) what the joints the targets do not determine keep.
+
+    Returns:
+        ``(L, solved, root_position)``: the local rotations (32, 3, 3) (entry 0: the root's
+        global rotation), the (32,) bool mask of the joints solved from ``X``, and the
+        pelvis position (None when it is not observed).
+    """
     L = np.array(fallback, dtype=np.float64, copy=True)
     solved = np.zeros(sk.NUM_JOINTS, dtype=bool)
     o = observed

@@ -121,6 +121,7 @@ def register_depth(depth: np.ndarray, source: PinholeCamera, target: PinholeCame
         X, Y, z = X[front], Y[front], Z[front]
         uu = target.fx * X / z + target.cx
         vv = target.fy * Y / z + target.cy
+        offsets: tuple[tuple[int, int], ...]
         if splat:
             bu, bv = np.floor(uu).astype(np.int64), np.floor(vv).astype(np.int64)
             offsets = ((0, 0), (1, 0), (0, 1), (1, 1))

@@ -1,7 +1,7 @@
 """OpenPose BODY_25 keypoints and their correspondence to the Human3.6M 32-joint skeleton.
 
-This module is the one place the correspondence is written down (source:
-``shared/reference/openpose_keypoints.md``, OpenPose @ 5c5d965, ``poseParameters.cpp``).
+This module is the one place the correspondence is written down (BODY_25 as OpenPose
+defines it in ``poseParameters.cpp``, at commit 5c5d965).
 
 * ``R``/``L`` are the person's own right and left. Human3.6M's names are anatomical in the
   suite frame (x forward, y the subject's left, z up), so R maps to R by name: no mirroring.
@@ -10,7 +10,7 @@ This module is the one place the correspondence is written down (source:
   mid spine (12), head (14, 15), toes, hands and thumbs have no keypoint.
 * OpenPose's ``Neck`` is trained as the midpoint of the two shoulders; Human3.6M's ``Neck``
   (13, the thorax, where both clavicles start) lies above it (51 mm median over the training
-  subjects, by the reference). :func:`h36m_to_body25` places ``Neck`` where OpenPose would (the
+  subjects, :data:`hri_envs.perception.conversion.NECK_TO_THORAX_M`). :func:`h36m_to_body25` places ``Neck`` where OpenPose would (the
   shoulder midpoint) and :func:`hri_envs.perception.conversion.body25_to_h36m` puts the
   thorax back.
 

@@ -3,7 +3,7 @@
 For each keypoint found with at least ``min_confidence`` (those below it, but found, only
 take part in step 4):
 
-1. **Depth, robust to holes.** The depths in a ``window`` x ``window`` patch around the
+1. Depth, robust to holes. The depths in a ``window`` x ``window`` patch around the
    keypoint's pixel are gathered; values outside the camera's valid range (holes, NaN, the
    far-plane background) are dropped; the rest are split into depth clusters (sorted
    depths, cut where consecutive ones are more than ``band`` apart) and the median of the
@@ -12,15 +12,15 @@ take part in step 4):
    limb's edge also sees the wall behind it, one near a hand passing in front of the body
    also sees the hand, and the body surface under most of the patch is the keypoint's. A
    keypoint whose patch holds no valid depth is missing (NaN, confidence 0).
-2. **Surface -> joint centre.** The depth image measures the body's visible surface, which
+2. Surface -> joint centre. The depth image measures the body's visible surface, which
    lies in front of the joint centre by about the limb's radius ``r``. The point is pushed
    back along the viewing ray by ``r`` (the ray's length grows by ``r``: planar depth
    ``z -> z + r / |(x/z, y/z, 1)|``). ``surface_offset`` gives ``r`` per keypoint:
    :data:`SURFACE_TO_CENTRE_M` (adult half-thicknesses, for a real person) by default; the
    simulated pipeline uses the replayed actor's, measured
    (:data:`hri_envs.perception.pipeline.ACTOR_SURFACE_TO_CENTRE_M`).
-3. **Back-projection** through the pinhole model to the world frame.
-4. **Plausibility** (``check=True``). A trunk keypoint (Neck, shoulders, MidHip, hips) more
+3. Back-projection through the pinhole model to the world frame.
+4. Plausibility (``check=True``). A trunk keypoint (Neck, shoulders, MidHip, hips) more
    than ``TRUNK_DEPTH_SPREAD`` off the trunk's median depth is dropped. Down each limb
    (shoulder -> elbow -> wrist, hip -> knee -> ankle) a keypoint whose distance to the
    previous one is off the Human3.6M bone length by more than ``BONE_TOLERANCE`` (its

@@ -1,6 +1,6 @@
 """OpenPose ``--write_json`` output as a keypoint source: one file, or a directory, live.
 
-Format (``shared/reference/openpose_keypoints.md``): one file per frame,
+Format (what OpenPose's ``--write_json`` writes): one file per frame,
 ``{"version":1.3,"people":[{"person_id":[-1],"pose_keypoints_2d":[x0,y0,c0,...],...},...]}``;
 ``pose_keypoints_2d`` holds 75 numbers for BODY_25 (pixels with the default
 ``--keypoint_scale 0``, origin top-left, y down; a keypoint not found is ``0,0,0``). Any
@@ -175,7 +175,9 @@ class OpenPoseDirectory:
         """Every file there now, in order (bad ones as "no person" frames with ``error``)."""
         for path in self._files():
             self._seen.add(path.name)
-            yield self._read(path, final=True)
+            frame = self._read(path, final=True)
+            assert frame is not None  # a final read always gives a frame
+            yield frame
 
     def poll(self) -> list[Keypoints2D]:
         """The frames of the files that appeared since the last call, in order."""

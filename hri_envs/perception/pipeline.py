@@ -15,10 +15,11 @@ eyes, 58 x 45 deg) at the fixed head pose :data:`.camera.PERCEPTION_HEAD`: colou
 depth on one pixel grid, as a depth sensor's colour stream registered to its depth (OpenNI
 "depth registration") delivers them. CameraTop (the forehead RGB camera OpenPose usually
 runs on) has a narrower 44 deg vertical view, which at 2 m loses the feet of a standing
-person more often (97.6 vs 97.1 % of the evaluated joints in view over the generated
-motion, 80 vs 73 % of frames fully in view); registering CameraDepth into CameraTop would
-also cost a second render. On a real Pepper, run OpenPose on the image the depth is
-registered to and pass that camera's :class:`~.camera.PinholeCamera`.
+person more often (over the generated motion it keeps fewer of the evaluated joints and
+fewer whole frames in view; the measured shares are in docs/results/); registering
+CameraDepth into CameraTop would also cost a second render. On a real Pepper, run OpenPose
+on the image the depth is registered to and pass that camera's
+:class:`~.camera.PinholeCamera`.
 """
 
 from __future__ import annotations
@@ -52,12 +53,19 @@ class PerceptionResult:
 class PerceptionPipeline:
     """BODY_25 keypoints + registered depth -> exp-map frames, for one ``camera``.
 
-    ``surface_offset``: surface -> joint-centre depth per keypoint (see :mod:`.lifting`);
-    ``window``, ``band``, ``min_confidence``: the lifting's; ``max_hold``: the converter's;
-    ``smoothing`` in [0, 1): weight of the previous estimate in an exponential moving
-    average of each 3D keypoint (0, the default, is off: no lag; a keypoint that was
-    missing restarts its average). Per-frame keypoint noise becomes exp-map noise that
-    velocity-based forecasters amplify; some smoothing trades it for lag.
+    Per-frame keypoint noise becomes exp-map noise that velocity-based forecasters amplify;
+    some ``smoothing`` trades it for lag.
+
+    Args:
+        camera: the camera the keypoints and the depth image are in.
+        surface_offset: surface -> joint-centre depth per keypoint (see :mod:`.lifting`).
+        window: the lifting's depth patch size.
+        band: the lifting's depth-cluster gap.
+        min_confidence: the lifting's confidence threshold.
+        max_hold: the converter's (:class:`~.conversion.ExpmapConverter`).
+        smoothing: in [0, 1): weight of the previous estimate in an exponential moving
+            average of each 3D keypoint (0, the default, is off: no lag; a keypoint that
+            was missing restarts its average).
     """
 
     def __init__(self, camera: PinholeCamera, surface_offset=None, window: int = DEFAULT_WINDOW,
@@ -71,7 +79,7 @@ class PerceptionPipeline:
         self.smoothing = float(smoothing)
         self.converter = ExpmapConverter(max_hold=max_hold)
         self.last: PerceptionResult | None = None
-        self._smoothed = None
+        self._smoothed: np.ndarray | None = None
 
     def reset(self) -> None:
         """Start a new stream (a new person or episode): forget held joints and the root."""
@@ -134,10 +142,10 @@ def measure_surface_offsets(perception: "SimulatedPerception", frames_actor) -> 
         # the lifting adds r / |ray| to the planar depth: report r
         ray = np.linalg.norm(cam.rays(np.where(ok[:, None], uv, 0.0)), axis=-1)
         samples.append(np.where(ok, (z - d) * ray, np.nan))
-    samples = np.array(samples)
+    table = np.array(samples)
     out = np.full(NUM_KEYPOINTS, np.nan)
-    seen = np.isfinite(samples).any(axis=0)
-    out[seen] = np.nanmedian(samples[:, seen], axis=0)
+    seen = np.isfinite(table).any(axis=0)
+    out[seen] = np.nanmedian(table[:, seen], axis=0)
     return out
 
 
@@ -149,14 +157,23 @@ class SimulatedPerception(PerceptionPipeline):
     """The robot's perception in a :class:`hri_envs.sim.scene.Scene`: render, detect, lift,
     convert (see the module doc for the camera).
 
-    ``detector``: a :class:`~.detector.SimulatedDetector` (default: its noisy defaults);
-    ``seed``: of the detector's noise (re-seeded by :meth:`reset` with a seed);
-    ``keep_images``: keep the last RGB-D frame on the result (for drawing);
-    ``roi_margin``: render only the window around the person's projected joints, this
-    many pixels wider on every side (default :data:`ROI_MARGIN`: wider than the actor's
-    limbs and the lifting's window at any distance the envs use); its pixels are those of
-    the full render, at about half the cost, and the rest of the image stays black and at
-    the far plane, where neither the detector nor the lifting looks. None renders full frames.
+    Args:
+        scene: the scene holding the robot and the replayed person.
+        camera: the Pepper camera to render (a key of ``pepper_model.CAMERAS``).
+        width: image width in pixels.
+        height: image height in pixels.
+        head: the fixed (HeadYaw, HeadPitch) the camera is placed at.
+        detector: a :class:`~.detector.SimulatedDetector` (default: its noisy defaults).
+        seed: of the detector's noise (re-seeded by :meth:`reset` with a seed).
+        keep_images: keep the last RGB-D frame on the result (for drawing).
+        roi_margin: render only the window around the person's projected joints, this many
+            pixels wider on every side (default :data:`ROI_MARGIN`: wider than the actor's
+            limbs and the lifting's window at any distance the envs use); its pixels are
+            those of the full render, at a fraction of the cost (``benchmarks/perception.py``
+            measures it), and the rest of the image stays black and at the far plane, where
+            neither the detector nor the lifting looks. None renders full frames.
+        **kwargs: passed on to :class:`PerceptionPipeline` (``surface_offset`` defaults to
+            :data:`ACTOR_SURFACE_TO_CENTRE_M`).
     """
 
     def __init__(self, scene, camera: str = PERCEPTION_CAMERA, width: int = DEFAULT_SIZE[0],
@@ -205,6 +222,7 @@ def reconstruction_errors(result: PerceptionResult) -> np.ndarray:
     (simulation only), NaN where a joint was not reconstructed; in ``EVALUATED`` order."""
     from .keypoints import EVALUATED_H36M
 
+    assert result.truth_world is not None, "reconstruction_errors needs a simulated result (with the truth)"
     idx = list(EVALUATED_H36M)
     return np.linalg.norm(result.conversion.targets[idx] - result.truth_world[idx], axis=1)
 

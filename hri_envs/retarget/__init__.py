@@ -7,8 +7,8 @@ ShoulderRoll, ElbowYaw, ElbowRoll, WristYaw.  The arms copy the person's limb
 DIRECTIONS, compared in the human torso frame, which plays the role of Pepper's Torso
 frame; the head copies the face's forward direction (or the neck's tilt).
 
-Modules
--------
+Modules:
+
 * :mod:`.human`: the person's side: input conventions, the human torso frame, limb and
   thumb directions, head angles.
 * :mod:`.arm_solver`: the analytic arm solution and its singular and unreachable poses.
@@ -16,8 +16,8 @@ Modules
   Pepper's arm constants in the solver's layout (:class:`ArmConstants`).
 * :mod:`.pepper`: the entry points that put both together and clamp to Pepper's limits.
 
-Mirroring
----------
+Mirroring:
+
 ``mirror=True`` (default; the robot faces the person like a mirror image): Pepper's
 LEFT arm copies the person's RIGHT arm reflected left-right (y -> -y in the human torso
 frame) and vice versa, and HeadYaw is negated.  ``mirror=False`` copies the same side.
@@ -25,8 +25,8 @@ By Pepper's left/right symmetry ``retarget(x, mirror=True) == mirror_angles(reta
 mirror=False))`` (swap the arms, negate ShoulderRoll, ElbowYaw, ElbowRoll, WristYaw and
 HeadYaw).
 
-Output
-------
+Output:
+
 Everything out of range (pitch beyond +-119.5 deg, roll below 0.5 deg, wrist yaw beyond
 +-104.5 deg, head) is clamped; the output is always within Pepper's limits and finite,
 also for degenerate or non-finite input.

@@ -1,7 +1,7 @@
 """Analytic solver for Pepper's arm angles from target limb directions (numpy only).
 
-Arm solution (per arm, analytic, exact wherever the pose is reachable)
-----------------------------------------------------------------------
+Arm solution (per arm, analytic, exact wherever the pose is reachable):
+
 The target is that Pepper's upper-arm (shoulder->elbow) and forearm (elbow->wrist)
 DIRECTIONS equal the person's.  Pepper's shoulder->elbow vector in the LBicep frame is
 a = (0.1812, +-0.015, 0.00013): the 0.015 m elbow offset turns the shoulder->elbow line
@@ -20,8 +20,8 @@ thumb base of Pepper's hand (wrist-frame vector (0.0482, -+0.0357, -0.0199) with
 forearm component) onto the person's wrist->thumb direction about the forearm axis
 (zero thumb vector: WristYaw 0).
 
-Singular and unreachable poses (smooth, deterministic choices)
---------------------------------------------------------------
+Singular and unreachable poses (smooth, deterministic choices):
+
 * Upper arm along the shoulder-pitch axis (|u_xz| < 0.1, within 5.7 deg of +-y, e.g. a
   T-pose): pitch is ill-defined, so the pitch reference direction is blended towards
   the forearm's x-z direction (which makes ElbowYaw ~ 0 there) and, if the forearm is
@@ -48,8 +48,8 @@ Singular and unreachable poses (smooth, deterministic choices)
 The thresholds are the fields of :data:`.solver_constants.THRESHOLDS`
 (:class:`.solver_constants.SolverThresholds`).
 
-Layout
-------
+Layout:
+
 The per-step inputs are tiny (one to ten frames), so the cost is the number of numpy
 calls, not their size, and tiny same-shape contiguous ufunc calls are the cheapest.  The
 solver therefore works on flat "structure of arrays": every quantity is one contiguous

@@ -1,7 +1,7 @@
 """The person's side of the retargeting: torso frame, limb directions and head angles.
 
-Input frames
-------------
+Input frames:
+
 ``joints`` (..., 32, 3) are Human3.6M joint positions in metres in the *suite frame*
 (x = the person's forward, y = the person's left, z up).  Joints used (indices from
 :mod:`hri_envs.motion.skeleton`): 0 pelvis, 1 right hip, 6 left hip, 13 thorax (neck
@@ -9,8 +9,8 @@ base), 14 head (neck/head base), 15 head top, 17/18/19 left shoulder/elbow/wrist
 left thumb base/tip, 25/26/27 right shoulder/elbow/wrist, 28/29 right thumb base/tip.
 Non-finite coordinates are read as 0.
 
-Human torso frame (the frame every direction is compared in)
--------------------------------------------------------------
+Human torso frame (the frame every direction is compared in):
+
 * z = unit(thorax(13) - pelvis(0))           (spine up)
 * y = unit(left hip(6) - right hip(1)), made orthogonal to z (Gram-Schmidt)
 * x = y x z                                   (the chest's forward direction)
@@ -19,27 +19,27 @@ It plays the role of Pepper's Torso frame (x forward, y left, z up): a limb dire
 d (suite frame) becomes ``R.T @ d`` with ``R = [x y z]``.  Degenerate inputs fall back to
 the shoulder line for y and to the suite axes, so garbage never yields NaN.
 
-Mirroring
----------
+Mirroring:
+
 With ``mirror=True`` the robot-L entries are the person's RIGHT arm and thumb reflected
 left-right (y -> -y in the human torso frame) and vice versa, and HeadYaw is negated;
 ``mirror=False`` keeps the sides.
 
-Thumbs
-------
+Thumbs:
+
 The wrist->thumb vector is the thumb tip (21/29), or the thumb base (20/28) where the tip
 coincides with the wrist; it is left unnormalised, and zero means "no thumb".
 
-Head
-----
+Head:
+
 With ``head_rotation`` (..., 3, 3) (global rotation of joint 14 in the suite frame, first
 column = the face's forward direction), the forward direction F is expressed in the
 human torso frame: HeadYaw = atan2(F_y, F_x), HeadPitch = atan2(-F_z, |F_xy|) (positive
 = look down, as on Pepper).  Without it, HeadYaw = 0 and HeadPitch = the forward tilt
 of the neck-base->head-top line (13 -> 15) in the torso frame, atan2(n_x, n_z).
 
-Layout
-------
+Layout:
+
 All joint differences are taken in one subtraction and stored component-major,
 (vector, xyz, frame), so that each later step is one small ufunc call over all frames.
 """

@@ -81,7 +81,7 @@ def retarget_from_directions(limb_dirs: np.ndarray, thumb_dirs: np.ndarray | Non
             shape = np.broadcast_shapes(shape, thumbs.shape[:-2])
             thumbs = np.broadcast_to(thumbs, shape + (2, 3))
             limbs = np.broadcast_to(limbs, shape + (4, 3))
-    out = np.empty(shape + (12,))
+    out: np.ndarray = np.empty(shape + (12,))
     n = out.size // 12
     out[..., :2] = 0.0 if head is None else head
     out = out.reshape(n, 12)

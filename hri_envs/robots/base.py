@@ -57,8 +57,11 @@ class Robot(abc.ABC):
         return np.clip(t, self.lower, self.upper)
 
     def command(self, targets: np.ndarray) -> np.ndarray:
-        """Send position targets (radians, ``joint_names`` order); they are clamped to
-        the limits first.  Returns the clamped targets actually sent."""
+        """Send position targets (radians, ``joint_names`` order), clamped to the limits first.
+
+        Returns:
+            The clamped targets actually sent.
+        """
         t = self.clamp(targets)
         self._send(t)
         return t

@@ -103,7 +103,7 @@ class FakeMotion:
         self._q = self._q + np.clip(self._target - self._q, -step, step)
 
     def _names(self, names) -> list[int]:
-        out = []
+        out: list[int] = []
         for n in _as_list(names):
             if n in ("Body", "JointActuators", "Joints"):
                 out.extend(range(len(CONTROLLED_JOINTS)))
@@ -224,9 +224,10 @@ class FakeVideoDevice:
                 -hfov / 2, -vfov / 2, hfov / 2, vfov / 2)
 
     # Return the container typed, so its bytes travel as a raw buffer (what NAOqi sends).
-    getImageRemote.__qi_signature__ = None
-    getImageRemote.__qi_return_signature__ = IMAGE_SIGNATURE
-    getImageRemote.__qi_name__ = None
+    # libqi reads these attributes off the function; Python's typing knows no such fields.
+    getImageRemote.__qi_signature__ = None  # type: ignore[attr-defined]
+    getImageRemote.__qi_return_signature__ = IMAGE_SIGNATURE  # type: ignore[attr-defined]
+    getImageRemote.__qi_name__ = None  # type: ignore[attr-defined]
 
 
 class FakeBasicAwareness:

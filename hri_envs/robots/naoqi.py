@@ -15,14 +15,14 @@ drives this one unchanged: the same 12 joints (:data:`CONTROLLED_JOINTS`), the s
 
 What happens, in order:
 
-* **Connect** to ``tcp://HOST:9559`` within ``connect_timeout`` seconds, or raise
+* Connect to ``tcp://HOST:9559`` within ``connect_timeout`` seconds, or raise
   :class:`RobotUnreachableError` saying what to check.
-* **Start**: ``ALMotion.wakeUp()``, then ``setStiffnesses(<the 12 joints>, 1.0)``; then
+* Start: ``ALMotion.wakeUp()``, then ``setStiffnesses(<the 12 joints>, 1.0)``; then
   ``robotIsWakeUp()`` must be true or :class:`RobotNotAwakeError` is raised. With
   ``wake_up=False`` the robot is not woken (someone else did it), but it is still checked.
   If the robot has ALBasicAwareness, it is paused (its head tracking would fight the head
   commands) and resumed on close (``pause_awareness``).
-* **Command**: every target vector is clamped to the joint limits (non-finite entries hold
+* Command: every target vector is clamped to the joint limits (non-finite entries hold
   the previous target), then sent as ``ALMotion.setAngles(names, angles,
   fractionMaxSpeed)`` with the configured ``speed_fraction`` (the robot's own velocity cap:
   each joint moves at most that fraction of its maximum speed). Before each command the
@@ -31,18 +31,18 @@ What happens, in order:
   ``command`` is paced: it sleeps (on the injected clock) until the next tick of
   ``rate_hz`` (25 Hz, the envs' step), so a loop that is faster than 25 Hz is slowed down to
   it and a slow one is never answered with a burst of catch-up commands.
-* **State**: ``ALMotion.getAngles(names, True)`` (sensor values); the velocities are the
+* State: ``ALMotion.getAngles(names, True)`` (sensor values); the velocities are the
   finite difference of successive reads on the clock (NAOqi gives no joint velocities).
-* **Close** (``close()``, leaving a ``with`` block, Ctrl-C there, or interpreter exit):
+* Close (``close()``, leaving a ``with`` block, Ctrl-C there, or interpreter exit):
   ``ALMotion.rest()`` (unless ``rest_on_close=False``), then the session is closed. A
   Ctrl-C that arrives while closing is held back until the rest command has gone out.
-* **A dropped connection** (the session's ``disconnected`` signal, a transport error, a call
+* A dropped connection (the session's ``disconnected`` signal, a transport error, a call
   failing while the session goes down within ``LINK_GRACE`` s, or no answer within
   ``call_timeout``) raises :class:`ConnectionLostError`; a method's own error on a link that
   stays up raises :class:`NaoqiError`. From then on the
   bridge sends nothing more (every later call raises the same error at once, it never
   reconnects by itself).
-* **Dry run** (``dry_run=True``): commands are clamped, paced and logged
+* Dry run (``dry_run=True``): commands are clamped, paced and logged
   (logger ``hri_envs.robots.naoqi``, and :attr:`NaoqiPepper.commands`) but not sent; the
   robot is neither woken nor put to rest. With a URL the joint state is read from the robot
   (nothing moves); with ``url=None`` nothing is contacted and the state is the last command.
@@ -50,6 +50,10 @@ What happens, in order:
 Time comes from an injectable clock (any object with ``now() -> seconds`` and
 ``sleep(seconds)``; :class:`MonotonicClock` by default), so pacing and velocities can be
 tested without the wall clock.
+
+This module is long (over 400 lines) because the list above is one state machine, kept in
+one class next to the connection helpers it needs, so that every path that can move or stop
+the robot is read in one place.
 """
 
 from __future__ import annotations
@@ -230,24 +234,24 @@ def connect_session(url: str, timeout: float = 5.0):
 class NaoqiPepper(Robot):
     """A real Pepper (or anything that serves ALMotion) as a :class:`Robot`.
 
-    Parameters
-    ----------
-    url: ``tcp://HOST:9559`` (``HOST`` or ``HOST:PORT`` also accepted); ``None`` only with
-        ``dry_run=True`` (nothing is contacted).
-    speed_fraction: ``fractionMaxSpeed`` of every ``setAngles``, in (0, 1]; 0.2 by default.
-        Can be changed later through the attribute (validated).
-    rate_hz: command pacing (25 Hz, the envs' step); ``None`` sends as soon as asked.
-    connect_timeout: seconds to wait for the connection.
-    call_timeout: seconds to wait for the answer of each call before the connection is
-        declared lost (wakeUp and rest get :data:`POSTURE_TIMEOUT`).
-    dry_run: log commands instead of sending them; never wake up, stiffen or rest the robot.
-    wake_up: wake the robot up (and stiffen the 12 joints) on start.
-    rest_on_close: ``ALMotion.rest()`` on close.
-    pause_awareness: pause ALBasicAwareness (if the robot has it) while the bridge runs.
-    check_awake: ask ``robotIsWakeUp()`` before each command (refuse to move a resting robot).
-    clock: ``now()`` / ``sleep(s)``; :class:`MonotonicClock` by default.
-    session: an already connected ``qi.Session`` to use instead of connecting to ``url``
-        (it is closed with the bridge).
+    Args:
+        url: ``tcp://HOST:9559`` (``HOST`` or ``HOST:PORT`` also accepted); ``None`` only with
+            ``dry_run=True`` (nothing is contacted).
+        speed_fraction: ``fractionMaxSpeed`` of every ``setAngles``, in (0, 1]; 0.2 by default.
+            Can be changed later through the attribute (validated).
+        rate_hz: command pacing (25 Hz, the envs' step); ``None`` sends as soon as asked.
+        connect_timeout: seconds to wait for the connection.
+        call_timeout: seconds to wait for the answer of each call before the connection is
+            declared lost (wakeUp and rest get :data:`POSTURE_TIMEOUT`).
+        dry_run: log commands instead of sending them; never wake up, stiffen or rest the robot.
+        wake_up: wake the robot up (and stiffen the 12 joints) on start.
+        rest_on_close: ``ALMotion.rest()`` on close.
+        pause_awareness: pause ALBasicAwareness (if the robot has it) while the bridge runs.
+        check_awake: ask ``robotIsWakeUp()`` before each command (refuse to move a resting robot).
+        clock: ``now()`` / ``sleep(s)``; :class:`MonotonicClock` by default.
+        session: an already connected ``qi.Session`` to use instead of connecting to ``url``
+            (it is closed with the bridge).
+        history: how many of the latest commands :attr:`commands` keeps.
     """
 
     joint_names = CONTROLLED_JOINTS
@@ -301,7 +305,13 @@ class NaoqiPepper(Robot):
                 raise
         # Rest at interpreter exit too (e.g. an uncaught Ctrl-C outside a ``with`` block).
         ref = weakref.ref(self)
-        self._atexit = lambda: (ref() is not None and ref().close())
+
+        def close_at_exit() -> None:
+            robot = ref()
+            if robot is not None:
+                robot.close()
+
+        self._atexit = close_at_exit
         atexit.register(self._atexit)
 
     # ----------------------------------------------------------------- properties
@@ -336,10 +346,12 @@ class NaoqiPepper(Robot):
                                    "no further command is sent (make a new NaoqiPepper to reconnect)")
 
     def _service(self, name: str):
+        session = self._session
+        assert session is not None  # only called with a connected session
         try:
-            return self._session.service(name)
+            return session.service(name)
         except RuntimeError as e:
-            if not self._session.isConnected():
+            if not session.isConnected():
                 self._lost = f"disconnected while looking up {name} ({e})"
                 raise self._lost_error() from None
             raise NaoqiError(f"{self.url} has no {name} service ({e}): is it a NAOqi robot?") from None
@@ -380,9 +392,11 @@ class NaoqiPepper(Robot):
         """After a failed call: whether the link is down, or goes down within ``grace`` s. A drop
         can fail an in-flight call (with messages like "The call request could not be handled.")
         a moment before the session notices; a method's own error leaves the session up."""
+        session = self._session
+        assert session is not None  # only called after a call went out on it
         deadline = time.monotonic() + grace
         while True:
-            if self._lost is not None or not self._session.isConnected():
+            if self._lost is not None or not session.isConnected():
                 return True
             if time.monotonic() >= deadline:
                 return False
@@ -410,8 +424,10 @@ class NaoqiPepper(Robot):
             self._pause_awareness()
 
     def _pause_awareness(self) -> None:
+        session = self._session
+        assert session is not None  # only called while starting on a connected session
         try:
-            awareness = self._session.service("ALBasicAwareness")
+            awareness = session.service("ALBasicAwareness")
         except RuntimeError:
             return  # not on this robot (or a fake): nothing to pause
         try:
@@ -486,9 +502,21 @@ class NaoqiPepper(Robot):
 
     # ----------------------------------------------------------------- control
     def command(self, targets: np.ndarray) -> np.ndarray:
-        """Clamp ``targets`` (radians, ``joint_names`` order; non-finite entries keep the
-        previous target, or the current position for the first command), wait for the next
-        tick and send them with ``setAngles``. Returns the clamped targets."""
+        """Clamp ``targets``, wait for the next tick and send them with ``setAngles``.
+
+        Args:
+            targets: radians, ``joint_names`` order; non-finite entries keep the previous
+                target, or the current position for the first command.
+
+        Returns:
+            The clamped targets.
+
+        Raises:
+            ValueError: not one target per joint.
+            ConnectionLostError: the link is (or goes) down; nothing more is sent.
+            RobotNotAwakeError: the robot is not awake (with ``check_awake``).
+            NaoqiError: the bridge is closed, or ``setAngles`` failed on the robot.
+        """
         if self._closed:
             raise NaoqiError("the bridge is closed")
         if self._lost is not None:

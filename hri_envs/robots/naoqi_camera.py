@@ -40,7 +40,7 @@ import os
 import threading
 import time
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any, Callable, cast
 
 import numpy as np
 
@@ -86,7 +86,7 @@ def _buffer(raw) -> memoryview:
     if isinstance(raw, (bytes, bytearray, memoryview)):
         return memoryview(raw).cast("B")
     if isinstance(raw, np.ndarray):
-        return memoryview(np.ascontiguousarray(raw).view(np.uint8).reshape(-1))
+        return np.ascontiguousarray(raw).view(np.uint8).reshape(-1).data
     raise TypeError(f"image container entry 6 (the pixels) must be bytes-like, got {type(raw).__name__}"
                     + (" (libqi turned the buffer into text: the server did not send a raw buffer)"
                        if isinstance(raw, str) else ""))
@@ -122,7 +122,9 @@ def decode_image(container, invalid_depth: float = float("nan")) -> CameraImage:
         raise ValueError(f"image buffer has {len(buf)} bytes, expected {width} x {height} x {layers} = "
                          f"{width * height * layers}")
     camera = int(container[7]) if len(container) > 7 else None
-    angles = tuple(float(a) for a in container[8:12]) if len(container) >= 12 else None
+    angles = (cast("tuple[float, float, float, float]", tuple(float(a) for a in container[8:12]))
+              if len(container) >= 12 else None)
+    data: np.ndarray
     if colorspace in (K_RGB, K_BGR):
         if layers != 3:
             raise ValueError(f"colour space {colorspace} needs 3 layers, the image has {layers}")

@@ -22,10 +22,11 @@ q_i|)`` at every :meth:`PyBulletPepper.command` makes the first physics step mov
 per environment step (it re-computes the gains from the current error).  This holds as
 long as the motors are not torque-saturated and the solver converges: with the URDF
 efforts as force limits, a full-speed swing of the shoulder flings the forearm past its
-velocity limit (by up to 50 % in a simultaneous full-range step of all 12 joints), so
+velocity limit (worst in a simultaneous full-range step of all 12 joints), so
 the motors get ``FORCE_SCALE`` (3) times the URDF effort, and :data:`SOLVER_ITERATIONS`
 (150) solver iterations are recommended (with PyBullet's default 50 the coupled
-motors overshoot by a few per cent).  With both, measured steps stay below vmax * dt.
+motors overshoot by a few per cent).  With both, every physics step stays below vmax * dt
+(``tests/test_pepper.py::test_velocity_limit_on_large_step``).
 """
 
 from __future__ import annotations
@@ -68,14 +69,14 @@ def _rot_from_quat(q) -> np.ndarray:
 class PyBulletPepper(Robot):
     """Pepper loaded into an existing PyBullet client.
 
-    Parameters
-    ----------
-    client_id: the PyBullet physics client id (owned by the caller).
-    base_position: (x, y, z) of the floor frame ``base_footprint`` in the world.
-    base_yaw: heading of the robot (rad about world z).
-    initial_pose: 12 angles (CONTROLLED_JOINTS order) to reset to; default StandInit.
-    position_gain: nominal position gain ``kp0`` of the joint motors (per physics step).
-    force_scale: motor force limit = URDF effort * force_scale (see the module doc).
+    Args:
+        client_id: the PyBullet physics client id (owned by the caller).
+        base_position: (x, y, z) of the floor frame ``base_footprint`` in the world.
+        base_yaw: heading of the robot (rad about world z).
+        initial_pose: 12 angles (CONTROLLED_JOINTS order) to reset to; default StandInit.
+        urdf_path: the URDF to load; default the shipped one (:data:`~.pepper_model.URDF_PATH`).
+        position_gain: nominal position gain ``kp0`` of the joint motors (per physics step).
+        force_scale: motor force limit = URDF effort * force_scale (see the module doc).
     """
 
     joint_names = CONTROLLED_JOINTS
@@ -236,10 +237,12 @@ class PyBulletPepper(Robot):
                      far: float | None = None):
         """Render from a head camera.
 
-        Returns ``(rgb uint8 (H, W, 3), depth float32 (H, W))`` and, with
-        ``segmentation=True``, also the int32 (H, W) PyBullet segmentation mask.  Depth
-        is metric planar depth along the optical axis, linearised from the z-buffer
+        Depth is metric planar depth along the optical axis, linearised from the z-buffer
         (background = ``far``).  Headless by default (``ER_TINY_RENDERER``).
+
+        Returns:
+            ``(rgb uint8 (H, W, 3), depth float32 (H, W))`` and, with
+            ``segmentation=True``, also the int32 (H, W) PyBullet segmentation mask.
         """
         c = CAMERAS[camera]
         n = c["near"] if near is None else near

@@ -73,12 +73,13 @@ class Scene:
         d = self.distance
         # The robot's view is taken from just in front of the person: a forecast ghost that
         # reaches towards the robot would pass through that camera, so it sits out this view.
-        ghost_pose = getattr(self, "_ghost_world", None) if self.ghost is not None else None
-        if ghost_pose is not None:
-            self.ghost.set_pose(ghost_pose + np.array([0.0, 0.0, -50.0]))
+        ghost = self.ghost
+        ghost_pose = getattr(self, "_ghost_world", None) if ghost is not None else None
+        if ghost is not None and ghost_pose is not None:
+            ghost.set_pose(ghost_pose + np.array([0.0, 0.0, -50.0]))
         (robot_view, robot_seg) = self._camera([min(1.7, d - 0.25), -0.35, 1.05], [0.0, 0.0, 0.72], 50.0, half, height)
-        if ghost_pose is not None:
-            self.ghost.set_pose(ghost_pose)
+        if ghost is not None and ghost_pose is not None:
+            ghost.set_pose(ghost_pose)
         # Over the robot's head, so the robot never blocks the view of the person.
         (person_view, person_seg) = self._camera([-0.5, 0.0, 1.75], [d, 0.0, 0.95], 54.0, width - half, height)
         frame = np.concatenate([robot_view, person_view], axis=1)
