@@ -80,8 +80,13 @@ class _Handler(BaseHTTPRequestHandler):
                 if seq == seen or jpeg is None:
                     continue
                 seen = seq
-                self.wfile.write(b"--frame\r\nContent-Type: image/jpeg\r\nContent-Length: "
-                                 + str(len(jpeg)).encode() + b"\r\n\r\n" + jpeg + b"\r\n")
+                self.wfile.write(
+                    b"--frame\r\nContent-Type: image/jpeg\r\nContent-Length: "
+                    + str(len(jpeg)).encode()
+                    + b"\r\n\r\n"
+                    + jpeg
+                    + b"\r\n"
+                )
                 self.wfile.flush()
         except (BrokenPipeError, ConnectionResetError):
             return
@@ -138,8 +143,9 @@ class MJPEGStream:
             None before the first frame), or ``(None, None)`` once the stream is closed.
         """
         with self._cond:
-            self._cond.wait_for(lambda: (self._jpeg is not None and self._seq != seen) or self._stopped,
-                                timeout=timeout)
+            self._cond.wait_for(
+                lambda: (self._jpeg is not None and self._seq != seen) or self._stopped, timeout=timeout
+            )
             if self._stopped:
                 return None, None
             return self._seq, self._jpeg
@@ -168,8 +174,16 @@ class CameraFeed:
         depth_camera: the camera model of the depth images.
     """
 
-    def __init__(self, robot, fps: float = 15.0, stream_port: int | None = 8090, stream_host: str = "127.0.0.1",
-                 resolution: int = K_QVGA, rgb_camera: str = "CameraTop", depth_camera: str = "CameraDepth"):
+    def __init__(
+        self,
+        robot,
+        fps: float = 15.0,
+        stream_port: int | None = 8090,
+        stream_host: str = "127.0.0.1",
+        resolution: int = K_QVGA,
+        rgb_camera: str = "CameraTop",
+        depth_camera: str = "CameraDepth",
+    ):
         self.rgb_camera, self.depth_camera = rgb_camera, depth_camera
         # The stream exists before the grabbing thread starts: the thread publishes to it.
         self.stream = MJPEGStream(stream_host, stream_port) if stream_port is not None else None

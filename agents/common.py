@@ -29,8 +29,9 @@ def parse_json(text: str | None, what: str) -> dict:
     return value
 
 
-def env_kwargs_with_predictor(env_kwargs: dict, predictor: str | None = None,
-                              predictor_kwargs: dict | None = None) -> dict:
+def env_kwargs_with_predictor(
+    env_kwargs: dict, predictor: str | None = None, predictor_kwargs: dict | None = None
+) -> dict:
     """Merge ``--predictor NAME|none`` and ``--predictor-kwargs`` into the env kwargs
     (``predictor=None`` in the result means no forecasts; an absent key the env's default)."""
     kwargs = dict(env_kwargs)
@@ -67,12 +68,16 @@ def check_env_id(env_id: str) -> None:
 
         ids = sorted(k for k in gym.registry if k.startswith("hri_envs/"))
         close = difflib.get_close_matches(env_id, ids, n=1)
-        raise ValueError(f"unknown env id {env_id!r}" + (f"; did you mean {close[0]!r}?" if close else "") +
-                         f" (hri_envs ids: {', '.join(ids)})")
+        raise ValueError(
+            f"unknown env id {env_id!r}"
+            + (f"; did you mean {close[0]!r}?" if close else "")
+            + f" (hri_envs ids: {', '.join(ids)})"
+        )
 
 
-def make_env(env_id: str, env_kwargs: dict | None = None, seed: int | None = None, monitor: bool = True,
-             threads: int | None = 1):
+def make_env(
+    env_id: str, env_kwargs: dict | None = None, seed: int | None = None, monitor: bool = True, threads: int | None = 1
+):
     """One env (registered ids resolve in any process), Monitor-wrapped, seeded on first reset."""
     import gymnasium as gym
 
@@ -100,8 +105,9 @@ class EnvFactory:
         return make_env(self.env_id, self.env_kwargs, self.seed, monitor=True, threads=self.threads)
 
 
-def make_vec_env(env_id: str, n_envs: int = 1, seed: int | None = None, env_kwargs: dict | None = None,
-                 vec: str = "subproc"):
+def make_vec_env(
+    env_id: str, n_envs: int = 1, seed: int | None = None, env_kwargs: dict | None = None, vec: str = "subproc"
+):
     """``n_envs`` copies (env ``i`` seeded ``seed + i``) in a SubprocVecEnv (``vec="subproc"``),
     a DummyVecEnv (``vec="dummy"``, or whenever ``n_envs == 1``), or ``n_envs`` episodes of one
     native vector env in this process (``vec="native"``, :mod:`agents.vec_env`)."""
@@ -113,8 +119,9 @@ def make_vec_env(env_id: str, n_envs: int = 1, seed: int | None = None, env_kwar
         from .vec_env import make_native_vec_env
 
         return make_native_vec_env(env_id, n_envs, seed, env_kwargs)
-    fns: list[Callable[[], Any]] = [EnvFactory(env_id, env_kwargs, None if seed is None else seed + i)
-                                    for i in range(n_envs)]
+    fns: list[Callable[[], Any]] = [
+        EnvFactory(env_id, env_kwargs, None if seed is None else seed + i) for i in range(n_envs)
+    ]
     if vec == "subproc" and n_envs > 1:
         # One env made here first: a bad id, keyword, predictor or data directory is then one
         # line from this process instead of every worker's traceback.
@@ -166,6 +173,10 @@ def run_cli(main: Callable[[], Any], prog: str) -> None:
         if os.environ.get("HRI_DEBUG"):
             raise
         message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-        print(f"{prog}: error: {message} (HRI_DEBUG=1 shows the traceback)" if isinstance(exc, TypeError)
-              else f"{prog}: error: {message}", file=sys.stderr)
+        print(
+            f"{prog}: error: {message} (HRI_DEBUG=1 shows the traceback)"
+            if isinstance(exc, TypeError)
+            else f"{prog}: error: {message}",
+            file=sys.stderr,
+        )
         raise SystemExit(2) from None

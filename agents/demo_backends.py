@@ -59,8 +59,15 @@ class CameraPerson:
     live = True
     clip = None
 
-    def __init__(self, keypoints_dir: str | Path, robot, stream_port: int | None = 8090,
-                 stream_host: str = "127.0.0.1", fps: float = 15.0, **pipeline_kwargs):
+    def __init__(
+        self,
+        keypoints_dir: str | Path,
+        robot,
+        stream_port: int | None = 8090,
+        stream_host: str = "127.0.0.1",
+        fps: float = 15.0,
+        **pipeline_kwargs,
+    ):
         from hri_envs.perception import OpenPoseDirectory, PerceptionPipeline
         from agents.camera_stream import CameraFeed
 
@@ -90,8 +97,11 @@ class CameraPerson:
         rgbd = self.feed.latest()  # re-raises a camera/connection error
         if self._pending is None or rgbd is None:
             if time.monotonic() - self._last_seen > 3.0 and not self._warned:
-                print(f"warning: no person in new OpenPose files in {self.directory} for 3 s "
-                      "(is OpenPose running with --write_json there?)", flush=True)
+                print(
+                    f"warning: no person in new OpenPose files in {self.directory} for 3 s "
+                    "(is OpenPose running with --write_json there?)",
+                    flush=True,
+                )
                 self._warned = True
             return None
         keypoints, self._pending = self._pending, None
@@ -165,8 +175,9 @@ class RealRobot:
     def __init__(self, url: str, speed_fraction: float, dry_run: bool, connect_timeout: float = 5.0, clock=None):
         from hri_envs.robots.naoqi import NaoqiPepper
 
-        self.robot = NaoqiPepper(url, speed_fraction=speed_fraction, dry_run=dry_run,
-                                 connect_timeout=connect_timeout, clock=clock)
+        self.robot = NaoqiPepper(
+            url, speed_fraction=speed_fraction, dry_run=dry_run, connect_timeout=connect_timeout, clock=clock
+        )
 
     def start(self, target: np.ndarray, settle_s: float = 1.0) -> None:
         # Move to the first pose at the speed fraction before the clip starts.

@@ -71,16 +71,31 @@ def load_model(path: str):
 
 #: env kwargs that shape the observation or the blind belief (the rest of a training config
 #: does not matter here).
-_OBS_KWARGS = ("history_len", "forecast_len", "representation", "mirror", "horizon_ms", "predictor_history_len",
-               "predictor_kwargs", "action_labels", "blind_continuation")
+_OBS_KWARGS = (
+    "history_len",
+    "forecast_len",
+    "representation",
+    "mirror",
+    "horizon_ms",
+    "predictor_history_len",
+    "predictor_kwargs",
+    "action_labels",
+    "blind_continuation",
+)
 
 
 def _space_summary(space) -> dict:
     return {k: tuple(v.shape) for k, v in space.spaces.items()}
 
 
-def build_settings(predictor: str | None, blind_after: float | None, steps: int, env_kwargs: dict | None = None,
-                   observed_key: bool = True, model_space=None):
+def build_settings(
+    predictor: str | None,
+    blind_after: float | None,
+    steps: int,
+    env_kwargs: dict | None = None,
+    observed_key: bool = True,
+    model_space=None,
+):
     """The env settings the loop runs with (PepperBlindMimic-v0's observation and belief), from a
     model's training config and, where it says nothing, from the model's observation space."""
     from hri_envs.envs.base import EnvSettings
@@ -115,12 +130,29 @@ class Demonstration:
     ``policy`` has SB3's ``predict(obs, deterministic=True)``; ``policy_keys`` are the
     observation keys it takes."""
 
-    def __init__(self, settings, forecaster, policy, robot, person, steps: int, policy_keys=None,
-                 settle_s: float = 1.0, gif_every: int = 2, render: bool = False, head=None):
+    def __init__(
+        self,
+        settings,
+        forecaster,
+        policy,
+        robot,
+        person,
+        steps: int,
+        policy_keys=None,
+        settle_s: float = 1.0,
+        gif_every: int = 2,
+        render: bool = False,
+        head=None,
+    ):
         from hri_envs.envs.episode import ClipTruth
 
-        self.settings, self.forecaster, self.policy, self.robot, self.person = \
-            settings, forecaster, policy, robot, person
+        self.settings, self.forecaster, self.policy, self.robot, self.person = (
+            settings,
+            forecaster,
+            policy,
+            robot,
+            person,
+        )
         self.steps = int(steps)
         self.policy_keys = tuple(policy_keys) if policy_keys is not None else None
         self.settle_s, self.gif_every, self.render = float(settle_s), int(gif_every), bool(render)
@@ -130,12 +162,13 @@ class Demonstration:
         self.frames: list[np.ndarray] = []
         self.log: dict[str, list] = {"observed": [], "commanded": [], "measured": [], "reward": [], "time": []}
         clip = getattr(person, "clip", None)
-        self.truth = None if clip is None else ClipTruth.compute(clip.angles, settings.representation,
-                                                                  settings.mirror)
+        self.truth = None if clip is None else ClipTruth.compute(clip.angles, settings.representation, settings.mirror)
         self._place = (np.eye(3), np.zeros(3))
         if person.live and forecaster is not None and getattr(forecaster, "privileged", False):
-            raise SystemExit(f"the forecaster {type(forecaster).__name__} is privileged (it reads the replayed "
-                             "clip's future): it cannot forecast a live person")
+            raise SystemExit(
+                f"the forecaster {type(forecaster).__name__} is privileged (it reads the replayed "
+                "clip's future): it cannot forecast a live person"
+            )
 
     def _hold_head(self, angles: np.ndarray) -> np.ndarray:
         if self.head is None:
@@ -159,8 +192,10 @@ class Demonstration:
             if not self.person.live:
                 raise SystemExit("the motion clip is too short for the demonstration")
             if time.monotonic() - start > timeout_s:
-                raise SystemExit(f"nobody perceived in {timeout_s:.0f} s: is OpenPose reading the stream and writing "
-                                 "JSON into the keypoints dir, and is someone standing 2 m in front of the robot?")
+                raise SystemExit(
+                    f"nobody perceived in {timeout_s:.0f} s: is OpenPose reading the stream and writing "
+                    "JSON into the keypoints dir, and is someone standing 2 m in front of the robot?"
+                )
             time.sleep(1.0 / FPS)
 
     def _warmup(self) -> np.ndarray:
@@ -199,8 +234,13 @@ class Demonstration:
         settings, belief, truth = self.settings, self.belief, self.truth
         seen = self._warmup()
         clip = getattr(self.person, "clip", None)
-        belief.begin([0], seen[None], None if truth is None else truth.encoded[None, :settings.warmup],
-                     labels=[None if clip is None else settings.label(clip)], clips=[clip])
+        belief.begin(
+            [0],
+            seen[None],
+            None if truth is None else truth.encoded[None, : settings.warmup],
+            labels=[None if clip is None else settings.label(clip)],
+            clips=[clip],
+        )
         t, horizon = int(belief.t[0]), settings.horizon
         if truth is not None:
             first_target = truth.targets[t + horizon]
@@ -221,14 +261,22 @@ class Demonstration:
             t = int(belief.t[0])
             if truth is not None and t + horizon < len(truth.targets):
                 reward, _ = tracking_reward(angles, truth.targets[t + horizon], truth.human_dirs[t + horizon])
-            for key, value in (("observed", observed), ("commanded", sent), ("measured", angles),
-                               ("reward", float(reward)), ("time", time.monotonic() - start)):
+            for key, value in (
+                ("observed", observed),
+                ("commanded", sent),
+                ("measured", angles),
+                ("reward", float(reward)),
+                ("time", time.monotonic() - start),
+            ):
                 self.log[key].append(value)
             frame = self.person.read()
             arrived = frame is not None
             encoded = truth.encoded[t + 1][None] if (truth is not None and t + 1 < len(truth.encoded)) else None
-            belief.advance((frame if arrived else np.zeros(99, np.float32))[None], seen=[arrived],
-                           encoded=encoded if arrived else None)
+            belief.advance(
+                (frame if arrived else np.zeros(99, np.float32))[None],
+                seen=[arrived],
+                encoded=encoded if arrived else None,
+            )
             self._show(t + 1, frame)
             if self.render and (step + 1) % self.gif_every == 0:
                 self.frames.append(self.robot.render())
@@ -243,44 +291,82 @@ class Demonstration:
             vals = vals[np.isfinite(vals)]
             return float(vals.mean()) if len(vals) else float("nan")
 
-        return {"steps": int(len(rew)), "observed_steps": int(obs.sum()), "observed_reward": mean(obs),
-                "blind_reward": mean(~obs), "command_hz": float(self.robot.command_hz())}
+        return {
+            "steps": int(len(rew)),
+            "observed_steps": int(obs.sum()),
+            "observed_reward": mean(obs),
+            "blind_reward": mean(~obs),
+            "command_hz": float(self.robot.command_hz()),
+        }
 
 
 # ----------------------------------------------------------------------------- CLI
 def build_parser() -> argparse.ArgumentParser:
     from agents.scripted import AGENTS
 
-    p = argparse.ArgumentParser(prog="python -m agents.demonstrate", description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="python -m agents.demonstrate",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--robot", default="sim", help="'sim' (PyBullet) or a NAOqi URL tcp://HOST:9559 (default sim)")
     who = p.add_mutually_exclusive_group(required=True)
     who.add_argument("--agent", choices=tuple(AGENTS), help="a scripted agent (forecast_retarget: the paper's)")
     who.add_argument("--model", help="an SB3 model (DIR/model.zip, or DIR)")
-    p.add_argument("--predictor", default=None,
-                   help="forecaster name, or 'none' (default: the model's, else motion_gan)")
-    p.add_argument("--source", choices=("clip", "camera"), default="clip",
-                   help="clip: a generated motion replayed as the person (default); camera: OpenPose keypoints")
+    p.add_argument(
+        "--predictor", default=None, help="forecaster name, or 'none' (default: the model's, else motion_gan)"
+    )
+    p.add_argument(
+        "--source",
+        choices=("clip", "camera"),
+        default="clip",
+        help="clip: a generated motion replayed as the person (default); camera: OpenPose keypoints",
+    )
     p.add_argument("--keypoints-dir", default=None, help="--source camera: the directory OpenPose --write_json writes")
-    p.add_argument("--stream-port", type=int, default=8090,
-                   help="--source camera: port of the MJPEG stream of the top camera for OpenPose (default 8090)")
-    p.add_argument("--stream-host", default="127.0.0.1",
-                   help="--source camera: address the stream binds (0.0.0.0 for an OpenPose on another machine)")
-    p.add_argument("--move-head", action="store_true",
-                   help="--source camera: let the agent move the head (default: held at the perception pose)")
+    p.add_argument(
+        "--stream-port",
+        type=int,
+        default=8090,
+        help="--source camera: port of the MJPEG stream of the top camera for OpenPose (default 8090)",
+    )
+    p.add_argument(
+        "--stream-host",
+        default="127.0.0.1",
+        help="--source camera: address the stream binds (0.0.0.0 for an OpenPose on another machine)",
+    )
+    p.add_argument(
+        "--move-head",
+        action="store_true",
+        help="--source camera: let the agent move the head (default: held at the perception pose)",
+    )
     p.add_argument("--action", default="waving", help="--source clip: the synthetic action (default waving)")
-    p.add_argument("--blind-after", type=float, default=2.0,
-                   help="seconds of observation before the robot is blinded "
-                        "(default 2, as PepperBlindMimic-v0; inf: never)")
+    p.add_argument(
+        "--blind-after",
+        type=float,
+        default=2.0,
+        help="seconds of observation before the robot is blinded (default 2, as PepperBlindMimic-v0; inf: never)",
+    )
     p.add_argument("--duration", type=float, default=6.0, help="seconds of demonstration (default 6)")
-    p.add_argument("--speed-fraction", type=float, default=0.2,
-                   help="real robot: fraction of each joint's maximum speed, in (0, 1] (default 0.2)")
+    p.add_argument(
+        "--speed-fraction",
+        type=float,
+        default=0.2,
+        help="real robot: fraction of each joint's maximum speed, in (0, 1] (default 0.2)",
+    )
     p.add_argument("--dry-run", action="store_true", help="real robot: log the commands instead of sending them")
     p.add_argument("--connect-timeout", type=float, default=5.0, help="real robot: seconds to wait for the connection")
-    p.add_argument("--countdown", type=float, default=3.0,
-                   help="real robot: seconds of warning before the robot starts moving (default 3)")
-    p.add_argument("--settle", type=float, default=1.0,
-                   help="real robot: seconds to move to the first pose before the clip starts (default 1)")
+    p.add_argument(
+        "--countdown",
+        type=float,
+        default=3.0,
+        help="real robot: seconds of warning before the robot starts moving (default 3)",
+    )
+    p.add_argument(
+        "--settle",
+        type=float,
+        default=1.0,
+        help="real robot: seconds to move to the first pose before the clip starts (default 1)",
+    )
     p.add_argument("--gif", default=None, help=f"sim: the GIF to write (default {DEFAULT_GIF}; 'none' for no GIF)")
     p.add_argument("--gui", action="store_true", help="sim: the PyBullet GUI, at real time")
     p.add_argument("--record", default=None, help="also save the run (commanded/measured angles, rewards) to this .npz")
@@ -302,17 +388,26 @@ def _check_args(args: argparse.Namespace) -> None:
     """Refuse what cannot or must not run, before anything connects or moves."""
     real = args.robot != "sim"
     refusals = [
-        (not real and args.dry_run, "--dry-run is for a real robot (--robot tcp://HOST:9559); the sim moves nothing real"),
+        (
+            not real and args.dry_run,
+            "--dry-run is for a real robot (--robot tcp://HOST:9559); the sim moves nothing real",
+        ),
         (args.duration <= 0, "--duration must be positive"),
         (args.blind_after is not None and args.blind_after < 0, "--blind-after must be >= 0"),
-        (real and args.agent == "random" and not args.dry_run,
-         "--agent random on a real robot is refused (uniform random targets); use --dry-run or --robot sim"),
+        (
+            real and args.agent == "random" and not args.dry_run,
+            "--agent random on a real robot is refused (uniform random targets); use --dry-run or --robot sim",
+        ),
         (not 0 < args.speed_fraction <= 1, "--speed-fraction must be in (0, 1]"),
-        (args.source == "camera" and not args.keypoints_dir,
-         "--source camera needs --keypoints-dir (the directory OpenPose writes its JSON into)"),
-        (args.source == "camera" and not real,
-         "--source camera needs a real robot (its depth camera): --robot tcp://HOST:9559. In simulation the "
-         "perception pipeline runs in the envs (observation_source='camera')"),
+        (
+            args.source == "camera" and not args.keypoints_dir,
+            "--source camera needs --keypoints-dir (the directory OpenPose writes its JSON into)",
+        ),
+        (
+            args.source == "camera" and not real,
+            "--source camera needs a real robot (its depth camera): --robot tcp://HOST:9559. In simulation the "
+            "perception pipeline runs in the envs (observation_source='camera')",
+        ),
     ]
     for refused, message in refusals:
         if refused:
@@ -334,7 +429,7 @@ def _policy_and_settings(args: argparse.Namespace):
         import predictors  # noqa: F401  (registers the trained forecasters)
     except ImportError:  # pragma: no cover
         pass
-    model, model_kwargs = (load_model(args.model) if args.model else (None, {}))
+    model, model_kwargs = load_model(args.model) if args.model else (None, {})
     predictor = args.predictor
     if predictor is None:
         predictor = model_kwargs.get("predictor", "motion_gan") if args.model else "motion_gan"
@@ -348,8 +443,14 @@ def _policy_and_settings(args: argparse.Namespace):
         raise SystemExit("--agent forecast_retarget plays the forecast: it needs a --predictor")
     model_space = model.observation_space if model is not None else None
     observed_key = model_space is None or "observed" in model_space.spaces
-    settings = build_settings(predictor, args.blind_after, int(round(args.duration * FPS)), model_kwargs,
-                              observed_key=observed_key, model_space=model_space)
+    settings = build_settings(
+        predictor,
+        args.blind_after,
+        int(round(args.duration * FPS)),
+        model_kwargs,
+        observed_key=observed_key,
+        model_space=model_space,
+    )
     forecaster = settings.make_forecaster()
     if model is None:
         from agents.scripted import make_agent
@@ -359,8 +460,10 @@ def _policy_and_settings(args: argparse.Namespace):
     # not read, still used for the blind belief) are left out of its observation.
     want, have = _space_summary(model_space), _space_summary(settings.observation_space(forecaster is not None))
     if any(have.get(k) != shape for k, shape in want.items()):
-        raise SystemExit(f"the model's observation {want} does not match this set-up's {have} "
-                         "(check --predictor and the model's config.json)")
+        raise SystemExit(
+            f"the model's observation {want} does not match this set-up's {have} "
+            "(check --predictor and the model's config.json)"
+        )
     return settings, forecaster, model, tuple(model_space.spaces)
 
 
@@ -370,8 +473,11 @@ def _connect(args: argparse.Namespace, forecaster):
         return SimRobot(gui=args.gui, ghost=forecaster is not None)
     robot = RealRobot(args.robot, args.speed_fraction, args.dry_run, args.connect_timeout)
     mode = "DRY RUN: nothing is sent" if args.dry_run else f"speed fraction {args.speed_fraction:g}"
-    print(f"connected to {args.robot} ({mode}). Pepper will move its head and arms: keep 1 m clear "
-          "around it. Ctrl-C stops and puts it to rest.", flush=True)
+    print(
+        f"connected to {args.robot} ({mode}). Pepper will move its head and arms: keep 1 m clear "
+        "around it. Ctrl-C stops and puts it to rest.",
+        flush=True,
+    )
     if args.countdown > 0 and not args.dry_run:
         for s in range(int(math.ceil(args.countdown)), 0, -1):
             print(f"  moving in {s} ...", flush=True)
@@ -385,8 +491,11 @@ def _person(args: argparse.Namespace, settings, robot):
 
         return ClipPerson(synthetic_clip(args.action, args.seed, duration=settings.clip_frames / FPS))
     person = CameraPerson(args.keypoints_dir, robot.robot, stream_port=args.stream_port, stream_host=args.stream_host)
-    print(f"camera: run OpenPose on {person.stream_url} with --write_json {args.keypoints_dir} "
-          "(see docs/real_robot.md); waiting for a person ...", flush=True)
+    print(
+        f"camera: run OpenPose on {person.stream_url} with --write_json {args.keypoints_dir} "
+        "(see docs/real_robot.md); waiting for a person ...",
+        flush=True,
+    )
     return person
 
 
@@ -421,21 +530,36 @@ def main(argv: list[str] | None = None) -> dict:
     try:
         robot = _connect(args, forecaster)
         person = _person(args, settings, robot)
-        gif = None if real else (DEFAULT_GIF if args.gif is None else (None if args.gif.lower() in NONE_WORDS
-                                                                         else Path(args.gif)))
+        gif = (
+            None
+            if real
+            else (DEFAULT_GIF if args.gif is None else (None if args.gif.lower() in NONE_WORDS else Path(args.gif)))
+        )
         head = None
         if args.source == "camera" and not args.move_head:
             from hri_envs.perception import PERCEPTION_HEAD
 
             head = PERCEPTION_HEAD
-        demo = Demonstration(settings, forecaster, policy, robot, person, settings.episode_steps, policy_keys=keys,
-                             settle_s=args.settle if real else 0.0, render=gif is not None and not args.gui, head=head)
+        demo = Demonstration(
+            settings,
+            forecaster,
+            policy,
+            robot,
+            person,
+            settings.episode_steps,
+            policy_keys=keys,
+            settle_s=args.settle if real else 0.0,
+            render=gif is not None and not args.gui,
+            head=head,
+        )
         try:
             result = demo.run()
         except KeyboardInterrupt:
             interrupted = True
-            print("\ninterrupted: stopping" + (" and putting the robot to rest" if real and not args.dry_run else ""),
-                  flush=True)
+            print(
+                "\ninterrupted: stopping" + (" and putting the robot to rest" if real and not args.dry_run else ""),
+                flush=True,
+            )
             result = demo.summary()
         _save(args, demo, gif)
     except KeyboardInterrupt:
@@ -455,8 +579,11 @@ def main(argv: list[str] | None = None) -> dict:
         if robot is not None:
             robot.close()
     if result:
-        print(f"steps={result['steps']} observed_reward={result['observed_reward']:.3f} "
-              f"blind_reward={result['blind_reward']:.3f} command_hz={result['command_hz']:.1f}", flush=True)
+        print(
+            f"steps={result['steps']} observed_reward={result['observed_reward']:.3f} "
+            f"blind_reward={result['blind_reward']:.3f} command_hz={result['command_hz']:.1f}",
+            flush=True,
+        )
     if interrupted:
         raise SystemExit(130)
     return result

@@ -36,8 +36,11 @@ def _describe(env_kwargs: dict) -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m agents.evaluate", description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="python -m agents.evaluate",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--env", required=True)
     who = p.add_mutually_exclusive_group(required=True)
     who.add_argument("--model", help="a saved SB3 model (DIR/model.zip)")
@@ -68,8 +71,9 @@ def evaluate(args: argparse.Namespace) -> dict:
         model_path = model_file(args.model)
         base_kwargs = dict(read_config(model_path.parent).get("env_kwargs", {}))
     env_kwargs = {**base_kwargs, **parse_json(args.env_kwargs, "--env-kwargs")}
-    env_kwargs = env_kwargs_with_predictor(env_kwargs, args.predictor, parse_json(args.predictor_kwargs,
-                                                                                  "--predictor-kwargs"))
+    env_kwargs = env_kwargs_with_predictor(
+        env_kwargs, args.predictor, parse_json(args.predictor_kwargs, "--predictor-kwargs")
+    )
     frames: list[np.ndarray] = []
     if args.gif:
         env_kwargs["render_mode"] = "rgb_array"
@@ -77,8 +81,12 @@ def evaluate(args: argparse.Namespace) -> dict:
     try:
         if args.model:
             model, _ = load_model(model_path, args.algo)
-            check_observation(model.observation_space, venv.observation_space, str(model_path),
-                              f"{args.env} with {_describe(env_kwargs)}")
+            check_observation(
+                model.observation_space,
+                venv.observation_space,
+                str(model_path),
+                f"{args.env} with {_describe(env_kwargs)}",
+            )
             agent = model
         else:
             agent = make_agent(args.agent, venv.envs[0], **({"seed": args.seed} if args.agent == "random" else {}))
@@ -89,32 +97,49 @@ def evaluate(args: argparse.Namespace) -> dict:
                     frames.append(venv.envs[0].render())
 
         start = time.time()
-        rewards, lengths = evaluate_policy(agent, venv, n_eval_episodes=args.episodes,
-                                           deterministic=not args.stochastic, return_episode_rewards=True,
-                                           callback=grab if args.gif else None, warn=False)
+        rewards, lengths = evaluate_policy(
+            agent,
+            venv,
+            n_eval_episodes=args.episodes,
+            deterministic=not args.stochastic,
+            return_episode_rewards=True,
+            callback=grab if args.gif else None,
+            warn=False,
+        )
         wall = time.time() - start
     finally:
         venv.close()
     rewards = np.asarray(rewards, dtype=np.float64)
     lengths = np.asarray(lengths)
-    result = {"env_id": args.env, "model": args.model, "agent": args.agent, "episodes": int(len(rewards)),
-              "seed": args.seed, "env_kwargs": {k: v for k, v in env_kwargs.items() if k != "render_mode"},
-              "mean_reward": float(rewards.mean()), "std_reward": float(rewards.std()),
-              "mean_step_reward": float((rewards / np.maximum(lengths, 1)).mean()),
-              "episode_rewards": rewards.tolist(), "episode_lengths": lengths.tolist(), "wall_s": round(wall, 2)}
+    result = {
+        "env_id": args.env,
+        "model": args.model,
+        "agent": args.agent,
+        "episodes": int(len(rewards)),
+        "seed": args.seed,
+        "env_kwargs": {k: v for k, v in env_kwargs.items() if k != "render_mode"},
+        "mean_reward": float(rewards.mean()),
+        "std_reward": float(rewards.std()),
+        "mean_step_reward": float((rewards / np.maximum(lengths, 1)).mean()),
+        "episode_rewards": rewards.tolist(),
+        "episode_lengths": lengths.tolist(),
+        "wall_s": round(wall, 2),
+    }
     if args.gif and frames:
         import imageio.v2 as imageio
 
         Path(args.gif).parent.mkdir(parents=True, exist_ok=True)
-        imageio.mimsave(args.gif, [np.asarray(f)[..., :3] for f in frames],
-                        duration=1000.0 * max(args.gif_every, 1) / 25.0, loop=0)
+        imageio.mimsave(
+            args.gif, [np.asarray(f)[..., :3] for f in frames], duration=1000.0 * max(args.gif_every, 1) / 25.0, loop=0
+        )
         result["gif"] = args.gif
         print(f"wrote {args.gif} ({len(frames)} frames of the first episode)")
     if args.json:
         write_json(args.json, result)
     who = args.model or args.agent
-    print(f"{who} on {args.env}: {len(rewards)} episodes, mean step reward {result['mean_step_reward']:.4f}, "
-          f"{wall:.1f} s")
+    print(
+        f"{who} on {args.env}: {len(rewards)} episodes, mean step reward {result['mean_step_reward']:.4f}, {wall:.1f} s"
+    )
     print(f"mean_reward={result['mean_reward']:.4f} std={result['std_reward']:.4f} episodes={len(rewards)}")
     return result
 

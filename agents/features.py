@@ -36,8 +36,10 @@ class ConvEncoder(nn.Module):
     def __init__(self, length: int, dim: int, channels: int = 32, out_dim: int = 64):
         super().__init__()
         self.net = nn.Sequential(
-            nn.Conv1d(dim, channels, kernel_size=3, padding=1), nn.ReLU(),
-            nn.Conv1d(channels, channels, kernel_size=3, padding=1), nn.ReLU(),
+            nn.Conv1d(dim, channels, kernel_size=3, padding=1),
+            nn.ReLU(),
+            nn.Conv1d(channels, channels, kernel_size=3, padding=1),
+            nn.ReLU(),
         )
         # A skip of the raw window too: copying a frame (the retargeting solution) is linear.
         self.head = nn.Sequential(nn.Linear(channels * length + dim * length, out_dim), nn.ReLU())
@@ -72,8 +74,14 @@ class HRIFeaturesExtractor(BaseFeaturesExtractor):
         flat_dim: output size of the MLP of each flat stream wider than 1 (``robot``).
     """
 
-    def __init__(self, observation_space: spaces.Dict, encoder: str = "conv", channels: int = 32,
-                 stream_dim: int = 64, flat_dim: int = 64):
+    def __init__(
+        self,
+        observation_space: spaces.Dict,
+        encoder: str = "conv",
+        channels: int = 32,
+        stream_dim: int = 64,
+        flat_dim: int = 64,
+    ):
         if not isinstance(observation_space, spaces.Dict):
             raise TypeError(f"HRIFeaturesExtractor needs a Dict observation space, got {observation_space}")
         if encoder not in ENCODERS:

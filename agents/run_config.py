@@ -29,8 +29,9 @@ def model_file(path: str | Path) -> Path:
     if not p.is_file() and p.with_suffix(".zip").is_file():
         p = p.with_suffix(".zip")
     if not p.is_file():
-        raise RunConfigError(f"--model {path}: no such model file (expected a run directory holding {MODEL_NAME}, "
-                             f"or the .zip itself)")
+        raise RunConfigError(
+            f"--model {path}: no such model file (expected a run directory holding {MODEL_NAME}, or the .zip itself)"
+        )
     return p
 
 
@@ -67,8 +68,9 @@ def load_model(path: str | Path, algo: str | None = None, device: str = "cpu", e
             return classes[name].load(p, device=device, env=env), config
         except Exception as exc:  # not this algorithm: try the next
             error = exc
-    raise RunConfigError(f"cannot load {p} as {' or '.join(o.upper() for o in order)}: "
-                         f"{' '.join(str(error).split())[:300]}")
+    raise RunConfigError(
+        f"cannot load {p} as {' or '.join(o.upper() for o in order)}: {' '.join(str(error).split())[:300]}"
+    )
 
 
 def space_shapes(space) -> dict[str, tuple[int, ...]]:
@@ -89,5 +91,8 @@ def check_observation(model_space, env_space, model_name: str, env_desc: str) ->
             parts.append(f"{env_desc} gives {key!r} {have[key]}, which the model was not trained on")
         elif want[key] != have[key]:
             parts.append(f"{key!r} is {have[key]} in {env_desc} but {want[key]} for the model")
-    raise RunConfigError(f"{model_name} does not fit this env's observation: " + "; ".join(parts) +
-                         " (evaluate on the env and kwargs it was trained with: see its config.json)")
+    raise RunConfigError(
+        f"{model_name} does not fit this env's observation: "
+        + "; ".join(parts)
+        + " (evaluate on the env and kwargs it was trained with: see its config.json)"
+    )

@@ -46,10 +46,25 @@ EVAL_SEED_OFFSET = 1000
 #: myopic (the reward scores the pose reached 40 ms after each action): gamma 0.8 gives lower-
 #: variance advantages than 0.95 and learned faster; 64 steps x 32 envs per rollout.
 DEFAULT_ALGO_KWARGS = {
-    "ppo": dict(n_steps=64, batch_size=512, n_epochs=5, learning_rate=3e-4, gamma=0.8, gae_lambda=0.9,
-                clip_range=0.2, ent_coef=0.0),
-    "sac": dict(buffer_size=100_000, learning_starts=1_000, batch_size=256, learning_rate=3e-4, gamma=0.95,
-                train_freq=1, gradient_steps=1),
+    "ppo": dict(
+        n_steps=64,
+        batch_size=512,
+        n_epochs=5,
+        learning_rate=3e-4,
+        gamma=0.8,
+        gae_lambda=0.9,
+        clip_range=0.2,
+        ent_coef=0.0,
+    ),
+    "sac": dict(
+        buffer_size=100_000,
+        learning_starts=1_000,
+        batch_size=256,
+        learning_rate=3e-4,
+        gamma=0.95,
+        train_freq=1,
+        gradient_steps=1,
+    ),
 }
 DEFAULT_POLICY_KWARGS = {
     "ppo": dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), log_std_init=-1.5),
@@ -58,8 +73,11 @@ DEFAULT_POLICY_KWARGS = {
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m agents.train", description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="python -m agents.train",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--env", required=True, help="env id, e.g. hri_envs/PepperAnticipate-v0")
     p.add_argument("--algo", choices=ALGOS, default="ppo")
     p.add_argument("--timesteps", type=int, required=True, help="total env steps (all envs together)")
@@ -70,12 +88,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--eval-env-kwargs", default=None, help="JSON merged over --env-kwargs for the evaluation env")
     p.add_argument("--n-envs", type=int, default=32)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--robot-model", choices=("kinematic", "pybullet"), default=None,
-                   help="motor model of the training envs (default: kinematic with --vec native, else the "
-                        "env's); the evaluation env always uses PyBullet's, the reference")
-    p.add_argument("--vec", choices=VEC_KINDS, default="native",
-                   help="subproc: one process per env; dummy: in turn in this process; native: the envs' "
-                        "own vector env (one batched forecaster call per step)")
+    p.add_argument(
+        "--robot-model",
+        choices=("kinematic", "pybullet"),
+        default=None,
+        help="motor model of the training envs (default: kinematic with --vec native, else the "
+        "env's); the evaluation env always uses PyBullet's, the reference",
+    )
+    p.add_argument(
+        "--vec",
+        choices=VEC_KINDS,
+        default="native",
+        help="subproc: one process per env; dummy: in turn in this process; native: the envs' "
+        "own vector env (one batched forecaster call per step)",
+    )
     p.add_argument("--eval-freq", type=int, default=10_000, help="env steps between evaluations (0: none)")
     p.add_argument("--eval-episodes", type=int, default=5)
     p.add_argument("--checkpoint-freq", type=int, default=50_000, help="env steps between checkpoints (0: none)")
@@ -127,13 +153,20 @@ def _prepare_directory(args: argparse.Namespace) -> argparse.Namespace:
         if latest_checkpoint(out) is None:
             raise ValueError(f"--resume: {out / 'checkpoints'} holds no model_<steps>_steps.zip to continue from")
         saved = dict(config.get("args") or {})
-        keep = {"timesteps": max(int(args.timesteps), int(saved.get("timesteps", 0))), "resume": True,
-                "overwrite": False, "no_progress_bar": args.no_progress_bar, "out": args.out}
+        keep = {
+            "timesteps": max(int(args.timesteps), int(saved.get("timesteps", 0))),
+            "resume": True,
+            "overwrite": False,
+            "no_progress_bar": args.no_progress_bar,
+            "out": args.out,
+        }
         merged = {**vars(args), **saved, **keep}
         return argparse.Namespace(**merged)
     if used and not args.overwrite:
-        raise ValueError(f"{out} already holds a run ({', '.join(used)}; status {config.get('status', 'unknown')!r}): "
-                         f"pass --resume to continue it, --overwrite to replace it, or choose another --out")
+        raise ValueError(
+            f"{out} already holds a run ({', '.join(used)}; status {config.get('status', 'unknown')!r}): "
+            f"pass --resume to continue it, --overwrite to replace it, or choose another --out"
+        )
     for name in used:
         path = out / name
         shutil.rmtree(path) if path.is_dir() else path.unlink()
@@ -222,9 +255,15 @@ def _eval_callback(eval_env, out: Path, eval_freq: int, n_envs: int, episodes: i
                 self.eval_env.seed(eval_seed)
             return super()._on_step()
 
-    return SameEpisodesEvalCallback(eval_env, n_eval_episodes=episodes, eval_freq=max(eval_freq // n_envs, 1),
-                                    log_path=str(out / "eval"), best_model_save_path=str(out), deterministic=True,
-                                    verbose=0)
+    return SameEpisodesEvalCallback(
+        eval_env,
+        n_eval_episodes=episodes,
+        eval_freq=max(eval_freq // n_envs, 1),
+        log_path=str(out / "eval"),
+        best_model_save_path=str(out),
+        deterministic=True,
+        verbose=0,
+    )
 
 
 def _restore_evaluations(callback, out: Path) -> None:
@@ -251,33 +290,53 @@ def _versions() -> dict:
 
     import hri_envs
 
-    return {"python": platform.python_version(), "hri_envs": hri_envs.__version__, "gymnasium": gymnasium.__version__,
-            "stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__, "numpy": numpy.__version__}
+    return {
+        "python": platform.python_version(),
+        "hri_envs": hri_envs.__version__,
+        "gymnasium": gymnasium.__version__,
+        "stable_baselines3": stable_baselines3.__version__,
+        "torch": torch.__version__,
+        "numpy": numpy.__version__,
+    }
 
 
 def _run_config(args: argparse.Namespace, out: Path) -> tuple[dict, dict, dict, dict, dict]:
     """(config, env kwargs, eval env kwargs, algorithm kwargs, policy kwargs); the config is written."""
     from .features import HRIFeaturesExtractor
 
-    env_kwargs = env_kwargs_with_predictor(parse_json(args.env_kwargs, "--env-kwargs"), args.predictor,
-                                           parse_json(args.predictor_kwargs, "--predictor-kwargs"))
+    env_kwargs = env_kwargs_with_predictor(
+        parse_json(args.env_kwargs, "--env-kwargs"),
+        args.predictor,
+        parse_json(args.predictor_kwargs, "--predictor-kwargs"),
+    )
     robot_model = getattr(args, "robot_model", None) or ("kinematic" if args.vec == "native" else None)
     if robot_model is not None and "robot_model" not in env_kwargs:
         env_kwargs["robot_model"] = robot_model
     # the evaluation env is the reference: PyBullet's motors, whatever the training envs use
-    eval_env_kwargs = {**env_kwargs, "robot_model": "pybullet",
-                       **parse_json(args.eval_env_kwargs, "--eval-env-kwargs")}
+    eval_env_kwargs = {**env_kwargs, "robot_model": "pybullet", **parse_json(args.eval_env_kwargs, "--eval-env-kwargs")}
     algo_kwargs = {**DEFAULT_ALGO_KWARGS[args.algo], **parse_json(args.algo_kwargs, "--algo-kwargs")}
     policy_kwargs = {**DEFAULT_POLICY_KWARGS[args.algo], **parse_json(args.policy_kwargs, "--policy-kwargs")}
     policy_kwargs.setdefault("features_extractor_class", HRIFeaturesExtractor)
     policy_kwargs.setdefault("features_extractor_kwargs", {})
     policy_kwargs["features_extractor_kwargs"] = {"encoder": args.encoder, **policy_kwargs["features_extractor_kwargs"]}
     command = " ".join([sys.executable, "-m", "agents.train", *sys.argv[1:]]) if sys.argv else None
-    config = {"command": command, "args": vars(args), "env_id": args.env, "algo": args.algo, "env_kwargs": env_kwargs,
-              "eval_env_kwargs": eval_env_kwargs, "algo_kwargs": algo_kwargs, "policy_kwargs": policy_kwargs,
-              "seeds": {"train_envs": [args.seed + i for i in range(args.n_envs)],
-                        "eval_env": args.seed + EVAL_SEED_OFFSET, "algo": args.seed},
-              "versions": _versions(), "status": "running"}
+    config = {
+        "command": command,
+        "args": vars(args),
+        "env_id": args.env,
+        "algo": args.algo,
+        "env_kwargs": env_kwargs,
+        "eval_env_kwargs": eval_env_kwargs,
+        "algo_kwargs": algo_kwargs,
+        "policy_kwargs": policy_kwargs,
+        "seeds": {
+            "train_envs": [args.seed + i for i in range(args.n_envs)],
+            "eval_env": args.seed + EVAL_SEED_OFFSET,
+            "algo": args.seed,
+        },
+        "versions": _versions(),
+        "status": "running",
+    }
     if args.resume:
         from .run_config import read_config
 
@@ -294,12 +353,18 @@ def _callbacks(args: argparse.Namespace, out: Path, eval_env) -> tuple[list, boo
 
     callbacks = []
     if eval_env is not None:
-        callbacks.append(_eval_callback(eval_env, out, args.eval_freq, args.n_envs, args.eval_episodes,
-                                        args.seed + EVAL_SEED_OFFSET))
+        callbacks.append(
+            _eval_callback(eval_env, out, args.eval_freq, args.n_envs, args.eval_episodes, args.seed + EVAL_SEED_OFFSET)
+        )
     if args.checkpoint_freq > 0:
-        callbacks.append(CheckpointCallback(save_freq=max(args.checkpoint_freq // args.n_envs, 1),
-                                            save_path=str(out / "checkpoints"), name_prefix="model",
-                                            save_replay_buffer=args.algo == "sac"))
+        callbacks.append(
+            CheckpointCallback(
+                save_freq=max(args.checkpoint_freq // args.n_envs, 1),
+                save_path=str(out / "checkpoints"),
+                name_prefix="model",
+                save_replay_buffer=args.algo == "sac",
+            )
+        )
     progress = False
     if not args.no_progress_bar:
         cb, progress = _progress_callback(args.timesteps)
@@ -314,8 +379,16 @@ def _model(args: argparse.Namespace, out: Path, venv, callbacks: list, algo_kwar
 
     cls = {"ppo": PPO, "sac": SAC}[args.algo]
     if not args.resume:
-        return cls("MultiInputPolicy", venv, policy_kwargs=policy_kwargs, tensorboard_log=str(out / "tb"),
-                   seed=args.seed, device=args.device, verbose=args.verbose, **algo_kwargs)
+        return cls(
+            "MultiInputPolicy",
+            venv,
+            policy_kwargs=policy_kwargs,
+            tensorboard_log=str(out / "tb"),
+            seed=args.seed,
+            device=args.device,
+            verbose=args.verbose,
+            **algo_kwargs,
+        )
     ckpt, steps = latest_checkpoint(out)
     model = cls.load(ckpt, env=venv, device=args.device, tensorboard_log=str(out / "tb"))
     buffer = ckpt.with_name(f"model_replay_buffer_{steps}_steps.pkl")
@@ -352,9 +425,13 @@ def train(args: argparse.Namespace) -> Path:
         stop = _StopOnSignal()
         try:
             with stop:
-                model.learn(total_timesteps=max(args.timesteps - model.num_timesteps, 0),
-                            callback=CallbackList([stop.callback(), *callbacks]), progress_bar=progress,
-                            tb_log_name=args.algo, reset_num_timesteps=not args.resume)
+                model.learn(
+                    total_timesteps=max(args.timesteps - model.num_timesteps, 0),
+                    callback=CallbackList([stop.callback(), *callbacks]),
+                    progress_bar=progress,
+                    tb_log_name=args.algo,
+                    reset_num_timesteps=not args.resume,
+                )
             interrupted = stop.signum is not None
         except KeyboardInterrupt:  # a signal before the handlers were in place
             interrupted = True
@@ -370,15 +447,26 @@ def train(args: argparse.Namespace) -> Path:
         venv.close()
         if eval_env is not None:
             eval_env.close()
-    config.update({"status": "interrupted" if interrupted else "done", "timesteps_done": int(model.num_timesteps),
-                   "wall_s": round(wall, 1), "steps_per_s": round(model.num_timesteps / max(wall, 1e-9), 1)})
+    config.update(
+        {
+            "status": "interrupted" if interrupted else "done",
+            "timesteps_done": int(model.num_timesteps),
+            "wall_s": round(wall, 1),
+            "steps_per_s": round(model.num_timesteps / max(wall, 1e-9), 1),
+        }
+    )
     write_json(out / "config.json", config)
     if interrupted:
-        print(f"interrupted at {model.num_timesteps} steps: saved {ckpt}; continue with "
-              f"python -m agents.train --out {out} --timesteps {args.timesteps} --env {args.env} --resume", flush=True)
+        print(
+            f"interrupted at {model.num_timesteps} steps: saved {ckpt}; continue with "
+            f"python -m agents.train --out {out} --timesteps {args.timesteps} --env {args.env} --resume",
+            flush=True,
+        )
         raise SystemExit(130)
-    print(f"saved {out / 'model.zip'} after {model.num_timesteps} steps in {wall:.0f} s "
-          f"({model.num_timesteps / max(wall, 1e-9):.0f} steps/s)")
+    print(
+        f"saved {out / 'model.zip'} after {model.num_timesteps} steps in {wall:.0f} s "
+        f"({model.num_timesteps / max(wall, 1e-9):.0f} steps/s)"
+    )
     return out / "model.zip"
 
 

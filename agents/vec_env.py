@@ -107,8 +107,13 @@ def make_native_vec_env(env_id: str, n_envs: int, seed: int | None, env_kwargs: 
 
     check_env_id(env_id)
     limit_threads(1)
-    vector_env = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point",
-                              autoreset_mode="same_step", **(env_kwargs or {}))
+    vector_env = gym.make_vec(
+        env_id,
+        num_envs=n_envs,
+        vectorization_mode="vector_entry_point",
+        autoreset_mode="same_step",
+        **(env_kwargs or {}),
+    )
     venv = VecMonitor(NativeVecEnv(vector_env))
     if seed is not None:
         venv.seed(seed)

@@ -31,15 +31,18 @@ def bare_loop(steps: int) -> float:
     urdf = str(resources.files("hri_envs") / "assets" / "pepper.urdf")
     robot = p.loadURDF(urdf, useFixedBase=True, physicsClientId=client)
     names = CONTROLLED_JOINTS
-    index = {p.getJointInfo(robot, j, physicsClientId=client)[1].decode(): j
-             for j in range(p.getNumJoints(robot, physicsClientId=client))}
+    index = {
+        p.getJointInfo(robot, j, physicsClientId=client)[1].decode(): j
+        for j in range(p.getNumJoints(robot, physicsClientId=client))
+    }
     joints = [index[n] for n in names]
     rng = np.random.default_rng(0)
     targets = rng.uniform(-0.3, 0.3, size=(steps, len(joints)))
     start = time.perf_counter()
     for k in range(steps):
-        p.setJointMotorControlArray(robot, joints, p.POSITION_CONTROL, targetPositions=targets[k].tolist(),
-                                    physicsClientId=client)
+        p.setJointMotorControlArray(
+            robot, joints, p.POSITION_CONTROL, targetPositions=targets[k].tolist(), physicsClientId=client
+        )
         for _ in range(SUBSTEPS):
             p.stepSimulation(physicsClientId=client)
     elapsed = time.perf_counter() - start

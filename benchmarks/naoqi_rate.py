@@ -41,8 +41,12 @@ def paced(url: str, n: int, fraction: float) -> dict:
     finally:
         robot.close()
     gaps = np.diff(times)
-    return {"hz": (len(times) - 1) / (times[-1] - times[0]), "gap_ms_mean": 1e3 * gaps.mean(),
-            "gap_ms_std": 1e3 * gaps.std(), "gap_ms_max": 1e3 * gaps.max()}
+    return {
+        "hz": (len(times) - 1) / (times[-1] - times[0]),
+        "gap_ms_mean": 1e3 * gaps.mean(),
+        "gap_ms_std": 1e3 * gaps.std(),
+        "gap_ms_max": 1e3 * gaps.max(),
+    }
 
 
 def unpaced(url: str, n: int, fraction: float) -> dict:
@@ -69,11 +73,15 @@ def main() -> None:
     args = parser.parse_args()
     with FakePepper() as fake:
         free = unpaced(fake.url, args.unpaced, args.speed_fraction)
-        print(f"unpaced: {free['hz']:.0f} commands/s ({free['command_ms']:.2f} ms per command incl. the awake "
-              f"check, {free['state_ms']:.2f} ms per getAngles) against {fake.url}")
+        print(
+            f"unpaced: {free['hz']:.0f} commands/s ({free['command_ms']:.2f} ms per command incl. the awake "
+            f"check, {free['state_ms']:.2f} ms per getAngles) against {fake.url}"
+        )
         rate = paced(fake.url, args.commands, args.speed_fraction)
-        print(f"paced at 25 Hz: {rate['hz']:.2f} commands/s over {args.commands} commands; intervals "
-              f"{rate['gap_ms_mean']:.2f} +- {rate['gap_ms_std']:.2f} ms (max {rate['gap_ms_max']:.2f} ms)")
+        print(
+            f"paced at 25 Hz: {rate['hz']:.2f} commands/s over {args.commands} commands; intervals "
+            f"{rate['gap_ms_mean']:.2f} +- {rate['gap_ms_std']:.2f} ms (max {rate['gap_ms_max']:.2f} ms)"
+        )
     print(f"command_hz={rate['hz']:.2f}")
 
 

@@ -51,8 +51,9 @@ def pin_to_one_core() -> str:
 def frames(per_clip_stride: int, seeds=(0, 1)):
     from hri_envs.motion import SYNTHETIC_ACTIONS, in_place_joints, synthetic_clip
 
-    return np.concatenate([in_place_joints(synthetic_clip(a, seed=s).angles)[::per_clip_stride]
-                           for a in SYNTHETIC_ACTIONS for s in seeds])
+    return np.concatenate(
+        [in_place_joints(synthetic_clip(a, seed=s).angles)[::per_clip_stride] for a in SYNTHETIC_ACTIONS for s in seeds]
+    )
 
 
 def run_pipeline(scene, poses, detector, seed=0, roi_margin=None):
@@ -72,16 +73,24 @@ def run_pipeline(scene, poses, detector, seed=0, roi_margin=None):
         parts.append(res.timings_ms)
         errors.append(reconstruction_errors(res))
         conv = res.conversion
-        fk = forward_kinematics(res.frame, root_rotation=root_rotation_data(conv.root_rotation),
-                                root_position=conv.root_position)
+        fk = forward_kinematics(
+            res.frame, root_rotation=root_rotation_data(conv.root_rotation), root_position=conv.root_position
+        )
         fk_errors.append(np.linalg.norm(fk[idx] - res.truth_world[idx], axis=1))
         uv, _ = per.camera.project(res.truth_world[idx])
         in_view.append(per.camera.in_image(uv))
     render = np.array([p["render"] for p in parts])
     rest = np.array([p["detect"] + p["lift"] + p["convert"] for p in parts])
-    return dict(errors=np.array(errors) * 1000.0, fk_errors=np.array(fk_errors) * 1000.0,
-                wall_ms=np.array(wall) * 1000.0, cpu_ms=np.array(cpu) * 1000.0, render_ms=render, rest_ms=rest,
-                parts={k: np.mean([p[k] for p in parts]) for k in parts[0]}, in_view=np.array(in_view))
+    return dict(
+        errors=np.array(errors) * 1000.0,
+        fk_errors=np.array(fk_errors) * 1000.0,
+        wall_ms=np.array(wall) * 1000.0,
+        cpu_ms=np.array(cpu) * 1000.0,
+        render_ms=render,
+        rest_ms=rest,
+        parts={k: np.mean([p[k] for p in parts]) for k in parts[0]},
+        in_view=np.array(in_view),
+    )
 
 
 def tracking_reward(source: str, episodes: int, steps: int) -> tuple[float, float]:
@@ -129,26 +138,36 @@ def main() -> None:
     for name, det in (("clean", SimulatedDetector.clean()), ("noisy", SimulatedDetector())):
         results[name] = r = run_pipeline(scene, poses, det)
         e = r["errors"]
-        print(f"[{name}] MPJPE {np.nanmean(e):.1f} mm over the reconstructed joints (coverage "
-              f"{np.isfinite(e).mean():.3f}; median {np.nanmedian(e):.1f}, 90th pct {np.nanpercentile(e, 90):.1f}); "
-              f"the converted frame's FK: {np.nanmean(np.where(np.isfinite(e), r['fk_errors'], np.nan)):.1f} mm "
-              f"over the same joints, {np.mean(r['fk_errors']):.1f} mm over all 14 (unseen ones held)")
-        print(f"[{name}] per joint (mm): " + ", ".join(f"{n} {v:.0f}" for n, v in zip(EVALUATED_NAMES, np.nanmean(e, 0))))
+        print(
+            f"[{name}] MPJPE {np.nanmean(e):.1f} mm over the reconstructed joints (coverage "
+            f"{np.isfinite(e).mean():.3f}; median {np.nanmedian(e):.1f}, 90th pct {np.nanpercentile(e, 90):.1f}); "
+            f"the converted frame's FK: {np.nanmean(np.where(np.isfinite(e), r['fk_errors'], np.nan)):.1f} mm "
+            f"over the same joints, {np.mean(r['fk_errors']):.1f} mm over all 14 (unseen ones held)"
+        )
+        print(
+            f"[{name}] per joint (mm): " + ", ".join(f"{n} {v:.0f}" for n, v in zip(EVALUATED_NAMES, np.nanmean(e, 0)))
+        )
     r = results["clean"]
-    print(f"evaluated joints inside the image: {r['in_view'].mean():.3f} of joints, {r['in_view'].all(1).mean():.3f} "
-          "of frames")
+    print(
+        f"evaluated joints inside the image: {r['in_view'].mean():.3f} of joints, {r['in_view'].all(1).mean():.3f} "
+        "of frames"
+    )
     wall, cpu, rest, render = r["wall_ms"], r["cpu_ms"], r["rest_ms"], r["render_ms"]
-    print("latency per frame (ms), mean / median: "
-          f"without render {rest.mean():.2f} / {np.median(rest):.2f} "
-          f"(detect {r['parts']['detect']:.2f}, lift {r['parts']['lift']:.2f}, convert {r['parts']['convert']:.2f}); "
-          f"render {render.mean():.2f} / {np.median(render):.2f}; "
-          f"total wall {wall.mean():.2f} / {np.median(wall):.2f} = {1000.0 / wall.mean():.1f} frames/s; "
-          f"total CPU {cpu.mean():.2f} = {1000.0 / cpu.mean():.1f} frames/s")
+    print(
+        "latency per frame (ms), mean / median: "
+        f"without render {rest.mean():.2f} / {np.median(rest):.2f} "
+        f"(detect {r['parts']['detect']:.2f}, lift {r['parts']['lift']:.2f}, convert {r['parts']['convert']:.2f}); "
+        f"render {render.mean():.2f} / {np.median(render):.2f}; "
+        f"total wall {wall.mean():.2f} / {np.median(wall):.2f} = {1000.0 / wall.mean():.1f} frames/s; "
+        f"total CPU {cpu.mean():.2f} = {1000.0 / cpu.mean():.1f} frames/s"
+    )
     roi = run_pipeline(scene, poses[::2], SimulatedDetector.clean(), roi_margin=ROI_MARGIN)
-    print(f"  rendering only the person's window (+{ROI_MARGIN} px, what the envs do; same frames): render "
-          f"{roi['render_ms'].mean():.2f}, total wall {roi['wall_ms'].mean():.2f} = "
-          f"{1000.0 / roi['wall_ms'].mean():.1f} frames/s, CPU {roi['cpu_ms'].mean():.2f} = "
-          f"{1000.0 / roi['cpu_ms'].mean():.1f} frames/s")
+    print(
+        f"  rendering only the person's window (+{ROI_MARGIN} px, what the envs do; same frames): render "
+        f"{roi['render_ms'].mean():.2f}, total wall {roi['wall_ms'].mean():.2f} = "
+        f"{1000.0 / roi['wall_ms'].mean():.1f} frames/s, CPU {roi['cpu_ms'].mean():.2f} = "
+        f"{1000.0 / roi['cpu_ms'].mean():.1f} frames/s"
+    )
     if args.png:
         import imageio.v3 as iio
 
@@ -171,10 +190,14 @@ def main() -> None:
     rewards = {}
     for source in ("mocap", "camera"):
         rewards[source], took = tracking_reward(source, args.episodes, args.episode_steps)
-        print(f"retarget agent on PepperMimic-v0, observation_source={source!r}: mean reward {rewards[source]:.3f} "
-              f"({args.episodes} episodes x {args.episode_steps} steps, seeds 0..{args.episodes - 1}; {took:.1f} s)")
-    print(f"frame_ms={wall.mean():.2f} mpjpe_mm_clean={np.nanmean(results['clean']['errors']):.1f} "
-          f"mpjpe_mm_noisy={np.nanmean(results['noisy']['errors']):.1f}")
+        print(
+            f"retarget agent on PepperMimic-v0, observation_source={source!r}: mean reward {rewards[source]:.3f} "
+            f"({args.episodes} episodes x {args.episode_steps} steps, seeds 0..{args.episodes - 1}; {took:.1f} s)"
+        )
+    print(
+        f"frame_ms={wall.mean():.2f} mpjpe_mm_clean={np.nanmean(results['clean']['errors']):.1f} "
+        f"mpjpe_mm_noisy={np.nanmean(results['noisy']['errors']):.1f}"
+    )
 
 
 if __name__ == "__main__":

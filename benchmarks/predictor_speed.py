@@ -98,7 +98,7 @@ def bench(config: str, device: torch.device, repeats: int, train_repeats: int) -
 
         out[f"stream_b{b}"] = _median_ms(step, repeats, device)
         # same numbers, same frames: streaming over the history since reset equals predict on it
-        np.testing.assert_allclose(fc.forecast(25), fc.predict(stream[:, :pos[0]], 25, acts), atol=1e-3)
+        np.testing.assert_allclose(fc.forecast(25), fc.predict(stream[:, : pos[0]], 25, acts), atol=1e-3)
     return out
 
 
@@ -107,19 +107,30 @@ def bench_dct_mlp(device: torch.device, repeats: int, train_repeats: int) -> dic
     from predictors.dct_mlp.forecaster import DCTMLPForecaster
 
     frames = _frames(8, 75, 1)
-    frames[..., 54 + 3:] = 0.0  # 54 moving columns, as in Human3.6M (the cost grows with them)
+    frames[..., 54 + 3 :] = 0.0  # 54 moving columns, as in Human3.6M (the cost grows with them)
     stats = normalization_stats([frames.reshape(-1, 99)])
     dim = len(stats.used)
     arch = architecture("dct_mlp")
     cfg = arch.get_config("small")
     trainer = Trainer("dct_mlp", cfg, dim, device, seed=0)
     batch = make_batch(_frames(cfg.batch_size, 75, 2), stats)
-    out = {"train_iter_ms": _median_ms(lambda: trainer.step(batch), train_repeats, device, warmup=2),
-           "batch_size": cfg.batch_size, "blocks": cfg.blocks}
+    out = {
+        "train_iter_ms": _median_ms(lambda: trainer.step(batch), train_repeats, device, warmup=2),
+        "batch_size": cfg.batch_size,
+        "blocks": cfg.blocks,
+    }
     fc = DCTMLPForecaster.__new__(DCTMLPForecaster)  # random weights: no checkpoint needed for timing
-    GeneratorForecaster.__init__(fc, arch.build_generator(cfg, dim), stats, config=cfg, device=device,
-                                 streaming="window", use_labels=False, name="dct_mlp",
-                                 history_length=cfg.input_len)
+    GeneratorForecaster.__init__(
+        fc,
+        arch.build_generator(cfg, dim),
+        stats,
+        config=cfg,
+        device=device,
+        streaming="window",
+        use_labels=False,
+        name="dct_mlp",
+        history_length=cfg.input_len,
+    )
     fc._core = fc.generator.traced_core()
     for b in (1, 64):
         hist = _frames(b, 50, 3)
@@ -133,32 +144,42 @@ def main(argv=None) -> int:
     p.add_argument("--threads", type=int, default=None, help="torch.set_num_threads (default: torch's)")
     p.add_argument("--repeats", type=int, default=30)
     p.add_argument("--train-repeats", type=int, default=10)
-    p.add_argument("--only-dct-mlp", action="store_true", help="skip the GRU configurations (their line is then absent)")
+    p.add_argument(
+        "--only-dct-mlp", action="store_true", help="skip the GRU configurations (their line is then absent)"
+    )
     args = p.parse_args(argv)
     if args.threads:
         torch.set_num_threads(args.threads)
     device = torch.device(args.device)
     print(f"device={device} torch={torch.__version__} threads={torch.get_num_threads()}", flush=True)
     results = {}
-    for config in (() if args.only_dct_mlp else ("small", "paper")):
+    for config in () if args.only_dct_mlp else ("small", "paper"):
         r = bench(config, device, args.repeats, args.train_repeats)
         results[config] = r
         cfg = get_config(config)
-        print(f"[{config}: GRU {cfg.hidden}, discriminator {cfg.disc_hidden}] train_iter_ms={r['train_iter_ms']:.2f} | "
-              f"batch 1: naive {r['naive_b1']:.3f} ms, streaming {r['stream_b1']:.3f} ms "
-              f"({r['naive_b1'] / r['stream_b1']:.2f}x) | batch 16: naive {r['naive_b16']:.3f} ms, "
-              f"streaming {r['stream_b16']:.3f} ms ({r['naive_b16'] / r['stream_b16']:.2f}x)", flush=True)
+        print(
+            f"[{config}: GRU {cfg.hidden}, discriminator {cfg.disc_hidden}] train_iter_ms={r['train_iter_ms']:.2f} | "
+            f"batch 1: naive {r['naive_b1']:.3f} ms, streaming {r['stream_b1']:.3f} ms "
+            f"({r['naive_b1'] / r['stream_b1']:.2f}x) | batch 16: naive {r['naive_b16']:.3f} ms, "
+            f"streaming {r['stream_b16']:.3f} ms ({r['naive_b16'] / r['stream_b16']:.2f}x)",
+            flush=True,
+        )
     d = bench_dct_mlp(device, args.repeats, args.train_repeats)
-    print(f"[dct_mlp: {d['blocks']} blocks] train_iter_ms={d['train_iter_ms']:.2f} (batch {d['batch_size']}) | "
-          f"predict 25 frames: batch 1 {d['b1']:.3f} ms, batch 64 {d['b64']:.3f} ms "
-          f"({d['b64'] / 64:.3f} ms per forecast)", flush=True)
+    print(
+        f"[dct_mlp: {d['blocks']} blocks] train_iter_ms={d['train_iter_ms']:.2f} (batch {d['batch_size']}) | "
+        f"predict 25 frames: batch 1 {d['b1']:.3f} ms, batch 64 {d['b64']:.3f} ms "
+        f"({d['b64'] / 64:.3f} ms per forecast)",
+        flush=True,
+    )
     if args.only_dct_mlp:
         print(f"dct_mlp_b1_ms={d['b1']:.3f} dct_mlp_b64_ms_per_forecast={d['b64'] / 64:.3f}")
         return 0
     r = results["paper"]
-    print(f"train_iter_ms={r['train_iter_ms']:.2f} naive_forecast_ms={r['naive_b1']:.3f} "
-          f"streaming_forecast_ms={r['stream_b1']:.3f} streaming_speedup={r['naive_b1'] / r['stream_b1']:.2f} "
-          f"dct_mlp_b1_ms={d['b1']:.3f} dct_mlp_b64_ms_per_forecast={d['b64'] / 64:.3f}")
+    print(
+        f"train_iter_ms={r['train_iter_ms']:.2f} naive_forecast_ms={r['naive_b1']:.3f} "
+        f"streaming_forecast_ms={r['stream_b1']:.3f} streaming_speedup={r['naive_b1'] / r['stream_b1']:.2f} "
+        f"dct_mlp_b1_ms={d['b1']:.3f} dct_mlp_b64_ms_per_forecast={d['b64'] / 64:.3f}"
+    )
     return 0
 
 

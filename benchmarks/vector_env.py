@@ -49,8 +49,14 @@ def single_rate(env_id: str, predictor, steps: int, **kwargs) -> float:
 
 
 def vector_rate(env_id: str, predictor, n: int, steps: int, robot_model: str, **kwargs) -> float:
-    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", predictor=predictor,
-                        robot_model=robot_model, **kwargs)
+    venv = gym.make_vec(
+        env_id,
+        num_envs=n,
+        vectorization_mode="vector_entry_point",
+        predictor=predictor,
+        robot_model=robot_model,
+        **kwargs,
+    )
     venv.reset(seed=0)
     rng = np.random.default_rng(0)
     actions = rng.uniform(-1, 1, (steps, n, 12)).astype(np.float32)
@@ -67,8 +73,11 @@ def fidelity(data_dir: str | None, learned: str) -> None:
     from agents.scripted import make_agent
 
     kwargs = dict(motion="h36m", data_dir=data_dir, subjects=[11], action_labels=True)
-    for agent_name, predictor in (("retarget", "zero_velocity"), ("forecast_retarget", "zero_velocity"),
-                                  ("forecast_retarget", learned)):
+    for agent_name, predictor in (
+        ("retarget", "zero_velocity"),
+        ("forecast_retarget", "zero_velocity"),
+        ("forecast_retarget", learned),
+    ):
         rewards, joints = {}, {}
         for model in ("pybullet", "kinematic"):
             env = gym.make("hri_envs/PepperAnticipate-v0", predictor=predictor, robot_model=model, **kwargs)
@@ -89,9 +98,12 @@ def fidelity(data_dir: str | None, learned: str) -> None:
             rewards[model], joints[model] = np.array(per_episode), np.array(trajectory)
         a, b = rewards["pybullet"].mean(), rewards["kinematic"].mean()
         rms = np.sqrt(np.mean((joints["pybullet"] - joints["kinematic"]) ** 2, axis=0))
-        print(f"fidelity agent={agent_name} predictor={predictor} pybullet={a:.3f} kinematic={b:.3f} "
-              f"relative_difference={(b - a) / a:+.4%} joint_rms_rad_max={rms.max():.4f} "
-              f"joint_rms_rad_mean={rms.mean():.4f}", flush=True)
+        print(
+            f"fidelity agent={agent_name} predictor={predictor} pybullet={a:.3f} kinematic={b:.3f} "
+            f"relative_difference={(b - a) / a:+.4%} joint_rms_rad_max={rms.max():.4f} "
+            f"joint_rms_rad_mean={rms.mean():.4f}",
+            flush=True,
+        )
 
 
 def main() -> None:
@@ -121,15 +133,22 @@ def main() -> None:
         print("| N | pybullet steps/s | kinematic steps/s | kinematic / single |")
         print("|---|---|---|---|")
         for n in args.sizes:
-            rates = {m: vector_rate(args.env, "zero_velocity", n, args.steps_per_env, m, **episode)
-                     for m in ("pybullet", "kinematic")}
-            print(f"| {n} | {rates['pybullet']:.0f} | {rates['kinematic']:.0f} | {rates['kinematic'] / single:.1f} |",
-                  flush=True)
+            rates = {
+                m: vector_rate(args.env, "zero_velocity", n, args.steps_per_env, m, **episode)
+                for m in ("pybullet", "kinematic")
+            }
+            print(
+                f"| {n} | {rates['pybullet']:.0f} | {rates['kinematic']:.0f} | {rates['kinematic'] / single:.1f} |",
+                flush=True,
+            )
     for predictor in (args.learned, "zero_velocity"):
         single = single_rate(args.env, predictor, args.single_steps, **episode)
         vector = vector_rate(args.env, predictor, 64, args.steps_per_env, "kinematic", **episode)
-        print(f"forecaster={predictor} single_steps_per_s={single:.1f} vector_steps_per_s={vector:.1f} "
-              f"ratio={vector / single:.1f}", flush=True)
+        print(
+            f"forecaster={predictor} single_steps_per_s={single:.1f} vector_steps_per_s={vector:.1f} "
+            f"ratio={vector / single:.1f}",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

@@ -55,21 +55,30 @@ from predictors.evaluate import HORIZONS_MS, evaluate, predict_windows, paired_d
 
 SHORT_MS = (80, 160, 320, 400)
 #: per generator: (arm name, --model) of the L2 arm, then of the adversarial arm
-ARMS = {"residual_sup": (("residual_sup", "residual_sup"), ("motion_gan", "motion_gan")),
-        "dct_mlp": (("dct_mlp_l2", "dct_mlp"), ("dct_mlp_adv", "dct_mlp"))}
+ARMS = {
+    "residual_sup": (("residual_sup", "residual_sup"), ("motion_gan", "motion_gan")),
+    "dct_mlp": (("dct_mlp_l2", "dct_mlp"), ("dct_mlp_adv", "dct_mlp")),
+}
 
 parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
 parser.add_argument("--data-dir", default=None, help="Human3.6M root (default: $HRI_H36M_DIR)")
 parser.add_argument("--init", required=True, help="the L2-trained checkpoint both runs start from")
-parser.add_argument("--generator", default="residual_sup", choices=tuple(ARMS),
-                    help="residual_sup: residual_sup vs motion_gan; dct_mlp: dct_mlp with and without the "
-                         "long-horizon discriminator")
+parser.add_argument(
+    "--generator",
+    default="residual_sup",
+    choices=tuple(ARMS),
+    help="residual_sup: residual_sup vs motion_gan; dct_mlp: dct_mlp with and without the long-horizon discriminator",
+)
 parser.add_argument("--adv-horizon", type=int, default=100, help="dct_mlp: frames the discriminator judges")
 parser.add_argument("--adv-stride", type=int, default=2, help="dct_mlp: the discriminator reads every K-th")
 parser.add_argument("--batch-size", type=int, default=None, help="training batch (default: the config's)")
-parser.add_argument("--realism-ms", type=int, default=None,
-                    help="score NPSS and power-spectrum KL over this horizon on the held-out windows "
-                         "(default: 4000 for dct_mlp, none for residual_sup)")
+parser.add_argument(
+    "--realism-ms",
+    type=int,
+    default=None,
+    help="score NPSS and power-spectrum KL over this horizon on the held-out windows "
+    "(default: 4000 for dct_mlp, none for residual_sup)",
+)
 parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3])
 parser.add_argument("--runs", default="runs/adversarial_ablation", help="run directories go here")
 parser.add_argument("--config", default="small")
@@ -95,8 +104,10 @@ if not Path(args.init).is_file():
 if args.iterations < 1 or args.val_every < 1 or args.val_windows < 1:
     parser.error("--iterations, --val-every and --val-windows must be >= 1")
 if args.eval_windows <= args.val_windows:
-    parser.error(f"--eval-windows ({args.eval_windows}) must exceed --val-windows ({args.val_windows}), "
-                 "so that some windows are held out from the checkpoint choice")
+    parser.error(
+        f"--eval-windows ({args.eval_windows}) must exceed --val-windows ({args.val_windows}), "
+        "so that some windows are held out from the checkpoint choice"
+    )
 
 # -- the training runs ---------------------------------------------------------------------------
 runs = Path(args.runs)
@@ -113,11 +124,38 @@ def finished(model: str, seed: int) -> bool:
 
 def command(model: str, seed: int) -> list[str]:
     out = run_dir(model, seed)
-    cmd = [sys.executable, "-m", "predictors.train", "--model", KIND[model], "--seed", str(seed), "--out", str(out),
-           "--config", args.config, "--iterations", str(args.iterations), "--lr", str(args.lr),
-           "--val-every", str(args.val_every), "--ckpt-every", str(args.val_every),
-           "--val-windows", str(args.val_windows), "--val-subject", str(args.subject),
-           "--threads", str(args.threads), "--device", "cpu", "--no-final-eval", "--init", args.init]
+    cmd = [
+        sys.executable,
+        "-m",
+        "predictors.train",
+        "--model",
+        KIND[model],
+        "--seed",
+        str(seed),
+        "--out",
+        str(out),
+        "--config",
+        args.config,
+        "--iterations",
+        str(args.iterations),
+        "--lr",
+        str(args.lr),
+        "--val-every",
+        str(args.val_every),
+        "--ckpt-every",
+        str(args.val_every),
+        "--val-windows",
+        str(args.val_windows),
+        "--val-subject",
+        str(args.subject),
+        "--threads",
+        str(args.threads),
+        "--device",
+        "cpu",
+        "--no-final-eval",
+        "--init",
+        args.init,
+    ]
     if args.data_dir:
         cmd += ["--data-dir", args.data_dir]
     if args.batch_size:
@@ -137,7 +175,7 @@ todo = [(m, s) for s in args.seeds for m in MODELS if not finished(m, s)]
 print(f"{len(todo)} of {2 * len(args.seeds)} runs to train ({args.iterations} iterations each)", flush=True)
 runs.mkdir(parents=True, exist_ok=True)
 while todo:
-    group, todo = todo[:max(1, args.parallel)], todo[max(1, args.parallel):]
+    group, todo = todo[: max(1, args.parallel)], todo[max(1, args.parallel) :]
     procs = []
     for model, seed in group:
         log = open(runs / f"{model}_s{seed}.log", "a")
@@ -148,6 +186,7 @@ while todo:
         if rc != 0:
             sys.exit(f"adversarial_ablation: {model} seed {seed} failed (exit {rc}); see {runs}/{model}_s{seed}.log")
         print(f"trained {model} seed {seed}", flush=True)
+
 
 # -- the paired evaluation -----------------------------------------------------------------------
 def held_out_realism(predictor, horizon_ms: int) -> dict[str, dict[str, float]]:
@@ -162,13 +201,16 @@ def held_out_realism(predictor, horizon_ms: int) -> dict[str, dict[str, float]]:
     for action in ACTIONS:
         if not all(dataset.has(args.subject, action, sub) for sub in (1, 2)):
             continue
-        windows, _ = test_windows(dataset, args.subject, action, num_windows=args.eval_windows,
-                                  window_len=SOURCE_LEN + frames)
-        windows = windows[args.val_windows:]
+        windows, _ = test_windows(
+            dataset, args.subject, action, num_windows=args.eval_windows, window_len=SOURCE_LEN + frames
+        )
+        windows = windows[args.val_windows :]
         prediction = predict_windows(predictor, windows, action, args.subject, horizon=frames)
         per_action.append(realism_metrics(prediction, windows[:, SOURCE_LEN:]))
-    return {span: {m: float(np.mean([r[span][m] for r in per_action])) for m in per_action[0][span]}
-            for span in per_action[0]}
+    return {
+        span: {m: float(np.mean([r[span][m] for r in per_action])) for m in per_action[0][span]}
+        for span in per_action[0]
+    }
 
 
 rows = []
@@ -178,8 +220,9 @@ for seed in args.seeds:
         path = run_dir(model, seed) / "best.pt"
         best[model] = load_checkpoint(path, map_location="cpu")["best"]
         predictor = make(KIND[model], checkpoint=str(path))
-        result[model] = evaluate(predictor, args.data_dir, subject=args.subject, actions="all",
-                                 num_windows=args.eval_windows)
+        result[model] = evaluate(
+            predictor, args.data_dir, subject=args.subject, actions="all", num_windows=args.eval_windows
+        )
         if REALISM_MS:
             realism[model] = held_out_realism(predictor, REALISM_MS)
     l2, adv = MODELS
@@ -187,20 +230,31 @@ for seed in args.seeds:
     held = paired_difference(result[l2], result[adv], SHORT_MS, windows=slice(args.val_windows, None))
     held_all = paired_difference(result[l2], result[adv], HORIZONS_MS, windows=slice(args.val_windows, None))
     mean = {m: float(np.mean([result[m].average[ms] for ms in SHORT_MS])) for m in MODELS}
-    rows.append({"seed": seed, "best": best, "mean_80_400": mean, "difference": diff["mean"],
-                 "difference_held_out": held["mean"],
-                 "difference_per_horizon": {str(ms): v for ms, v in diff["per_horizon"].items()},
-                 "difference_held_out_per_horizon": {str(ms): v for ms, v in held_all["per_horizon"].items()},
-                 "average": {m: {str(ms): e for ms, e in result[m].average.items()} for m in MODELS},
-                 "realism_held_out": realism})
-    line = (f"seed {seed}: {l2} {mean[l2]:.4f} (best it {best[l2]['iteration']}), "
-            f"{adv} {mean[adv]:.4f} (best it {best[adv]['iteration']}), "
-            f"difference {diff['mean'][0]:+.4f} +- {diff['mean'][1]:.4f}, "
-            f"held out {held['mean'][0]:+.4f} +- {held['mean'][1]:.4f}")
+    rows.append(
+        {
+            "seed": seed,
+            "best": best,
+            "mean_80_400": mean,
+            "difference": diff["mean"],
+            "difference_held_out": held["mean"],
+            "difference_per_horizon": {str(ms): v for ms, v in diff["per_horizon"].items()},
+            "difference_held_out_per_horizon": {str(ms): v for ms, v in held_all["per_horizon"].items()},
+            "average": {m: {str(ms): e for ms, e in result[m].average.items()} for m in MODELS},
+            "realism_held_out": realism,
+        }
+    )
+    line = (
+        f"seed {seed}: {l2} {mean[l2]:.4f} (best it {best[l2]['iteration']}), "
+        f"{adv} {mean[adv]:.4f} (best it {best[adv]['iteration']}), "
+        f"difference {diff['mean'][0]:+.4f} +- {diff['mean'][1]:.4f}, "
+        f"held out {held['mean'][0]:+.4f} +- {held['mean'][1]:.4f}"
+    )
     if realism:
         whole = next(iter(realism[l2]))
-        line += (f"; held-out {whole} NPSS {realism[l2][whole]['npss']:.4f} -> {realism[adv][whole]['npss']:.4f}, "
-                 f"KL(pred||true) {realism[l2][whole]['kl_pred_true']:.4f} -> {realism[adv][whole]['kl_pred_true']:.4f}")
+        line += (
+            f"; held-out {whole} NPSS {realism[l2][whole]['npss']:.4f} -> {realism[adv][whole]['npss']:.4f}, "
+            f"KL(pred||true) {realism[l2][whole]['kl_pred_true']:.4f} -> {realism[adv][whole]['kl_pred_true']:.4f}"
+        )
     print(line, flush=True)
 
 
@@ -215,7 +269,6 @@ chosen = {m: min(rows, key=lambda r: r["best"][m]["score"])["seed"] for m in MOD
 summary = {"difference": d_all, "difference_held_out": d_held, "seeds": len(rows), "best_seed_on_validation": chosen}
 
 
-
 def realism_rows() -> list[str]:
     """Per span and metric: each arm's mean over seeds and the adversarial-minus-L2 difference
     with its standard error over seeds."""
@@ -223,10 +276,15 @@ def realism_rows() -> list[str]:
         return []
     l2, adv = MODELS
     spans = list(rows[0]["realism_held_out"][l2])
-    out = ["", f"Realism on the held-out windows, 0-{REALISM_MS / 1000:g} s (mean over actions, then over seeds; "
-           "NPSS and the KL divergences: lower is closer to the real motion; entropy of the truth "
-           f"{np.mean([r['realism_held_out'][l2][spans[0]]['entropy_true'] for r in rows]):.3f} over the whole span):",
-           "", f"| span | metric | {l2} | {adv} | difference ± seed se |", "|---|---|---|---|---|"]
+    out = [
+        "",
+        f"Realism on the held-out windows, 0-{REALISM_MS / 1000:g} s (mean over actions, then over seeds; "
+        "NPSS and the KL divergences: lower is closer to the real motion; entropy of the truth "
+        f"{np.mean([r['realism_held_out'][l2][spans[0]]['entropy_true'] for r in rows]):.3f} over the whole span):",
+        "",
+        f"| span | metric | {l2} | {adv} | difference ± seed se |",
+        "|---|---|---|---|---|",
+    ]
     for span in spans:
         for metric in ("npss", "kl_pred_true", "kl_true_pred", "entropy_pred"):
             a = np.array([r["realism_held_out"][l2][span][metric] for r in rows])
@@ -241,39 +299,58 @@ if args.out:
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     l2, adv = MODELS
-    extra = (f", both on windows of {args.adv_horizon} future frames (L2 on the first 25), the adversarial arm's "
-             f"discriminator judging {args.adv_horizon} frames at stride {args.adv_stride}"
-             if args.generator == "dct_mlp" else "")
-    lines = [f"S{args.subject}, 14 actions, {args.eval_windows} windows per action. Each seed: {l2} and "
-             f"{adv} (lambda {args.lam:g}) from `{args.init}`, lr {args.lr:g}, {args.iterations} iterations"
-             f"{f', batch {args.batch_size}' if args.batch_size else ''}{extra}; "
-             f"`best.pt` chosen on {args.val_windows} windows per action every {args.val_every} iterations. "
-             f"Mean Euler error over 80-400 ms; difference = {adv} minus {l2} on the same windows "
-             "(negative = the adversarial term helps), ± its standard error over windows.", "",
-             f"Held out: windows {args.val_windows}-{args.eval_windows - 1} of each action, which no checkpoint "
-             "choice saw.", "",
-             f"| seed | {l2}: validation (iteration), all windows | {adv}: validation (iteration), "
-             "all windows | difference, all windows | difference, held out |", "|---|---|---|---|---|"]
+    extra = (
+        f", both on windows of {args.adv_horizon} future frames (L2 on the first 25), the adversarial arm's "
+        f"discriminator judging {args.adv_horizon} frames at stride {args.adv_stride}"
+        if args.generator == "dct_mlp"
+        else ""
+    )
+    lines = [
+        f"S{args.subject}, 14 actions, {args.eval_windows} windows per action. Each seed: {l2} and "
+        f"{adv} (lambda {args.lam:g}) from `{args.init}`, lr {args.lr:g}, {args.iterations} iterations"
+        f"{f', batch {args.batch_size}' if args.batch_size else ''}{extra}; "
+        f"`best.pt` chosen on {args.val_windows} windows per action every {args.val_every} iterations. "
+        f"Mean Euler error over 80-400 ms; difference = {adv} minus {l2} on the same windows "
+        "(negative = the adversarial term helps), ± its standard error over windows.",
+        "",
+        f"Held out: windows {args.val_windows}-{args.eval_windows - 1} of each action, which no checkpoint choice saw.",
+        "",
+        f"| seed | {l2}: validation (iteration), all windows | {adv}: validation (iteration), "
+        "all windows | difference, all windows | difference, held out |",
+        "|---|---|---|---|---|",
+    ]
     for r in rows:
-        lines.append(f"| {r['seed']} | {r['best'][l2]['score']:.4f} ({r['best'][l2]['iteration']}),"
-                     f" {r['mean_80_400'][l2]:.4f} "
-                     f"| {r['best'][adv]['score']:.4f} ({r['best'][adv]['iteration']}),"
-                     f" {r['mean_80_400'][adv]:.4f} "
-                     f"| {r['difference'][0]:+.4f} ± {r['difference'][1]:.4f} "
-                     f"| {r['difference_held_out'][0]:+.4f} ± {r['difference_held_out'][1]:.4f} |")
-    lines += ["", f"Over {len(rows)} seeds (± standard error over seeds): difference {d_all[0]:+.4f} ± {d_all[1]:.4f} "
-              f"on all windows, {d_held[0]:+.4f} ± {d_held[1]:.4f} held out. Best seed on validation: "
-              f"{l2} {chosen[l2]}, {adv} {chosen[adv]}.", "",
-              "Held-out paired Euler difference per horizon (± standard error over windows):", "",
-              "| seed | " + " | ".join(f"{ms} ms" for ms in HORIZONS_MS) + " |", "|---" * (len(HORIZONS_MS) + 1) + "|"]
+        lines.append(
+            f"| {r['seed']} | {r['best'][l2]['score']:.4f} ({r['best'][l2]['iteration']}),"
+            f" {r['mean_80_400'][l2]:.4f} "
+            f"| {r['best'][adv]['score']:.4f} ({r['best'][adv]['iteration']}),"
+            f" {r['mean_80_400'][adv]:.4f} "
+            f"| {r['difference'][0]:+.4f} ± {r['difference'][1]:.4f} "
+            f"| {r['difference_held_out'][0]:+.4f} ± {r['difference_held_out'][1]:.4f} |"
+        )
+    lines += [
+        "",
+        f"Over {len(rows)} seeds (± standard error over seeds): difference {d_all[0]:+.4f} ± {d_all[1]:.4f} "
+        f"on all windows, {d_held[0]:+.4f} ± {d_held[1]:.4f} held out. Best seed on validation: "
+        f"{l2} {chosen[l2]}, {adv} {chosen[adv]}.",
+        "",
+        "Held-out paired Euler difference per horizon (± standard error over windows):",
+        "",
+        "| seed | " + " | ".join(f"{ms} ms" for ms in HORIZONS_MS) + " |",
+        "|---" * (len(HORIZONS_MS) + 1) + "|",
+    ]
     for r in rows:
-        cells = [f"{r['difference_held_out_per_horizon'][str(ms)][0]:+.4f} ± "
-                 f"{r['difference_held_out_per_horizon'][str(ms)][1]:.4f}" for ms in HORIZONS_MS]
+        cells = [
+            f"{r['difference_held_out_per_horizon'][str(ms)][0]:+.4f} ± "
+            f"{r['difference_held_out_per_horizon'][str(ms)][1]:.4f}"
+            for ms in HORIZONS_MS
+        ]
         lines.append(f"| {r['seed']} | " + " | ".join(cells) + " |")
     lines += realism_rows()
     out.with_suffix(".md").write_text("\n".join(lines) + "\n")
-    out.with_suffix(".json").write_text(json.dumps({"args": vars(args), "seeds": rows, "summary": summary},
-                                                   indent=2) + "\n")
+    out.with_suffix(".json").write_text(
+        json.dumps({"args": vars(args), "seeds": rows, "summary": summary}, indent=2) + "\n"
+    )
     print(f"wrote {out.with_suffix('.md')} and {out.with_suffix('.json')}")
 
 print(f"adversarial_minus_l2={d_held[0]:+.4f} seed_se={d_held[1]:.4f} seeds={len(rows)}")

@@ -41,8 +41,14 @@ if not args.data_dir:
 
 
 def run(predictor: str, continuation: str) -> dict:
-    env = gym.make("hri_envs/PepperBlindMimic-v0", predictor=predictor, motion="h36m", data_dir=args.data_dir,
-                   subjects=[11], blind_continuation=continuation)
+    env = gym.make(
+        "hri_envs/PepperBlindMimic-v0",
+        predictor=predictor,
+        motion="h36m",
+        data_dir=args.data_dir,
+        subjects=[11],
+        blind_continuation=continuation,
+    )
     agent = ForecastRetargetAgent(env)
     seen, blind, believed, truth = [], [], [], []
     start = time.time()
@@ -58,25 +64,36 @@ def run(predictor: str, continuation: str) -> dict:
                 truth_t = info["frame"]
             done = te or tr
         believed.append(np.stack(frames))
-        truth.append(env.unwrapped.clip.angles[truth_t - len(frames) + 1:truth_t + 1])
+        truth.append(env.unwrapped.clip.angles[truth_t - len(frames) + 1 : truth_t + 1])
         seen.append(np.mean(rs))
         blind.append(np.mean(rb))
     env.close()
     pred_e, true_e = euler_features(np.stack(believed), np.stack(truth))
     ps = power_spectrum_stats(pred_e, true_e)
-    return {"predictor": predictor, "continuation": continuation, "observed": seen, "blind": blind,
-            "npss": npss(pred_e, true_e), "kl_true_pred": ps["kl_true_pred"], "kl_pred_true": ps["kl_pred_true"],
-            "entropy_pred": ps["entropy_pred"], "entropy_true": ps["entropy_true"], "wall_s": time.time() - start}
+    return {
+        "predictor": predictor,
+        "continuation": continuation,
+        "observed": seen,
+        "blind": blind,
+        "npss": npss(pred_e, true_e),
+        "kl_true_pred": ps["kl_true_pred"],
+        "kl_pred_true": ps["kl_pred_true"],
+        "entropy_pred": ps["entropy_pred"],
+        "entropy_true": ps["entropy_true"],
+        "wall_s": time.time() - start,
+    }
 
 
 rows = []
 for pred in args.predictors.split(","):
-    for cont in (["rollout"] if pred == "zero_velocity" else args.continuations.split(",")):
+    for cont in ["rollout"] if pred == "zero_velocity" else args.continuations.split(","):
         rows.append(run(pred, cont))
         r = rows[-1]
-        print(f"{pred}/{cont}: mean step reward observed {np.mean(r['observed']):.3f}, blind {np.mean(r['blind']):.3f}; "
-              f"spectrum KL(true||believed) {r['kl_true_pred']:.3f}, NPSS {r['npss']:.3f} ({r['wall_s']:.0f} s)",
-              flush=True)
+        print(
+            f"{pred}/{cont}: mean step reward observed {np.mean(r['observed']):.3f}, blind {np.mean(r['blind']):.3f}; "
+            f"spectrum KL(true||believed) {r['kl_true_pred']:.3f}, NPSS {r['npss']:.3f} ({r['wall_s']:.0f} s)",
+            flush=True,
+        )
 
 base = next(r for r in rows if r["predictor"] == "zero_velocity")
 for r in rows:
@@ -84,17 +101,26 @@ for r in rows:
     r["minus_zero_velocity"] = float(d.mean())
     r["se"] = float(d.std(ddof=1) / np.sqrt(len(d))) if len(d) > 1 else float("nan")
 
-lines = [f"# PepperBlindMimic-v0, {args.episodes} S11 episodes (seeds 0..{args.episodes - 1}), forecast_retarget agent",
-         "", "Blind reward: mean step reward once the person is hidden (4 s of the 6 s episode). "
-         "Difference: paired per episode against zero_velocity (± its standard error). Spectrum KL and NPSS: the "
-         "frames the robot believed while blind against the true ones (Euler columns; lower is closer).", "",
-         "| forecaster | continuation | observed reward | blind reward | minus zero_velocity | spectrum KL (true‖believed) | NPSS |",
-         "|---|---|---|---|---|---|---|"]
+lines = [
+    f"# PepperBlindMimic-v0, {args.episodes} S11 episodes (seeds 0..{args.episodes - 1}), forecast_retarget agent",
+    "",
+    "Blind reward: mean step reward once the person is hidden (4 s of the 6 s episode). "
+    "Difference: paired per episode against zero_velocity (± its standard error). Spectrum KL and NPSS: the "
+    "frames the robot believed while blind against the true ones (Euler columns; lower is closer).",
+    "",
+    "| forecaster | continuation | observed reward | blind reward | minus zero_velocity | spectrum KL (true‖believed) | NPSS |",
+    "|---|---|---|---|---|---|---|",
+]
 for r in rows:
-    lines.append(f"| {r['predictor']} | {r['continuation']} | {np.mean(r['observed']):.3f} | {np.mean(r['blind']):.3f} | "
-                 f"{r['minus_zero_velocity']:+.3f} ± {r['se']:.3f} | {r['kl_true_pred']:.3f} | {r['npss']:.3f} |")
-lines += ["", "Command: `python examples/blind_mimic_forecasters.py --episodes "
-          f"{args.episodes} --predictors {args.predictors} --continuations {args.continuations}`"]
+    lines.append(
+        f"| {r['predictor']} | {r['continuation']} | {np.mean(r['observed']):.3f} | {np.mean(r['blind']):.3f} | "
+        f"{r['minus_zero_velocity']:+.3f} ± {r['se']:.3f} | {r['kl_true_pred']:.3f} | {r['npss']:.3f} |"
+    )
+lines += [
+    "",
+    "Command: `python examples/blind_mimic_forecasters.py --episodes "
+    f"{args.episodes} --predictors {args.predictors} --continuations {args.continuations}`",
+]
 print("\n".join(lines))
 if args.out:
     out = Path(args.out)
@@ -102,5 +128,7 @@ if args.out:
     out.with_suffix(".md").write_text("\n".join(lines) + "\n")
     out.with_suffix(".json").write_text(json.dumps(rows, indent=1) + "\n")
 best = max((r for r in rows if r["predictor"] != "zero_velocity"), key=lambda r: np.mean(r["blind"]), default=base)
-print(f"best={best['predictor']}/{best['continuation']} blind_reward={np.mean(best['blind']):.4f} "
-      f"minus_zero_velocity={best['minus_zero_velocity']:.4f} se={best['se']:.4f} episodes={args.episodes}")
+print(
+    f"best={best['predictor']}/{best['continuation']} blind_reward={np.mean(best['blind']):.4f} "
+    f"minus_zero_velocity={best['minus_zero_velocity']:.4f} se={best['se']:.4f} episodes={args.episodes}"
+)

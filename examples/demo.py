@@ -18,14 +18,21 @@ import hri_envs  # noqa: F401  (registers the envs)
 from agents import RetargetAgent
 
 parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-parser.add_argument("--action", default="dancing", help="a synthetic action (walking, waving, pointing, reaching, dancing, idle)")
+parser.add_argument(
+    "--action", default="dancing", help="a synthetic action (walking, waving, pointing, reaching, dancing, idle)"
+)
 parser.add_argument("--seed", type=int, default=0)
 parser.add_argument("--steps", type=int, default=150)
 parser.add_argument("--out", default="outputs/demo")
 args = parser.parse_args()
 
-env = gym.make("hri_envs/PepperMimic-v0", actions=[args.action], episode_steps=args.steps,
-               render_mode="rgb_array", render_forecast=False)
+env = gym.make(
+    "hri_envs/PepperMimic-v0",
+    actions=[args.action],
+    episode_steps=args.steps,
+    render_mode="rgb_array",
+    render_forecast=False,
+)
 agent = RetargetAgent(env)
 obs, info = env.reset(seed=args.seed)
 frames, rewards = [env.render()], []

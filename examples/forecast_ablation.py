@@ -77,8 +77,14 @@ ENV_ID = "hri_envs/PepperAnticipate-v0"
 TRAIN_SUBJECTS = [1, 6, 7, 8, 9]
 EVAL_SUBJECTS = [11]
 ARMS = ("none", "zero_velocity", "oracle", "motion_gan", "dct_mlp")
-SCRIPTED = (("retarget", None), ("forecast_retarget", "zero_velocity"), ("forecast_retarget", "oracle"),
-            ("forecast_retarget", "motion_gan"), ("forecast_retarget", "dct_mlp"), ("random", None))
+SCRIPTED = (
+    ("retarget", None),
+    ("forecast_retarget", "zero_velocity"),
+    ("forecast_retarget", "oracle"),
+    ("forecast_retarget", "motion_gan"),
+    ("forecast_retarget", "dct_mlp"),
+    ("random", None),
+)
 #: The learned forecasters whose shipped weights file is recorded with their rows.
 LEARNED = ("motion_gan", "residual_sup", "dct_mlp")
 EVAL_SEED = 12345
@@ -108,8 +114,11 @@ def weights_info(arm: str | None) -> dict | None:
     if not path.is_file():
         return {"path": str(path), "exists": False}
     digest = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
-    return {"path": str(path.relative_to(ROOT)), "sha256_16": digest,
-            "mtime": time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(path.stat().st_mtime))}
+    return {
+        "path": str(path.relative_to(ROOT)),
+        "sha256_16": digest,
+        "mtime": time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(path.stat().st_mtime)),
+    }
 
 
 def append_record(out: Path, record: dict) -> None:
@@ -127,8 +136,13 @@ def run_job(cmd: list[str], out: Path, record: dict, records: list | None = None
     tail = [line for line in proc.stdout.strip().splitlines() if not line.startswith("pybullet build time")][-15:]
     for line in tail[-3:] if proc.returncode == 0 else tail:
         log("  " + line)
-    record = {**record, "cmd": cmd, "returncode": proc.returncode, "wall_s": round(wall, 1),
-              "finished": time.strftime("%Y-%m-%dT%H:%M:%S")}
+    record = {
+        **record,
+        "cmd": cmd,
+        "returncode": proc.returncode,
+        "wall_s": round(wall, 1),
+        "finished": time.strftime("%Y-%m-%dT%H:%M:%S"),
+    }
     if records is None:
         append_record(out, record)
     else:
@@ -151,18 +165,60 @@ def ppo_job(args, arm: str, seed: int, records: list | None = None) -> None:
     if not (run_dir / "model.zip").is_file() or not _config_done(run_dir):
         if run_dir.exists():
             shutil.rmtree(run_dir)  # an interrupted run: start it again
-        cmd = [py, "-m", "agents.train", "--env", ENV_ID, "--algo", "ppo", "--timesteps", str(args.timesteps),
-               "--out", str(run_dir), "--predictor", arm, "--env-kwargs", json.dumps(train_kwargs),
-               "--eval-env-kwargs", json.dumps(eval_overrides(args)), "--n-envs", str(args.n_envs),
-               "--seed", str(seed), "--eval-freq", str(args.eval_freq), "--eval-episodes", str(args.curve_episodes),
-               "--checkpoint-freq", str(args.checkpoint_freq), "--vec", args.vec, "--no-progress-bar"]
-        if not run_job(cmd, args.out, {"job": "train", "arm": arm, "seed": seed, "weights": weights_info(arm)},
-                       records):
+        cmd = [
+            py,
+            "-m",
+            "agents.train",
+            "--env",
+            ENV_ID,
+            "--algo",
+            "ppo",
+            "--timesteps",
+            str(args.timesteps),
+            "--out",
+            str(run_dir),
+            "--predictor",
+            arm,
+            "--env-kwargs",
+            json.dumps(train_kwargs),
+            "--eval-env-kwargs",
+            json.dumps(eval_overrides(args)),
+            "--n-envs",
+            str(args.n_envs),
+            "--seed",
+            str(seed),
+            "--eval-freq",
+            str(args.eval_freq),
+            "--eval-episodes",
+            str(args.curve_episodes),
+            "--checkpoint-freq",
+            str(args.checkpoint_freq),
+            "--vec",
+            args.vec,
+            "--no-progress-bar",
+        ]
+        if not run_job(
+            cmd, args.out, {"job": "train", "arm": arm, "seed": seed, "weights": weights_info(arm)}, records
+        ):
             log(f"FAILED training ppo_{arm}/seed{seed}; going on")
             return
-    cmd = [py, "-m", "agents.evaluate", "--env", ENV_ID, "--model", str(run_dir / "model.zip"),
-           "--episodes", str(args.eval_episodes), "--env-kwargs", json.dumps(eval_overrides(args)),
-           "--seed", str(EVAL_SEED), "--json", str(run_dir / "eval_tmp.json")]
+    cmd = [
+        py,
+        "-m",
+        "agents.evaluate",
+        "--env",
+        ENV_ID,
+        "--model",
+        str(run_dir / "model.zip"),
+        "--episodes",
+        str(args.eval_episodes),
+        "--env-kwargs",
+        json.dumps(eval_overrides(args)),
+        "--seed",
+        str(EVAL_SEED),
+        "--json",
+        str(run_dir / "eval_tmp.json"),
+    ]
     if run_job(cmd, args.out, {"job": "evaluate", "arm": arm, "seed": seed}, records):
         data = json.loads((run_dir / "eval_tmp.json").read_text())
         data["weights"] = weights_info(arm)
@@ -199,13 +255,33 @@ def scripted_job(args, agent: str, predictor: str | None, records: list | None =
         log(f"skip scripted {name}: exists")
         return
     out.parent.mkdir(parents=True, exist_ok=True)
-    cmd = [sys.executable, "-m", "agents.evaluate", "--env", ENV_ID, "--agent", agent, "--episodes",
-           str(args.eval_episodes), "--env-kwargs", json.dumps(env_kwargs(args, EVAL_SUBJECTS)),
-           "--seed", str(EVAL_SEED), "--predictor", predictor or "none", "--json", str(out)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "agents.evaluate",
+        "--env",
+        ENV_ID,
+        "--agent",
+        agent,
+        "--episodes",
+        str(args.eval_episodes),
+        "--env-kwargs",
+        json.dumps(env_kwargs(args, EVAL_SUBJECTS)),
+        "--seed",
+        str(EVAL_SEED),
+        "--predictor",
+        predictor or "none",
+        "--json",
+        str(out),
+    ]
     if agent == "random":  # the random agent ignores the observation; no forecaster needed
         pass
-    if not run_job(cmd, args.out, {"job": "scripted", "agent": agent, "predictor": predictor,
-                                   "weights": weights_info(predictor)}, records):
+    if not run_job(
+        cmd,
+        args.out,
+        {"job": "scripted", "agent": agent, "predictor": predictor, "weights": weights_info(predictor)},
+        records,
+    ):
         log(f"FAILED scripted {name}; going on")
     elif predictor in ("motion_gan",):
         data = json.loads(out.read_text())
@@ -248,14 +324,23 @@ def summarize(args) -> dict:
         if not per_seed:
             continue
         values = np.array([v for _, v in per_seed])
-        rows.append({"agent": f"PPO, forecast={arm}", "kind": "ppo", "arm": arm, "n": len(values),
-                     "seeds": [s for s, _ in per_seed], "per_seed": values.round(3).tolist(),
-                     "mean": float(values.mean()), "std": float(values.std(ddof=0)),
-                     "steps_per_run": int(np.mean(steps)) if steps else None,
-                     "train_wall_s_per_run": round(float(np.mean(walls)), 1) if walls else None,
-                     "train_wall_s_total": round(float(np.sum(walls)), 1) if walls else None,
-                     "train_steps_per_s": round(float(np.mean(sps)), 1) if sps else None,
-                     "weights": weights})
+        rows.append(
+            {
+                "agent": f"PPO, forecast={arm}",
+                "kind": "ppo",
+                "arm": arm,
+                "n": len(values),
+                "seeds": [s for s, _ in per_seed],
+                "per_seed": values.round(3).tolist(),
+                "mean": float(values.mean()),
+                "std": float(values.std(ddof=0)),
+                "steps_per_run": int(np.mean(steps)) if steps else None,
+                "train_wall_s_per_run": round(float(np.mean(walls)), 1) if walls else None,
+                "train_wall_s_total": round(float(np.sum(walls)), 1) if walls else None,
+                "train_steps_per_s": round(float(np.mean(sps)), 1) if sps else None,
+                "weights": weights,
+            }
+        )
         if arm_curves:
             curves[arm] = arm_curves
     for agent, predictor in SCRIPTED:
@@ -265,20 +350,41 @@ def summarize(args) -> dict:
             continue
         data = json.loads(path.read_text())
         label = agent if predictor is None else f"{agent} ({predictor})"
-        rows.append({"agent": f"scripted {label}", "kind": "scripted", "arm": name, "n": data["episodes"],
-                     "mean": data["mean_reward"], "std": data["std_reward"], "weights": data.get("weights")})
-    summary = {"env_id": ENV_ID, "motion": args.motion, "train_subjects": TRAIN_SUBJECTS, "eval_subjects": EVAL_SUBJECTS,
-               "eval_episodes": args.eval_episodes, "eval_seed": EVAL_SEED, "timesteps": args.timesteps,
-               "n_envs": args.n_envs, "rows": rows, "updated": time.strftime("%Y-%m-%dT%H:%M:%S"),
-               "command": getattr(args, "command", None)}
+        rows.append(
+            {
+                "agent": f"scripted {label}",
+                "kind": "scripted",
+                "arm": name,
+                "n": data["episodes"],
+                "mean": data["mean_reward"],
+                "std": data["std_reward"],
+                "weights": data.get("weights"),
+            }
+        )
+    summary = {
+        "env_id": ENV_ID,
+        "motion": args.motion,
+        "train_subjects": TRAIN_SUBJECTS,
+        "eval_subjects": EVAL_SUBJECTS,
+        "eval_episodes": args.eval_episodes,
+        "eval_seed": EVAL_SEED,
+        "timesteps": args.timesteps,
+        "n_envs": args.n_envs,
+        "rows": rows,
+        "updated": time.strftime("%Y-%m-%dT%H:%M:%S"),
+        "command": getattr(args, "command", None),
+    }
     _write_table(args.out / "results.md", summary)
     (args.out / "results.json").write_text(json.dumps(summary, indent=2) + "\n")
     _plot(args.out / "learning_curves.png", curves, rows)
     if args.copy_to:
         dest = Path(args.copy_to)
         dest.mkdir(parents=True, exist_ok=True)
-        for src, name in (("results.md", "forecast_ablation.md"), ("results.json", "forecast_ablation.json"),
-                          ("learning_curves.png", "forecast_ablation.png")):
+        for src, name in (
+            ("results.md", "forecast_ablation.md"),
+            ("results.json", "forecast_ablation.json"),
+            ("learning_curves.png", "forecast_ablation.png"),
+        ):
             if (args.out / src).is_file():
                 shutil.copy(args.out / src, dest / name)
     return summary
@@ -290,28 +396,39 @@ def _write_table(path: Path, summary: dict) -> None:
         episodes = f"Generated motion for training and evaluation, on {summary['eval_episodes']} episodes"
     else:
         motion = "Human3.6M"
-        episodes = (f"Training episodes from subjects {summary['train_subjects']}, evaluation on "
-                    f"{summary['eval_episodes']} S{summary['eval_subjects'][0]} episodes")
-    lines = [f"# Forecast ablation on {summary['env_id']} ({motion})", "",
-             f"{episodes} (seed {summary['eval_seed']}, the "
-             f"same episodes for every agent); score: episode tracking reward (sum over 200 steps of a reward in "
-             f"[0, 1]). PPO rows: mean ± std over seeds of each seed's mean; scripted rows: mean ± std over episodes.",
-             "", "| agent | n | S11 episode reward | per seed | steps/run | train wall/run (s) | train steps/s |",
-             "|---|---|---|---|---|---|---|"]
+        episodes = (
+            f"Training episodes from subjects {summary['train_subjects']}, evaluation on "
+            f"{summary['eval_episodes']} S{summary['eval_subjects'][0]} episodes"
+        )
+    lines = [
+        f"# Forecast ablation on {summary['env_id']} ({motion})",
+        "",
+        f"{episodes} (seed {summary['eval_seed']}, the "
+        f"same episodes for every agent); score: episode tracking reward (sum over 200 steps of a reward in "
+        f"[0, 1]). PPO rows: mean ± std over seeds of each seed's mean; scripted rows: mean ± std over episodes.",
+        "",
+        "| agent | n | S11 episode reward | per seed | steps/run | train wall/run (s) | train steps/s |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for r in summary["rows"]:
         n = f"{r['n']} seeds" if r["kind"] == "ppo" else f"{r['n']} episodes"
         per_seed = ", ".join(f"{v:.1f}" for v in r.get("per_seed", [])) or "-"
-        lines.append(f"| {r['agent']} | {n} | {r['mean']:.2f} ± {r['std']:.2f} | {per_seed} | "
-                     f"{r.get('steps_per_run') or '-'} | {r.get('train_wall_s_per_run') or '-'} | "
-                     f"{r.get('train_steps_per_s') or '-'} |")
+        lines.append(
+            f"| {r['agent']} | {n} | {r['mean']:.2f} ± {r['std']:.2f} | {per_seed} | "
+            f"{r.get('steps_per_run') or '-'} | {r.get('train_wall_s_per_run') or '-'} | "
+            f"{r.get('train_steps_per_s') or '-'} |"
+        )
     weights = {r["arm"]: r["weights"] for r in summary["rows"] if r.get("weights")}
     if weights:
         lines += ["", "Forecaster weights used: " + "; ".join(f"{k}: {v}" for k, v in weights.items())]
     command = summary.get("command") or "python examples/forecast_ablation.py"
-    lines += ["", f"Updated {summary['updated']}. Command (arms run independently and resumably): "
-              f"`{command}`; PPO defaults of `agents/train.py` (n_steps 512 x 2 envs, "
-              f"batch 256, 10 epochs, lr 3e-4, gamma 0.95, GAE 0.9, log_std_init -1, conv features extractor, "
-              f"pi/vf 128-128)."]
+    lines += [
+        "",
+        f"Updated {summary['updated']}. Command (arms run independently and resumably): "
+        f"`{command}`; PPO defaults of `agents/train.py` (n_steps 512 x 2 envs, "
+        f"batch 256, 10 epochs, lr 3e-4, gamma 0.95, GAE 0.9, log_std_init -1, conv features extractor, "
+        f"pi/vf 128-128).",
+    ]
     path.write_text("\n".join(lines) + "\n")
 
 
@@ -322,8 +439,13 @@ def _plot(path: Path, curves: dict, rows: list) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
-    colors = {"none": "tab:gray", "zero_velocity": "tab:blue", "motion_gan": "tab:green", "oracle": "tab:red",
-              "dct_mlp": "tab:purple"}
+    colors = {
+        "none": "tab:gray",
+        "zero_velocity": "tab:blue",
+        "motion_gan": "tab:green",
+        "oracle": "tab:red",
+        "dct_mlp": "tab:purple",
+    }
     for arm, runs in curves.items():
         n = min(len(t) for t, _ in runs)
         steps = runs[0][0][:n]
@@ -350,32 +472,55 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--timesteps", type=int, default=100_000, help="PPO env steps per arm and seed")
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     p.add_argument("--arms", nargs="+", default=list(ARMS), choices=ARMS)
-    p.add_argument("--scripted", nargs="*", default=None,
-                   help="scripted entries to run (names like retarget, forecast_retarget_oracle); default: all "
-                        "whose forecaster is among --arms or is none")
+    p.add_argument(
+        "--scripted",
+        nargs="*",
+        default=None,
+        help="scripted entries to run (names like retarget, forecast_retarget_oracle); default: all "
+        "whose forecaster is among --arms or is none",
+    )
     p.add_argument("--n-envs", type=int, default=32, help="training envs per PPO run")
-    p.add_argument("--vec", choices=("native", "subproc", "dummy"), default="native",
-                   help="how the training envs run (agents.train --vec; native: one vector env in the job's process)")
-    p.add_argument("--robot-model", choices=("kinematic", "pybullet"), default="kinematic",
-                   help="training envs' motor model (evaluation always uses PyBullet's)")
+    p.add_argument(
+        "--vec",
+        choices=("native", "subproc", "dummy"),
+        default="native",
+        help="how the training envs run (agents.train --vec; native: one vector env in the job's process)",
+    )
+    p.add_argument(
+        "--robot-model",
+        choices=("kinematic", "pybullet"),
+        default="kinematic",
+        help="training envs' motor model (evaluation always uses PyBullet's)",
+    )
     p.add_argument("--eval-episodes", type=int, default=20, help="S11 episodes of the final evaluation")
     p.add_argument("--eval-freq", type=int, default=10_000, help="env steps between learning-curve evaluations")
     p.add_argument("--curve-episodes", type=int, default=5)
     p.add_argument("--checkpoint-freq", type=int, default=50_000)
     p.add_argument("--out", type=Path, default=ROOT / "outputs" / "ablation")
-    p.add_argument("--data-dir", default=os.environ.get("HRI_H36M_DIR"),
-                   help="Human3.6M root (default: $HRI_H36M_DIR)")
-    p.add_argument("--motion", choices=("h36m", "synthetic"), default="h36m",
-                   help="synthetic: the generated motion instead of Human3.6M (a smoke test, not the ablation)")
+    p.add_argument("--data-dir", default=os.environ.get("HRI_H36M_DIR"), help="Human3.6M root (default: $HRI_H36M_DIR)")
+    p.add_argument(
+        "--motion",
+        choices=("h36m", "synthetic"),
+        default="h36m",
+        help="synthetic: the generated motion instead of Human3.6M (a smoke test, not the ablation)",
+    )
     p.add_argument("--copy-to", default=None, help="copy results.md/json and the plot here (e.g. docs/results)")
     p.add_argument("--summarize-only", action="store_true")
     group = p.add_argument_group("Ray (pip install -e .[ray])")
-    group.add_argument("--ray", default=None, metavar="ADDRESS",
-                       help="run the jobs as tasks on this Ray cluster (auto, ray://HOST:10001, or local: one "
-                            "started in this process)")
+    group.add_argument(
+        "--ray",
+        default=None,
+        metavar="ADDRESS",
+        help="run the jobs as tasks on this Ray cluster (auto, ray://HOST:10001, or local: one "
+        "started in this process)",
+    )
     group.add_argument("--ray-cpus-per-job", type=float, default=1, help="CPUs each job's task asks for")
-    group.add_argument("--ray-num-cpus", type=int, default=None,
-                       help="with --ray local: the CPUs of the cluster started here (default: all)")
+    group.add_argument(
+        "--ray-num-cpus",
+        type=int,
+        default=None,
+        help="with --ray local: the CPUs of the cluster started here (default: all)",
+    )
     return p
 
 
@@ -390,7 +535,8 @@ def main(argv=None) -> dict:
     import shlex
 
     args.command = "python examples/forecast_ablation.py " + " ".join(
-        shlex.quote(a) for a in (sys.argv[1:] if argv is None else list(argv)))
+        shlex.quote(a) for a in (sys.argv[1:] if argv is None else list(argv))
+    )
     args.out = args.out.resolve()
     args.out.mkdir(parents=True, exist_ok=True)
     if args.summarize_only:
@@ -441,10 +587,19 @@ def _ray_task(kind: str, args, *params) -> list[dict]:
         (ppo_job if kind == "ppo" else scripted_job)(args, *params, records=records)
     except Exception as exc:  # outside a command (e.g. its JSON unreadable): keep the records before it
         log(f"FAILED {kind} {params}: {type(exc).__name__}: {exc}; going on")
-        records.append({"job": kind, "params": list(params), "error": f"{type(exc).__name__}: {exc}"[:4000],
-                        "finished": time.strftime("%Y-%m-%dT%H:%M:%S")})
-    where = {"node_id": ray.get_runtime_context().get_node_id(), "host": socket.gethostname(),
-             "worker_pid": os.getpid()}
+        records.append(
+            {
+                "job": kind,
+                "params": list(params),
+                "error": f"{type(exc).__name__}: {exc}"[:4000],
+                "finished": time.strftime("%Y-%m-%dT%H:%M:%S"),
+            }
+        )
+    where = {
+        "node_id": ray.get_runtime_context().get_node_id(),
+        "host": socket.gethostname(),
+        "worker_pid": os.getpid(),
+    }
     return [{**record, "ray": where} for record in records]
 
 
@@ -482,11 +637,14 @@ def run_on_ray(args, ray) -> None:
     try:
         # The variable rather than the worker's inherited setting: the job's subprocesses (the
         # learner and its env processes) each get one thread, as in the local runs.
-        task = ray.remote(_ray_task).options(num_cpus=args.ray_cpus_per_job,
-                                             runtime_env={"env_vars": {"OMP_NUM_THREADS": "1"}})
+        task = ray.remote(_ray_task).options(
+            num_cpus=args.ray_cpus_per_job, runtime_env={"env_vars": {"OMP_NUM_THREADS": "1"}}
+        )
         pending = {task.remote(kind, args, *params): label for label, kind, params in jobs}
-        log(f"ray: {len(pending)} jobs launched on {ray.cluster_resources().get('CPU', 0):g} CPUs, "
-            f"{args.ray_cpus_per_job:g} per job")
+        log(
+            f"ray: {len(pending)} jobs launched on {ray.cluster_resources().get('CPU', 0):g} CPUs, "
+            f"{args.ray_cpus_per_job:g} per job"
+        )
         while pending:
             (ref,), _ = ray.wait(list(pending), num_returns=1)
             label = pending.pop(ref)
@@ -494,8 +652,14 @@ def run_on_ray(args, ray) -> None:
                 records = ray.get(ref)
             except Exception as exc:  # Ray could not run the task (a worker or node lost, unpicklable)
                 log(f"FAILED ray task {label}: {type(exc).__name__}: {exc}; going on")
-                records = [{"job": "ray_task", "label": label, "error": f"{type(exc).__name__}: {exc}"[:4000],
-                            "finished": time.strftime("%Y-%m-%dT%H:%M:%S")}]
+                records = [
+                    {
+                        "job": "ray_task",
+                        "label": label,
+                        "error": f"{type(exc).__name__}: {exc}"[:4000],
+                        "finished": time.strftime("%Y-%m-%dT%H:%M:%S"),
+                    }
+                ]
             for record in records:
                 append_record(args.out, {**record, "driver_pid": os.getpid()})
             log(f"ray: {label} finished; {len(pending)} jobs left")

@@ -96,8 +96,9 @@ def main() -> None:
         camera = PinholeCamera(fx, fy, cx, cy, args.size[0], args.size[1], camera.position, camera.rotation)
     # The demo's person is the simulated stick actor, whose surface offsets were measured;
     # a real person gets the default adult table.
-    pipeline = PerceptionPipeline(camera, surface_offset=ACTOR_SURFACE_TO_CENTRE_M if args.demo else None,
-                                  smoothing=args.smoothing)
+    pipeline = PerceptionPipeline(
+        camera, surface_offset=ACTOR_SURFACE_TO_CENTRE_M if args.demo else None, smoothing=args.smoothing
+    )
     forecaster = forecasting.make(args.predictor)
     forecaster.reset(1)
     names = [sk.JOINT_NAMES[j] for j in EVALUATED_H36M]
@@ -118,14 +119,19 @@ def main() -> None:
                 print(f"{stem}: no person (holding the last pose)")
                 continue
             X = res.conversion.targets
-            seen = [f"{n} ({X[j, 0]:+.2f} {X[j, 1]:+.2f} {X[j, 2]:+.2f})" for n, j in zip(names, EVALUATED_H36M)
-                    if np.isfinite(X[j]).all()]
+            seen = [
+                f"{n} ({X[j, 0]:+.2f} {X[j, 1]:+.2f} {X[j, 2]:+.2f})"
+                for n, j in zip(names, EVALUATED_H36M)
+                if np.isfinite(X[j]).all()
+            ]
             future = forecaster.forecast(args.horizon)[0, -1]
             wrists = forward_kinematics(future)[[sk.L_WRIST, sk.R_WRIST]]
             print(f"{stem}: {len(seen)}/14 joints in 3D (world, m): " + ", ".join(seen[:4]) + ", ...")
-            print(f"    forecast +{args.horizon * 40} ms, wrists relative to the pelvis: "
-                  f"L ({wrists[0, 0]:+.2f} {wrists[0, 1]:+.2f} {wrists[0, 2]:+.2f}) "
-                  f"R ({wrists[1, 0]:+.2f} {wrists[1, 1]:+.2f} {wrists[1, 2]:+.2f})")
+            print(
+                f"    forecast +{args.horizon * 40} ms, wrists relative to the pelvis: "
+                f"L ({wrists[0, 0]:+.2f} {wrists[0, 1]:+.2f} {wrists[0, 2]:+.2f}) "
+                f"R ({wrists[1, 0]:+.2f} {wrists[1, 1]:+.2f} {wrists[1, 2]:+.2f})"
+            )
     except KeyboardInterrupt:
         pass
     finally:

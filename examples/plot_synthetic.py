@@ -41,8 +41,15 @@ def main() -> None:
         clip = synthetic_clip(action, args.seed, duration=args.duration)
         joints = clip.positions()
         title = f"synthetic {action}, seed {args.seed}"
-        gif = save_clip_gif(joints, os.path.join(args.out, f"{action}.gif"), fps=clip.fps, title=title,
-                            view=("front", "side"), stride=args.stride, color=None)
+        gif = save_clip_gif(
+            joints,
+            os.path.join(args.out, f"{action}.gif"),
+            fps=clip.fps,
+            title=title,
+            view=("front", "side"),
+            stride=args.stride,
+            color=None,
+        )
         strip = save_strip(joints, os.path.join(args.out, f"{action}_strip.png"), every=10, title=title)
         print(gif, strip)
 

@@ -21,16 +21,30 @@ from __future__ import annotations
 from pathlib import Path
 
 from hri_envs.forecasting import (
-    Forecaster, MotionForecaster, UnknownForecasterError, describe, make, names, register, spec,
+    Forecaster,
+    MotionForecaster,
+    UnknownForecasterError,
+    describe,
+    make,
+    names,
+    register,
+    spec,
 )
 
 #: name -> ("module:attribute", description) of this package's models.
 MODELS: dict[str, tuple[str, str]] = {
-    "motion_gan": ("predictors.motion_gan:MotionGAN", "the seed paper's motion-GAN generator (checkpoint=PATH or shipped weights)"),
-    "residual_sup": ("predictors.motion_gan:ResidualSup",
-                     "residual GRU encoder-decoder, L2 loss only (Martinez et al. 2017, 'Residual sup.')"),
-    "dct_mlp": ("predictors.dct_mlp:DCTMLP",
-                "MLP over the trajectory's DCT coefficients (siMLPe-style), no action label"),
+    "motion_gan": (
+        "predictors.motion_gan:MotionGAN",
+        "the seed paper's motion-GAN generator (checkpoint=PATH or shipped weights)",
+    ),
+    "residual_sup": (
+        "predictors.motion_gan:ResidualSup",
+        "residual GRU encoder-decoder, L2 loss only (Martinez et al. 2017, 'Residual sup.')",
+    ),
+    "dct_mlp": (
+        "predictors.dct_mlp:DCTMLP",
+        "MLP over the trajectory's DCT coefficients (siMLPe-style), no action label",
+    ),
 }
 
 
@@ -38,7 +52,9 @@ def _register_models() -> None:
     here = Path(__file__).resolve().parent
     for model_name, (target, description) in MODELS.items():
         module = target.split(":")[0].split(".", 1)[1]
-        if (here / f"{module.replace('.', '/')}.py").is_file() or (here / module.replace(".", "/") / "__init__.py").is_file():
+        if (here / f"{module.replace('.', '/')}.py").is_file() or (
+            here / module.replace(".", "/") / "__init__.py"
+        ).is_file():
             try:
                 register(model_name, target, description=description)
             except ValueError:  # the name is taken by something else: leave that registration alone
@@ -47,5 +63,14 @@ def _register_models() -> None:
 
 _register_models()
 
-__all__ = ["Forecaster", "MODELS", "MotionForecaster", "UnknownForecasterError", "describe", "make", "names",
-           "register", "spec"]
+__all__ = [
+    "Forecaster",
+    "MODELS",
+    "MotionForecaster",
+    "UnknownForecasterError",
+    "describe",
+    "make",
+    "names",
+    "register",
+    "spec",
+]

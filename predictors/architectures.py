@@ -74,13 +74,33 @@ def frame_velocity_loss(pred: torch.Tensor, target: torch.Tensor, last: torch.Te
 
 
 ARCHITECTURES: dict[str, Architecture] = {
-    "residual_sup": Architecture("residual_sup", gru_model.CONFIGS, gru_model.ModelConfig, gru_model.build_generator,
-                                 lambda cfg: False, mse_loss, (0.5, 0.999)),
-    "motion_gan": Architecture("motion_gan", gru_model.CONFIGS, gru_model.ModelConfig, gru_model.build_generator,
-                               lambda cfg: True, mse_loss, (0.5, 0.999)),
-    "dct_mlp": Architecture("dct_mlp", dct_mlp_model.CONFIGS, dct_mlp_model.DCTMLPConfig,
-                            dct_mlp_model.build_generator, lambda cfg: cfg.adv_weight > 0,
-                            frame_velocity_loss, (0.9, 0.999)),
+    "residual_sup": Architecture(
+        "residual_sup",
+        gru_model.CONFIGS,
+        gru_model.ModelConfig,
+        gru_model.build_generator,
+        lambda cfg: False,
+        mse_loss,
+        (0.5, 0.999),
+    ),
+    "motion_gan": Architecture(
+        "motion_gan",
+        gru_model.CONFIGS,
+        gru_model.ModelConfig,
+        gru_model.build_generator,
+        lambda cfg: True,
+        mse_loss,
+        (0.5, 0.999),
+    ),
+    "dct_mlp": Architecture(
+        "dct_mlp",
+        dct_mlp_model.CONFIGS,
+        dct_mlp_model.DCTMLPConfig,
+        dct_mlp_model.build_generator,
+        lambda cfg: cfg.adv_weight > 0,
+        frame_velocity_loss,
+        (0.9, 0.999),
+    ),
 }
 MODEL_KINDS = tuple(ARCHITECTURES)
 

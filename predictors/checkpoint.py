@@ -43,8 +43,11 @@ def save_checkpoint(path: str | os.PathLike, payload: dict[str, Any], fmt: str =
     return path
 
 
-def load_checkpoint(path: str | os.PathLike, formats: tuple[str, ...] = (FORMAT, WEIGHTS_FORMAT),
-                    map_location: str | torch.device = "cpu") -> dict[str, Any]:
+def load_checkpoint(
+    path: str | os.PathLike,
+    formats: tuple[str, ...] = (FORMAT, WEIGHTS_FORMAT),
+    map_location: str | torch.device = "cpu",
+) -> dict[str, Any]:
     """Load a file written by :func:`save_checkpoint`; :class:`CheckpointError` otherwise."""
     path = Path(path)
     if not path.is_file():
@@ -52,29 +55,46 @@ def load_checkpoint(path: str | os.PathLike, formats: tuple[str, ...] = (FORMAT,
     try:
         data = torch.load(path, map_location=map_location, weights_only=True)
     except Exception as exc:  # truncated zip, random bytes, pickle error, ...
-        raise CheckpointError(f"checkpoint {str(path)!r} is corrupted or not a torch checkpoint "
-                              f"({type(exc).__name__}: {' '.join(str(exc).split())[:200]})") from exc
+        raise CheckpointError(
+            f"checkpoint {str(path)!r} is corrupted or not a torch checkpoint "
+            f"({type(exc).__name__}: {' '.join(str(exc).split())[:200]})"
+        ) from exc
     if not isinstance(data, dict) or data.get("format") not in formats:
         got = data.get("format") if isinstance(data, dict) else type(data).__name__
-        raise CheckpointError(f"{str(path)!r} is not a predictor checkpoint of format {' or '.join(formats)} "
-                              f"(found {got!r})")
+        raise CheckpointError(
+            f"{str(path)!r} is not a predictor checkpoint of format {' or '.join(formats)} (found {got!r})"
+        )
     return data
 
 
-def check_config(path: str | os.PathLike, saved: dict[str, Any], expected: dict[str, Any],
-                 keys: tuple[str, ...] | None = None) -> None:
+def check_config(
+    path: str | os.PathLike, saved: dict[str, Any], expected: dict[str, Any], keys: tuple[str, ...] | None = None
+) -> None:
     """Raise :class:`CheckpointError` when ``saved`` and ``expected`` differ on ``keys``
     (default: every key of ``expected``), naming the differing fields."""
     keys = tuple(expected) if keys is None else keys
-    diff = [(k, saved.get(k, "<absent>"), expected.get(k, "<absent>")) for k in keys if saved.get(k, "<absent>") != expected.get(k, "<absent>")]
+    diff = [
+        (k, saved.get(k, "<absent>"), expected.get(k, "<absent>"))
+        for k in keys
+        if saved.get(k, "<absent>") != expected.get(k, "<absent>")
+    ]
     if diff:
         desc = ", ".join(f"{k}: checkpoint {a!r} vs expected {b!r}" for k, a, b in diff)
         raise CheckpointError(f"checkpoint {str(path)!r} was written for another configuration ({desc})")
 
 
 #: What an exported (shipped) weights file keeps from a training checkpoint.
-EXPORT_KEYS = ("model", "config", "stats", "generator", "iteration", "best", "train_seconds", "train_subjects",
-               "val_subject")
+EXPORT_KEYS = (
+    "model",
+    "config",
+    "stats",
+    "generator",
+    "iteration",
+    "best",
+    "train_seconds",
+    "train_subjects",
+    "val_subject",
+)
 
 
 def export_weights(src: str | os.PathLike, dst: str | os.PathLike, max_bytes: int = 10 * 1024 * 1024) -> Path:
@@ -90,7 +110,9 @@ def export_weights(src: str | os.PathLike, dst: str | os.PathLike, max_bytes: in
     size = path.stat().st_size
     if size > max_bytes:
         path.unlink()
-        raise CheckpointError(f"exported weights would be {size / 2**20:.1f} MiB, over the {max_bytes / 2**20:.0f} MiB limit")
+        raise CheckpointError(
+            f"exported weights would be {size / 2**20:.1f} MiB, over the {max_bytes / 2**20:.0f} MiB limit"
+        )
     return path
 
 
@@ -110,8 +132,10 @@ def _main(argv=None) -> int:
         print(f"predictors.checkpoint: error: {exc}", file=sys.stderr)
         return 2
     data = load_checkpoint(path)
-    print(f"wrote {path} ({path.stat().st_size / 2**20:.2f} MiB; {data['model']}, config {data['config']['name']}, "
-          f"iteration {data.get('iteration')}, best {data.get('best')})")
+    print(
+        f"wrote {path} ({path.stat().st_size / 2**20:.2f} MiB; {data['model']}, config {data['config']['name']}, "
+        f"iteration {data.get('iteration')}, best {data.get('best')})"
+    )
     return 0
 
 

@@ -46,8 +46,16 @@ import numpy as np
 
 from hri_envs.forecasting import make
 from hri_envs.motion import (
-    ACTIONS, FPS, HORIZONS_MS, DataNotFoundError, H36MDataset, MotionClip, NormalizationStats,
-    euler_error, parse_actions, resolve_data_dir,
+    ACTIONS,
+    FPS,
+    HORIZONS_MS,
+    DataNotFoundError,
+    H36MDataset,
+    MotionClip,
+    NormalizationStats,
+    euler_error,
+    parse_actions,
+    resolve_data_dir,
 )
 
 from .realism import realism_metrics
@@ -69,8 +77,12 @@ def horizon_frame(ms: int) -> int:
 
 def report_horizons(horizon_ms: int) -> tuple[tuple[int, ...], int]:
     """(the reported columns, the predicted frames) for a horizon of ``horizon_ms``."""
-    if isinstance(horizon_ms, bool) or int(horizon_ms) != horizon_ms or not 1000 <= horizon_ms <= MAX_HORIZON_MS \
-            or horizon_ms % FRAME_MS:
+    if (
+        isinstance(horizon_ms, bool)
+        or int(horizon_ms) != horizon_ms
+        or not 1000 <= horizon_ms <= MAX_HORIZON_MS
+        or horizon_ms % FRAME_MS
+    ):
         raise ValueError(f"horizon_ms must be a multiple of {FRAME_MS} in [1000, {MAX_HORIZON_MS}], got {horizon_ms!r}")
     extra = [ms for ms in (2000, 3000, 4000) if ms <= horizon_ms]
     if horizon_ms not in HORIZONS_MS and horizon_ms not in extra:
@@ -131,8 +143,10 @@ class EvaluationResult:
         if not self.realism:
             return None
         first = next(iter(self.realism.values()))
-        return {span: {m: float(np.mean([r[span][m] for r in self.realism.values()])) for m in vals}
-                for span, vals in first.items()}
+        return {
+            span: {m: float(np.mean([r[span][m] for r in self.realism.values()])) for m in vals}
+            for span, vals in first.items()
+        }
 
     def standard_error(self) -> dict[str, dict[int, float]]:
         """``{action: {ms: se}}``, the standard error of each action's mean over its windows, plus
@@ -174,7 +188,9 @@ class EvaluationResult:
             lines.append(f"| {a} | " + " | ".join(cells) + " |")
         avg = self.average
         if avg is not None:
-            lines.append(f"| average ({len(self.results)}) | " + " | ".join(cell(avg, "average", ms) for ms in hs) + " |")
+            lines.append(
+                f"| average ({len(self.results)}) | " + " | ".join(cell(avg, "average", ms) for ms in hs) + " |"
+            )
         return "\n".join(lines)
 
     def realism_markdown(self, decimals: int = 3) -> str:
@@ -207,8 +223,12 @@ def action_average(per_window: dict[str, np.ndarray]) -> tuple[np.ndarray, np.nd
     return means.mean(axis=0), np.sqrt(np.square(ses).sum(axis=0)) / len(per_window)
 
 
-def paired_difference(a: EvaluationResult, b: EvaluationResult,
-                      horizons_ms: Sequence[int] = (80, 160, 320, 400), windows: slice | None = None) -> dict[str, Any]:
+def paired_difference(
+    a: EvaluationResult,
+    b: EvaluationResult,
+    horizons_ms: Sequence[int] = (80, 160, 320, 400),
+    windows: slice | None = None,
+) -> dict[str, Any]:
     """``b - a`` on the same windows: per horizon and for the mean over ``horizons_ms``.
 
     ``windows`` picks each action's windows by position in the draw, e.g. ``slice(64, None)``
@@ -222,13 +242,17 @@ def paired_difference(a: EvaluationResult, b: EvaluationResult,
     negative = ``b`` is better.
     """
     if a.subject != b.subject or sorted(a.window_errors) != sorted(b.window_errors):
-        raise ValueError(f"paired_difference needs the same subject and actions: {a.predictor!r} has "
-                         f"S{a.subject} {sorted(a.window_errors)}, {b.predictor!r} S{b.subject} {sorted(b.window_errors)}")
+        raise ValueError(
+            f"paired_difference needs the same subject and actions: {a.predictor!r} has "
+            f"S{a.subject} {sorted(a.window_errors)}, {b.predictor!r} S{b.subject} {sorted(b.window_errors)}"
+        )
     for act in a.window_errors:
         if a.starts.get(act) != b.starts.get(act):
-            raise ValueError(f"paired_difference needs the same windows: {act!r} was drawn differently "
-                             f"({a.predictor!r}: {len(a.starts.get(act, []))} windows, "
-                             f"{b.predictor!r}: {len(b.starts.get(act, []))})")
+            raise ValueError(
+                f"paired_difference needs the same windows: {act!r} was drawn differently "
+                f"({a.predictor!r}: {len(a.starts.get(act, []))} windows, "
+                f"{b.predictor!r}: {len(b.starts.get(act, []))})"
+            )
     frames = {ms: horizon_frame(ms) for ms in a.horizons_ms if ms in b.horizons_ms}
     for ms in horizons_ms:
         if ms not in frames:
@@ -242,9 +266,13 @@ def paired_difference(a: EvaluationResult, b: EvaluationResult,
     per_h = {ms: (float(diff[frames[ms]]), float(se[frames[ms]])) for ms in horizons_ms}
     cols = [frames[ms] for ms in horizons_ms]
     m, m_se = action_average({act: v[:, cols].mean(axis=1) for act, v in d.items()})
-    return {"per_horizon": per_h, "mean": (float(m), float(m_se)), "num_windows": len(next(iter(d.values()))),
-            "actions": acts,
-            "per_frame": (diff, se)}
+    return {
+        "per_horizon": per_h,
+        "mean": (float(m), float(m_se)),
+        "num_windows": len(next(iter(d.values()))),
+        "actions": acts,
+        "per_frame": (diff, se),
+    }
 
 
 def _predictor_name(predictor: Any) -> str:
@@ -257,13 +285,22 @@ def _subject_dataset(data_dir, subject: int) -> H36MDataset:
     root = resolve_data_dir(data_dir)
     folder = root / f"S{int(subject)}"
     if not folder.is_dir() or not any(folder.glob("*.txt*")):
-        hint = " (subject 5, the test subject, is not in the shared copy; try --subject 11)" if int(subject) == 5 else ""
+        hint = (
+            " (subject 5, the test subject, is not in the shared copy; try --subject 11)" if int(subject) == 5 else ""
+        )
         raise DataNotFoundError(f"no recordings of subject {int(subject)} in {str(root)!r}{hint}")
     return H36MDataset(root, subjects=[int(subject)], actions=ACTIONS, warn_missing=False)
 
 
-def predict_windows(predictor: Any, windows: np.ndarray, action: str, subject: int | None = None,
-                    label: str | None = None, action_labels: bool = True, horizon: int = TARGET_LEN) -> np.ndarray:
+def predict_windows(
+    predictor: Any,
+    windows: np.ndarray,
+    action: str,
+    subject: int | None = None,
+    label: str | None = None,
+    action_labels: bool = True,
+    horizon: int = TARGET_LEN,
+) -> np.ndarray:
     """The protocol's call on (B, 50 + horizon, 99) windows: ``predict(frames 0..49, horizon, [action] * B)``
     (``actions=None`` with ``action_labels=False``: the action unknown, as in the envs' default).
 
@@ -274,22 +311,34 @@ def predict_windows(predictor: Any, windows: np.ndarray, action: str, subject: i
     windows = np.asarray(windows, dtype=np.float32)
     history = np.array(windows[:, :SOURCE_LEN], dtype=np.float32)  # a writable copy
     if getattr(predictor, "privileged", False) and callable(getattr(predictor, "bind_episode", None)):
-        predictor.bind_episode([MotionClip(w, fps=FPS, action=action, subject=subject) for w in windows],
-                               [SOURCE_LEN - 1] * len(windows))
+        predictor.bind_episode(
+            [MotionClip(w, fps=FPS, action=action, subject=subject) for w in windows], [SOURCE_LEN - 1] * len(windows)
+        )
     labels = [action] * len(windows) if action_labels else None
     prediction = np.asarray(predictor.predict(history, int(horizon), actions=labels))
     expected = (len(windows), int(horizon), windows.shape[-1])
     if prediction.shape != expected:
-        raise ValueError(f"predictor {label or _predictor_name(predictor)!r} returned shape {prediction.shape} "
-                         f"for {action}; expected {expected} (B, horizon, 99)")
+        raise ValueError(
+            f"predictor {label or _predictor_name(predictor)!r} returned shape {prediction.shape} "
+            f"for {action}; expected {expected} (B, horizon, 99)"
+        )
     return prediction
 
 
-def evaluate(predictor: Any, data_dir: str | Path | None = None, subject: int = 5,
-             actions: Sequence[str] | str = "all", stats: NormalizationStats | None = None, *,
-             seed: int = TEST_SEED, name: str | None = None,
-             num_windows: int = NUM_TEST_WINDOWS, action_labels: bool = True, horizon_ms: int = 1000,
-             metrics: Sequence[str] = ("euler",)) -> EvaluationResult:
+def evaluate(
+    predictor: Any,
+    data_dir: str | Path | None = None,
+    subject: int = 5,
+    actions: Sequence[str] | str = "all",
+    stats: NormalizationStats | None = None,
+    *,
+    seed: int = TEST_SEED,
+    name: str | None = None,
+    num_windows: int = NUM_TEST_WINDOWS,
+    action_labels: bool = True,
+    horizon_ms: int = 1000,
+    metrics: Sequence[str] = ("euler",),
+) -> EvaluationResult:
     """Run the benchmark on one subject.
 
     Args:
@@ -351,8 +400,9 @@ def evaluate(predictor: Any, data_dir: str | Path | None = None, subject: int = 
         if not (dataset.has(subject, action, 1) and dataset.has(subject, action, 2)):
             missing.append(action)
             continue
-        windows, starts = test_windows(dataset, subject, action, seed=seed, num_windows=num_windows,
-                                       window_len=SOURCE_LEN + horizon)
+        windows, starts = test_windows(
+            dataset, subject, action, seed=seed, num_windows=num_windows, window_len=SOURCE_LEN + horizon
+        )
         target = windows[:, SOURCE_LEN:]
         if stats is not None:
             target = stats.unnormalize(stats.normalize(target.astype(np.float64)))
@@ -364,9 +414,20 @@ def evaluate(predictor: Any, data_dir: str | Path | None = None, subject: int = 
         starts_by_action[action] = starts
         if realism_wanted:
             realism[action] = realism_metrics(prediction, target, realism_wanted)
-    return EvaluationResult(label, int(subject), results, missing, per_frame, starts_by_action,
-                            time.perf_counter() - t0, tuple(wanted), window_errors, int(num_windows),
-                            horizons, realism)
+    return EvaluationResult(
+        label,
+        int(subject),
+        results,
+        missing,
+        per_frame,
+        starts_by_action,
+        time.perf_counter() - t0,
+        tuple(wanted),
+        window_errors,
+        int(num_windows),
+        horizons,
+        realism,
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -393,23 +454,40 @@ def build_predictor(name: str, checkpoint: str | None = None) -> Any:
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m predictors.evaluate",
-        description="Human3.6M motion-prediction benchmark (Euler-angle error at 80-1000 ms).")
+        description="Human3.6M motion-prediction benchmark (Euler-angle error at 80-1000 ms).",
+    )
     p.add_argument("--data-dir", default=None, help="Human3.6M root holding S<n>/ (default: $HRI_H36M_DIR)")
     p.add_argument("--subject", type=int, default=5, help="evaluated subject (default 5, the test subject)")
     p.add_argument("--predictor", required=True, help="a registered forecaster name (hri_envs.forecasting.names())")
     p.add_argument("--checkpoint", default=None, help="passed to the predictor's factory as checkpoint=PATH")
-    p.add_argument("--actions", default=",".join(DEFAULT_ACTIONS),
-                   help="comma-separated action names or 'all' (default: walking,eating,smoking,discussion)")
-    p.add_argument("--windows", type=int, default=NUM_TEST_WINDOWS, metavar="N",
-                   help="windows per action (default 8, the protocol; more: the same seeded draw continued, "
-                        "for comparisons with less variance)")
-    p.add_argument("--no-labels", action="store_true",
-                   help="do not tell the predictor the action (predict(..., actions=None))")
+    p.add_argument(
+        "--actions",
+        default=",".join(DEFAULT_ACTIONS),
+        help="comma-separated action names or 'all' (default: walking,eating,smoking,discussion)",
+    )
+    p.add_argument(
+        "--windows",
+        type=int,
+        default=NUM_TEST_WINDOWS,
+        metavar="N",
+        help="windows per action (default 8, the protocol; more: the same seeded draw continued, "
+        "for comparisons with less variance)",
+    )
+    p.add_argument(
+        "--no-labels", action="store_true", help="do not tell the predictor the action (predict(..., actions=None))"
+    )
     p.add_argument("--stderr", action="store_true", help="print every cell as mean ± standard error over the windows")
-    p.add_argument("--horizon-ms", type=int, default=1000,
-                   help=f"predict this far (1000, the protocol, to {MAX_HORIZON_MS}; columns 2000/3000/4000 follow)")
-    p.add_argument("--metrics", default="euler",
-                   help="comma-separated: euler (always), npss, pskl (realism over the horizon and each second)")
+    p.add_argument(
+        "--horizon-ms",
+        type=int,
+        default=1000,
+        help=f"predict this far (1000, the protocol, to {MAX_HORIZON_MS}; columns 2000/3000/4000 follow)",
+    )
+    p.add_argument(
+        "--metrics",
+        default="euler",
+        help="comma-separated: euler (always), npss, pskl (realism over the horizon and each second)",
+    )
     p.add_argument("--json", dest="json_out", default=None, metavar="OUT.json", help="also write the results as JSON")
     return p
 
@@ -429,18 +507,30 @@ def main(argv: Sequence[str] | None = None) -> int:
         predictor = build_predictor(args.predictor, args.checkpoint)
         try:
             metrics = tuple(m.strip() for m in args.metrics.split(",") if m.strip())
-            res = evaluate(predictor, args.data_dir, subject=args.subject, actions=actions, name=args.predictor,
-                           num_windows=args.windows, action_labels=not args.no_labels, horizon_ms=args.horizon_ms,
-                           metrics=metrics)
+            res = evaluate(
+                predictor,
+                args.data_dir,
+                subject=args.subject,
+                actions=actions,
+                name=args.predictor,
+                num_windows=args.windows,
+                action_labels=not args.no_labels,
+                horizon_ms=args.horizon_ms,
+                metrics=metrics,
+            )
         except (DataNotFoundError, ValueError) as exc:
             raise _CliError(_one_line(exc)) from exc
         if not res.results:
-            raise _CliError(f"nothing evaluated: every requested action ({', '.join(res.missing)}) lacks a "
-                            f"sub-action recording for S{res.subject} in the data directory")
-        print(f"Euler-angle error, Human3.6M subject {res.subject}, predictor {res.predictor} "
-              f"(mean over {res.num_windows} seeded windows per action"
-              f"{'' if res.num_windows == NUM_TEST_WINDOWS else '; the protocol uses 8'}"
-              f"{'; without action labels' if args.no_labels else ''}; {res.seconds:.2f} s)\n")
+            raise _CliError(
+                f"nothing evaluated: every requested action ({', '.join(res.missing)}) lacks a "
+                f"sub-action recording for S{res.subject} in the data directory"
+            )
+        print(
+            f"Euler-angle error, Human3.6M subject {res.subject}, predictor {res.predictor} "
+            f"(mean over {res.num_windows} seeded windows per action"
+            f"{'' if res.num_windows == NUM_TEST_WINDOWS else '; the protocol uses 8'}"
+            f"{'; without action labels' if args.no_labels else ''}; {res.seconds:.2f} s)\n"
+        )
         print(res.to_markdown(stderr=args.stderr))
         if res.realism:
             print(f"\nrealism (mean over actions; {', '.join(m for m in metrics if m != 'euler')}):\n")

@@ -39,7 +39,14 @@ from typing import Any, Sequence
 import numpy as np
 
 from hri_envs.motion import (
-    FPS, HORIZON_FRAMES, HORIZONS_MS, DataNotFoundError, euler_error, forward_kinematics, parse_actions, resolve_data_dir,
+    FPS,
+    HORIZON_FRAMES,
+    HORIZONS_MS,
+    DataNotFoundError,
+    euler_error,
+    forward_kinematics,
+    parse_actions,
+    resolve_data_dir,
 )
 
 from .evaluate import _CliError, _one_line, _subject_dataset, build_predictor, predict_windows
@@ -48,8 +55,7 @@ from .windows import NUM_TEST_WINDOWS, SOURCE_LEN, TARGET_LEN, test_windows
 OBSERVED_COLOR = "k"
 TRUTH_COLOR = "tab:green"
 GHOST_COLOR = "0.55"
-PREDICTOR_COLORS = ("tab:red", "tab:blue", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive",
-                    "tab:cyan")
+PREDICTOR_COLORS = ("tab:red", "tab:blue", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan")
 MS_PER_FRAME = 1000 // FPS
 
 
@@ -74,8 +80,16 @@ def _ms(index: int) -> str:
     return f"{delta:+d} ms" if delta else "0 ms"
 
 
-def plot_window(predictions: dict[str, np.ndarray], window: np.ndarray, out: str | Path, *, title: str = "",
-                view: str = "side", every: int | None = None, dpi: int = 130) -> Path:
+def plot_window(
+    predictions: dict[str, np.ndarray],
+    window: np.ndarray,
+    out: str | Path,
+    *,
+    title: str = "",
+    view: str = "side",
+    every: int | None = None,
+    dpi: int = 130,
+) -> Path:
     """The Figure-3 stick figures for one window.
 
     Args:
@@ -124,8 +138,14 @@ def plot_window(predictions: dict[str, np.ndarray], window: np.ndarray, out: str
         for k, c in enumerate(cols):
             if ghost is not None and c >= SOURCE_LEN:
                 draw_skeleton(ax, ghost[c], color=GHOST_COLOR, lw=2.2, alpha=0.35, view=view, offset=(offsets[k], 0.0))
-            draw_skeleton(ax, joints[c], color=OBSERVED_COLOR if c < SOURCE_LEN else color, lw=1.6,
-                          view=view, offset=(offsets[k], 0.0))
+            draw_skeleton(
+                ax,
+                joints[c],
+                color=OBSERVED_COLOR if c < SOURCE_LEN else color,
+                lw=1.6,
+                view=view,
+                offset=(offsets[k], 0.0),
+            )
         ax.axvline(sep, color="0.8", lw=0.8, ls="--")
         ax.set_xlim(x0, x1)
         ax.set_ylim(y0, y1)
@@ -133,25 +153,45 @@ def plot_window(predictions: dict[str, np.ndarray], window: np.ndarray, out: str
         ax.set_axis_off()
         text = label
         if ghost is not None:
-            err = euler_error(np.asarray(predictions[label], np.float32)[None], np.asarray(window[SOURCE_LEN:])[None])[0]
-            text += "\n" + " / ".join(f"{err[f]:.2f}" for f in (HORIZON_FRAMES[0], HORIZON_FRAMES[3], HORIZON_FRAMES[5]))
+            err = euler_error(np.asarray(predictions[label], np.float32)[None], np.asarray(window[SOURCE_LEN:])[None])[
+                0
+            ]
+            text += "\n" + " / ".join(
+                f"{err[f]:.2f}" for f in (HORIZON_FRAMES[0], HORIZON_FRAMES[3], HORIZON_FRAMES[5])
+            )
             text += "\n(80/400/1000 ms)"
         ax.text(x0, 0.5 * (y0 + y1), text, ha="right", va="center", fontsize=8, color=color if r else "k")
         if r == 0:
             for k, c in enumerate(cols):
-                ax.text(offsets[k], y1 + 0.03, _ms(c), ha="center", va="bottom", fontsize=7,
-                        color=OBSERVED_COLOR if c < SOURCE_LEN else "0.25")
-    fig.suptitle(title + ("\n" if title else "") + "observed: black; predicted: colour; true pose: grey ghost",
-                 fontsize=9, y=0.995)
+                ax.text(
+                    offsets[k],
+                    y1 + 0.03,
+                    _ms(c),
+                    ha="center",
+                    va="bottom",
+                    fontsize=7,
+                    color=OBSERVED_COLOR if c < SOURCE_LEN else "0.25",
+                )
+    fig.suptitle(
+        title + ("\n" if title else "") + "observed: black; predicted: colour; true pose: grey ghost",
+        fontsize=9,
+        y=0.995,
+    )
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=dpi)
     return out
 
 
-def plot_errors(per_frame: dict[str, dict[str, np.ndarray]], out: str | Path, *, title: str = "",
-                dpi: int = 130, bands: dict[str, dict[str, np.ndarray]] | None = None,
-                ylabel: str = "Euler error (mean of 8)") -> Path:
+def plot_errors(
+    per_frame: dict[str, dict[str, np.ndarray]],
+    out: str | Path,
+    *,
+    title: str = "",
+    dpi: int = 130,
+    bands: dict[str, dict[str, np.ndarray]] | None = None,
+    ylabel: str = "Euler error (mean of 8)",
+) -> Path:
     """Error versus horizon: ``per_frame[panel][predictor]`` is the (25,) mean error; one panel
     per key (an action), one line per predictor, markers at the reported horizons.
     ``bands[panel][predictor]`` (25,) shades mean ± band (e.g. the standard error). A panel
@@ -168,7 +208,9 @@ def plot_errors(per_frame: dict[str, dict[str, np.ndarray]], out: str | Path, *,
     length = len(next(iter(next(iter(per_frame.values())).values())))
     ms = (np.arange(length) + 1) * MS_PER_FRAME
     marks = [f for f in list(HORIZON_FRAMES) + [49, 74, 99] if f < length]
-    ticks = list(HORIZONS_MS) if length <= TARGET_LEN else [ms_ for ms_ in (400, 1000, 2000, 3000, 4000) if ms_ <= ms[-1]]
+    ticks = (
+        list(HORIZONS_MS) if length <= TARGET_LEN else [ms_ for ms_ in (400, 1000, 2000, 3000, 4000) if ms_ <= ms[-1]]
+    )
     for i, action in enumerate(actions):
         ax = axes[i // ncols][i % ncols]
         for k, (name, err) in enumerate(per_frame[action].items()):
@@ -203,9 +245,20 @@ def plot_errors(per_frame: dict[str, dict[str, np.ndarray]], out: str | Path, *,
     return out
 
 
-def make_figures(predictors: dict[str, Any], data_dir, action: str, out: str | Path, *, subject: int = 11,
-                 window: int = 0, errors_out: str | Path | None = None, error_actions: Sequence[str] | str | None = None,
-                 view: str = "side", every: int | None = None, horizon_ms: int = 1000) -> tuple[Path, Path | None]:
+def make_figures(
+    predictors: dict[str, Any],
+    data_dir,
+    action: str,
+    out: str | Path,
+    *,
+    subject: int = 11,
+    window: int = 0,
+    errors_out: str | Path | None = None,
+    error_actions: Sequence[str] | str | None = None,
+    view: str = "side",
+    every: int | None = None,
+    horizon_ms: int = 1000,
+) -> tuple[Path, Path | None]:
     """Both figures for ``predictors`` ({name: forecaster}) over ``horizon_ms`` (1000 to 4000);
     returns (stick-figure PNG, error PNG)."""
     from .evaluate import report_horizons
@@ -238,14 +291,23 @@ def make_figures(predictors: dict[str, Any], data_dir, action: str, out: str | P
     if figure_window is None:
         raise DataNotFoundError(f"S{subject}/{action}: a sub-action is absent, nothing to plot")
     sub = int(window) % 2 + 1
-    stick = plot_window(figure_preds, figure_window, out, view=view, every=every,
-                        title=f"S{subject} {action}, test window {window} ({action}_{sub}, 25-fps frames "
-                              f"{start}..{start + SOURCE_LEN + horizon - 1})")
+    stick = plot_window(
+        figure_preds,
+        figure_window,
+        out,
+        view=view,
+        every=every,
+        title=f"S{subject} {action}, test window {window} ({action}_{sub}, 25-fps frames "
+        f"{start}..{start + SOURCE_LEN + horizon - 1})",
+    )
     out = Path(out)
     errors_out = Path(errors_out) if errors_out else out.with_name(f"{out.stem}_errors{out.suffix or '.png'}")
     note = f" (missing: {', '.join(missing)})" if missing else ""
-    errs = plot_errors(per_frame, errors_out, title=f"Euler error vs horizon, subject {subject}{note}") if per_frame \
+    errs = (
+        plot_errors(per_frame, errors_out, title=f"Euler error vs horizon, subject {subject}{note}")
+        if per_frame
         else None
+    )
     return stick, errs
 
 
@@ -268,20 +330,29 @@ def _parse_checkpoints(names: list[str], checkpoints: list[str] | None) -> list[
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m predictors.plot",
-                                description="Figure-3 stick figures and error-vs-horizon plots of forecasters.")
+    p = argparse.ArgumentParser(
+        prog="python -m predictors.plot",
+        description="Figure-3 stick figures and error-vs-horizon plots of forecasters.",
+    )
     p.add_argument("--data-dir", default=None, help="Human3.6M root (default: $HRI_H36M_DIR)")
     p.add_argument("--predictor", action="append", required=True, help="a registered forecaster name (repeatable)")
-    p.add_argument("--checkpoint", action="append", default=None,
-                   help="one per --predictor in order ('none' to skip), or NAME=PATH")
+    p.add_argument(
+        "--checkpoint",
+        action="append",
+        default=None,
+        help="one per --predictor in order ('none' to skip), or NAME=PATH",
+    )
     p.add_argument("--action", required=True, help="the action of the stick-figure window")
     p.add_argument("--subject", type=int, default=11, help="subject (default 11)")
     p.add_argument("--window", type=int, default=0, help="test window 0..7 of the seeded draw (default 0)")
     p.add_argument("--out", required=True, help="stick-figure PNG")
     p.add_argument("--errors-out", default=None, help="error-vs-horizon PNG (default: <out>_errors.png)")
-    p.add_argument("--error-actions", default=None, help="actions of the error plot: comma list or 'all' (default: --action)")
-    p.add_argument("--view", default="side", choices=("front", "side"),
-                   help="side (default: the person faces right) or front")
+    p.add_argument(
+        "--error-actions", default=None, help="actions of the error plot: comma list or 'all' (default: --action)"
+    )
+    p.add_argument(
+        "--view", default="side", choices=("front", "side"), help="side (default: the person faces right) or front"
+    )
     p.add_argument("--every", type=int, default=None, help="draw every K-th frame instead of the benchmark horizons")
     p.add_argument("--horizon-ms", type=int, default=1000, help="predict this far (1000 to 4000 ms)")
     return p
@@ -303,10 +374,19 @@ def main(argv: Sequence[str] | None = None) -> int:
             label = name if name not in predictors else f"{name} ({len(predictors)})"
             predictors[label] = build_predictor(name, ckpt)
         try:
-            stick, errs = make_figures(predictors, args.data_dir, args.action, args.out, subject=args.subject,
-                                       window=args.window, errors_out=args.errors_out,
-                                       error_actions=args.error_actions, view=args.view, every=args.every,
-                                       horizon_ms=args.horizon_ms)
+            stick, errs = make_figures(
+                predictors,
+                args.data_dir,
+                args.action,
+                args.out,
+                subject=args.subject,
+                window=args.window,
+                errors_out=args.errors_out,
+                error_actions=args.error_actions,
+                view=args.view,
+                every=args.every,
+                horizon_ms=args.horizon_ms,
+            )
         except (ValueError, DataNotFoundError, OSError) as exc:
             raise _CliError(_one_line(exc)) from exc
     except _CliError as exc:

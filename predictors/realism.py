@@ -76,16 +76,18 @@ def power_spectrum_stats(prediction: np.ndarray, truth: np.ndarray) -> dict[str,
     feature sequences (the column means of the per-column values)."""
     pred, true = np.asarray(prediction, np.float64), np.asarray(truth, np.float64)
     if pred.shape != true.shape or pred.ndim != 3 or pred.shape[1] < 3:
-        raise ValueError(f"power_spectrum_stats: expected two equal (N, T >= 3, K) arrays, got {pred.shape} "
-                         f"and {true.shape}")
+        raise ValueError(
+            f"power_spectrum_stats: expected two equal (N, T >= 3, K) arrays, got {pred.shape} and {true.shape}"
+        )
     p, q = mean_spectrum(pred), mean_spectrum(true)
     entropy = lambda d: float((-(d * np.log(d)).sum(axis=0)).mean())
     kl = lambda a, b: float((a * np.log(a / b)).sum(axis=0).mean())
     return {"entropy_pred": entropy(p), "entropy_true": entropy(q), "kl_pred_true": kl(p, q), "kl_true_pred": kl(q, p)}
 
 
-def realism_metrics(prediction: np.ndarray, truth: np.ndarray, metrics=("npss", "pskl"),
-                    segment: int = 25) -> dict[str, dict[str, float]]:
+def realism_metrics(
+    prediction: np.ndarray, truth: np.ndarray, metrics=("npss", "pskl"), segment: int = 25
+) -> dict[str, dict[str, float]]:
     """(N, T, 99) exp-map prediction and truth -> ``{span: {metric: value}}`` for the whole
     horizon (``"0-{T}f"`` named in seconds, e.g. ``"0-4s"``) and every full ``segment``-frame
     second (``"0-1s"``, ``"1-2s"``, ...)."""

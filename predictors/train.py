@@ -40,7 +40,13 @@ from .architectures import MODEL_KINDS
 from .checkpoint import CheckpointError
 from .trainer import Trainer
 from .training_run import (  # noqa: F401  (re-exported: the run's pieces are part of this CLI's API)
-    SCORE_MS, VAL_ACTIONS_MAIN, TrainingRun, UsageError, _StopFlag, score, validate,
+    SCORE_MS,
+    VAL_ACTIONS_MAIN,
+    TrainingRun,
+    UsageError,
+    _StopFlag,
+    score,
+    validate,
 )
 
 __all__ = ["Trainer", "TrainingRun", "main", "score", "validate"]
@@ -55,9 +61,11 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--model", required=True, choices=MODEL_KINDS)
     p.add_argument("--data-dir", default=None, help="Human3.6M root (default: $HRI_H36M_DIR)")
     p.add_argument("--out", required=True, help="run directory (checkpoints, TensorBoard, validation logs)")
-    p.add_argument("--config", default="small",
-                   help="preset of the model's configuration (residual_sup/motion_gan: small, paper; "
-                        "dct_mlp: small, attention)")
+    p.add_argument(
+        "--config",
+        default="small",
+        help="preset of the model's configuration (residual_sup/motion_gan: small, paper; dct_mlp: small, attention)",
+    )
     p.add_argument("--iterations", type=int, default=40000)
     p.add_argument("--val-subject", type=int, default=11)
     p.add_argument("--resume", action="store_true", help="continue from RUN_DIR/checkpoint.pt")
@@ -65,31 +73,63 @@ def _parser() -> argparse.ArgumentParser:
     # run-level options: seeds, validation, checkpoints, the adversarial term, optimisation overrides
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--val-every", type=int, default=1000, help="validate every K iterations (0: only at the end)")
-    p.add_argument("--val-windows", type=int, default=8, metavar="N",
-                   help="validation windows per action (default 8, the protocol's; the score of 8 moves by "
-                        "about 0.01 between neighbouring checkpoints, a few hundred give a steadier choice of best.pt)")
-    p.add_argument("--ckpt-every", type=int, default=500,
-                   help="write RUN_DIR/checkpoint.pt every K iterations (0: only at the end; always on Ctrl-C "
-                        "or SIGTERM)")
-    p.add_argument("--lambda", dest="lam", type=float, default=None,
-                   help="lambda of equation 3 (the generator loss is L2 + L_GAN / lambda); default: the config's")
+    p.add_argument(
+        "--val-windows",
+        type=int,
+        default=8,
+        metavar="N",
+        help="validation windows per action (default 8, the protocol's; the score of 8 moves by "
+        "about 0.01 between neighbouring checkpoints, a few hundred give a steadier choice of best.pt)",
+    )
+    p.add_argument(
+        "--ckpt-every",
+        type=int,
+        default=500,
+        help="write RUN_DIR/checkpoint.pt every K iterations (0: only at the end; always on Ctrl-C or SIGTERM)",
+    )
+    p.add_argument(
+        "--lambda",
+        dest="lam",
+        type=float,
+        default=None,
+        help="lambda of equation 3 (the generator loss is L2 + L_GAN / lambda); default: the config's",
+    )
     p.add_argument("--conditional", action="store_true", help="the discriminator also sees the observed frames")
-    p.add_argument("--adv-horizon", type=int, default=None, metavar="FRAMES",
-                   help="dct_mlp: predicted frames the discriminator judges (up to 100 = 4 s; the training "
-                        "windows grow to hold them)")
-    p.add_argument("--adv-stride", type=int, default=None, metavar="K",
-                   help="dct_mlp: the discriminator reads every K-th judged frame")
-    p.add_argument("--target-len", type=int, default=None, metavar="FRAMES",
-                   help="dct_mlp: future frames per training window (25-100; the loss stays on the first 25). "
-                        "Give an L2 twin the adversarial run's value so both draw the same windows")
+    p.add_argument(
+        "--adv-horizon",
+        type=int,
+        default=None,
+        metavar="FRAMES",
+        help="dct_mlp: predicted frames the discriminator judges (up to 100 = 4 s; the training "
+        "windows grow to hold them)",
+    )
+    p.add_argument(
+        "--adv-stride",
+        type=int,
+        default=None,
+        metavar="K",
+        help="dct_mlp: the discriminator reads every K-th judged frame",
+    )
+    p.add_argument(
+        "--target-len",
+        type=int,
+        default=None,
+        metavar="FRAMES",
+        help="dct_mlp: future frames per training window (25-100; the loss stays on the first 25). "
+        "Give an L2 twin the adversarial run's value so both draw the same windows",
+    )
     p.add_argument("--optimizer", default=None, choices=("sgd", "adam"))
     p.add_argument("--lr", type=float, default=None)
     p.add_argument("--batch-size", type=int, default=None, help="windows per iteration (default: the config's)")
     p.add_argument("--label-dropout", type=float, default=None)
     p.add_argument("--threads", type=int, default=None, help="torch.set_num_threads (CPU)")
-    p.add_argument("--init", default=None, metavar="CHECKPOINT",
-                   help="start a new run from this checkpoint's networks (fresh optimisers, iteration 0; "
-                        "e.g. a lower-lr fine-tuning phase from RUN_DIR/best.pt)")
+    p.add_argument(
+        "--init",
+        default=None,
+        metavar="CHECKPOINT",
+        help="start a new run from this checkpoint's networks (fresh optimisers, iteration 0; "
+        "e.g. a lower-lr fine-tuning phase from RUN_DIR/best.pt)",
+    )
     p.add_argument("--no-final-eval", action="store_true", help="skip the full evaluation of best.pt at the end")
     return p
 
@@ -120,7 +160,6 @@ def _check_args(args: argparse.Namespace) -> None:
         if not ok:
             value = {"--lambda": args.lam}.get(flag, getattr(args, flag[2:].replace("-", "_"), None))
             raise UsageError(f"{flag} {rule}, got {value}")
-
 
 
 def main(argv: Sequence[str] | None = None) -> int:

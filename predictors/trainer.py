@@ -21,8 +21,6 @@ from .checkpoint import CheckpointError, check_config
 from .windows import TARGET_LEN, Batch
 
 
-
-
 class Trainer:
     """Generator (+ discriminator for motion_gan), optimisers and one training step.
 
@@ -31,8 +29,16 @@ class Trainer:
     networks, optimisers, the numpy RNG and the iteration.
     """
 
-    def __init__(self, model: str, cfg: Any, dim: int, device: str | torch.device = "cpu",
-                 seed: int = 0, rank: int = 0, world_size: int = 1):
+    def __init__(
+        self,
+        model: str,
+        cfg: Any,
+        dim: int,
+        device: str | torch.device = "cpu",
+        seed: int = 0,
+        rank: int = 0,
+        world_size: int = 1,
+    ):
         self.arch = architecture(model)
         self.model, self.cfg, self.dim = model, cfg, int(dim)
         self.device = torch.device(device)
@@ -57,8 +63,9 @@ class Trainer:
         if self.cfg.optimizer == "sgd":
             return torch.optim.SGD(params, lr=self.cfg.lr)
         if self.cfg.optimizer == "adam":
-            return torch.optim.Adam(params, lr=self.cfg.lr, betas=self.arch.adam_betas,
-                                    weight_decay=getattr(self.cfg, "weight_decay", 0.0))
+            return torch.optim.Adam(
+                params, lr=self.cfg.lr, betas=self.arch.adam_betas, weight_decay=getattr(self.cfg, "weight_decay", 0.0)
+            )
         raise ValueError(f"unknown optimizer {self.cfg.optimizer!r} (sgd or adam)")
 
     def lr(self) -> float:
@@ -72,10 +79,10 @@ class Trainer:
         return t(batch.encoder_inputs), t(batch.decoder_input), t(batch.targets), t(labels)
 
     def _disc_input(self, enc: torch.Tensor, dec: torch.Tensor, seq: torch.Tensor) -> torch.Tensor:
-        seq = seq[:, :getattr(self.cfg, "adv_horizon", seq.shape[1])]
+        seq = seq[:, : getattr(self.cfg, "adv_horizon", seq.shape[1])]
         stride = getattr(self.cfg, "adv_stride", 1)
         if stride > 1:
-            seq = seq[:, stride - 1::stride]
+            seq = seq[:, stride - 1 :: stride]
         if self.cfg.conditional:
             return torch.cat([enc, dec[:, None], seq], dim=1)
         return seq
@@ -112,8 +119,9 @@ class Trainer:
         if self.discriminator is not None:
             # non-saturating generator term of equation 2 (log D(P(X)) maximised); the local
             # module, so the adversarial backward does not all-reduce the discriminator.
-            adv = F.binary_cross_entropy_with_logits(self.discriminator(self._disc_input(enc, dec, fake)),
-                                                     torch.ones(len(fake), device=self.device))
+            adv = F.binary_cross_entropy_with_logits(
+                self.discriminator(self._disc_input(enc, dec, fake)), torch.ones(len(fake), device=self.device)
+            )
             g_loss = l2 + self.cfg.adv_weight * adv
             out["adv"] = float(adv.detach())
         self.opt_g.zero_grad(set_to_none=True)
@@ -136,8 +144,13 @@ class Trainer:
             "discriminator": self.discriminator.state_dict() if self.discriminator is not None else None,
             "opt_g": self.opt_g.state_dict(),
             "opt_d": self.opt_d.state_dict() if self.opt_d is not None else None,
-            "rng": {"numpy": _np_state_to_saveable(self.rng.bit_generator.state), "torch": torch.get_rng_state(),
-                    "seed": self.seed, "rank": self.rank, "world_size": self.world_size},
+            "rng": {
+                "numpy": _np_state_to_saveable(self.rng.bit_generator.state),
+                "torch": torch.get_rng_state(),
+                "seed": self.seed,
+                "rank": self.rank,
+                "world_size": self.world_size,
+            },
         }
 
     def load_state_dict(self, data: dict[str, Any], path: str = "<checkpoint>") -> None:
@@ -156,7 +169,9 @@ class Trainer:
             if self.opt_d is not None:
                 self.opt_d.load_state_dict(data["opt_d"])
         except (RuntimeError, KeyError, TypeError, ValueError) as exc:
-            raise CheckpointError(f"checkpoint {path!r} does not fit this run: {' '.join(str(exc).split())[:300]}") from exc
+            raise CheckpointError(
+                f"checkpoint {path!r} does not fit this run: {' '.join(str(exc).split())[:300]}"
+            ) from exc
         self.iteration = int(data["iteration"])
         rng = data.get("rng", {})
         if rng.get("rank") == self.rank and rng.get("world_size") == self.world_size:
@@ -169,10 +184,18 @@ class Trainer:
 def _np_state_to_saveable(state: dict) -> dict:
     # PCG64 states hold 128-bit integers: store them as strings (weights_only-safe).
     inner = state["state"]
-    return {"bit_generator": state["bit_generator"], "state": {k: str(v) for k, v in inner.items()},
-            "has_uint32": int(state["has_uint32"]), "uinteger": str(state["uinteger"])}
+    return {
+        "bit_generator": state["bit_generator"],
+        "state": {k: str(v) for k, v in inner.items()},
+        "has_uint32": int(state["has_uint32"]),
+        "uinteger": str(state["uinteger"]),
+    }
 
 
 def _np_state_from_saved(saved: dict) -> dict:
-    return {"bit_generator": saved["bit_generator"], "state": {k: int(v) for k, v in saved["state"].items()},
-            "has_uint32": int(saved["has_uint32"]), "uinteger": int(saved["uinteger"])}
+    return {
+        "bit_generator": saved["bit_generator"],
+        "state": {k: int(v) for k, v in saved["state"].items()},
+        "has_uint32": int(saved["has_uint32"]),
+        "uinteger": int(saved["uinteger"]),
+    }

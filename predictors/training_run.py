@@ -33,8 +33,16 @@ SCORE_MS = (80, 160, 320, 400)
 # Validation
 
 
-def validate(generator, stats: NormalizationStats, data_dir, subject: int, actions="all", use_labels: bool = True,
-             device="cpu", num_windows: int = 8):
+def validate(
+    generator,
+    stats: NormalizationStats,
+    data_dir,
+    subject: int,
+    actions="all",
+    use_labels: bool = True,
+    device="cpu",
+    num_windows: int = 8,
+):
     """The shared evaluator on ``generator``; returns the :class:`EvaluationResult`."""
     from .evaluate import evaluate
     from .motion_gan.forecaster import GeneratorForecaster
@@ -117,8 +125,9 @@ class TrainingRun:
     the last validation, checkpoint and full evaluation of ``best.pt``.
     """
 
-    def __init__(self, args: argparse.Namespace, argv: Sequence[str] | None, rank: int, world_size: int,
-                 device: torch.device):
+    def __init__(
+        self, args: argparse.Namespace, argv: Sequence[str] | None, rank: int, world_size: int, device: torch.device
+    ):
         self.args, self.rank, self.world_size, self.device = args, rank, world_size, device
         self.main_rank = rank == 0
         self.argv = list(sys.argv if argv is None else argv)
@@ -130,7 +139,9 @@ class TrainingRun:
         except ValueError as exc:  # an override out of range, e.g. --adv-horizon above --target-len
             raise UsageError(f"configuration: {exc}") from None
         self.out = Path(args.out)
-        self.ckpt_path, self.best_path, self.val_path = (self.out / n for n in ("checkpoint.pt", "best.pt", "val.jsonl"))
+        self.ckpt_path, self.best_path, self.val_path = (
+            self.out / n for n in ("checkpoint.pt", "best.pt", "val.jsonl")
+        )
         self.train_subjects = [s for s in TRAIN_SUBJECTS if s != args.val_subject]
         self.best: dict[str, Any] = {"score": math.inf, "iteration": -1}
         self.train_seconds = 0.0
@@ -143,16 +154,23 @@ class TrainingRun:
         if args.resume:
             if not self.ckpt_path.exists():
                 held = [p.name for p in (self.best_path, self.val_path) if p.exists()]
-                raise UsageError(f"--resume: no checkpoint at {self.ckpt_path}" +
-                                 (f" (the directory holds {', '.join(held)}: not restarting over them)" if held else
-                                  "; start the run without --resume"))
+                raise UsageError(
+                    f"--resume: no checkpoint at {self.ckpt_path}"
+                    + (
+                        f" (the directory holds {', '.join(held)}: not restarting over them)"
+                        if held
+                        else "; start the run without --resume"
+                    )
+                )
             return
         if self.ckpt_path.exists():
             raise UsageError(f"{self.ckpt_path} exists; pass --resume to continue it or choose another --out")
         held = [p.name for p in (self.best_path, self.val_path) if p.exists()]
         if held:
-            raise UsageError(f"{self.out} already holds a run ({', '.join(held)}) but no checkpoint.pt; "
-                             "choose another --out (nothing is overwritten)")
+            raise UsageError(
+                f"{self.out} already holds a run ({', '.join(held)}) but no checkpoint.pt; "
+                "choose another --out (nothing is overwritten)"
+            )
 
     def _load_data(self) -> None:
         from hri_envs.motion import DataNotFoundError
@@ -160,12 +178,19 @@ class TrainingRun:
         try:
             H36MDataset(self.args.data_dir, subjects=[self.args.val_subject], actions=ACTIONS, warn_missing=False)
         except (DataNotFoundError, ValueError) as exc:
-            hint = (" (Human3.6M's test subject S5 is not in every copy; validate on another subject, "
-                    "e.g. --val-subject 11)") if self.args.val_subject == 5 else ""
+            hint = (
+                (
+                    " (Human3.6M's test subject S5 is not in every copy; validate on another subject, "
+                    "e.g. --val-subject 11)"
+                )
+                if self.args.val_subject == 5
+                else ""
+            )
             raise UsageError(f"--val-subject {self.args.val_subject}: {exc}{hint}") from None
         try:
-            self.dataset = H36MDataset(self.args.data_dir, subjects=self.train_subjects, actions=ACTIONS,
-                                       warn_missing=False)
+            self.dataset = H36MDataset(
+                self.args.data_dir, subjects=self.train_subjects, actions=ACTIONS, warn_missing=False
+            )
         except FileNotFoundError as exc:
             raise UsageError(str(exc)) from None
 
@@ -177,8 +202,9 @@ class TrainingRun:
         if args.resume:
             resumed = load_checkpoint(self.ckpt_path, map_location="cpu")
             if resumed.get("model") != args.model:
-                raise UsageError(f"--resume: {self.ckpt_path} holds a {resumed.get('model')!r} run, not --model "
-                                 f"{args.model}")
+                raise UsageError(
+                    f"--resume: {self.ckpt_path} holds a {resumed.get('model')!r} run, not --model {args.model}"
+                )
             stats = NormalizationStats.from_dict(resumed["stats"])
         elif args.init:
             init = load_checkpoint(args.init, map_location="cpu")
@@ -186,10 +212,18 @@ class TrainingRun:
         else:
             stats = training_stats(self.dataset)
         self.stats = stats
-        self.windows = TrainingWindows(self.dataset, stats, seed=args.seed,
-                                       window_len=SOURCE_LEN + getattr(self.cfg, "target_len", TARGET_LEN))
-        self.trainer = Trainer(args.model, self.cfg, len(stats.used), self.device, seed=args.seed, rank=self.rank,
-                               world_size=self.world_size)
+        self.windows = TrainingWindows(
+            self.dataset, stats, seed=args.seed, window_len=SOURCE_LEN + getattr(self.cfg, "target_len", TARGET_LEN)
+        )
+        self.trainer = Trainer(
+            args.model,
+            self.cfg,
+            len(stats.used),
+            self.device,
+            seed=args.seed,
+            rank=self.rank,
+            world_size=self.world_size,
+        )
         if resumed is not None:
             self._resume(resumed)
         elif init is not None:
@@ -198,9 +232,18 @@ class TrainingRun:
             self.out.mkdir(parents=True, exist_ok=True)
             for stale in self.out.glob("*.tmp*"):  # left by a process killed while writing
                 stale.unlink()
-            (self.out / "args.json").write_text(json.dumps(
-                {"argv": self.argv, "config": self.cfg.to_dict(), "train_subjects": self.train_subjects,
-                 "world_size": self.world_size}, indent=2) + "\n")
+            (self.out / "args.json").write_text(
+                json.dumps(
+                    {
+                        "argv": self.argv,
+                        "config": self.cfg.to_dict(),
+                        "train_subjects": self.train_subjects,
+                        "world_size": self.world_size,
+                    },
+                    indent=2,
+                )
+                + "\n"
+            )
             self._open_tensorboard()
 
     def _resume(self, data: dict[str, Any]) -> None:
@@ -234,7 +277,11 @@ class TrainingRun:
         if init.get("model") != args.model and (init.get("model"), args.model) != ("residual_sup", "motion_gan"):
             raise UsageError(f"--init {args.init!r} holds a {init.get('model')!r} run, not {args.model!r}")
         keys = tuple(self.cfg.architecture())
-        if init.get("model") == args.model and trainer.discriminator is not None and init.get("discriminator") is not None:
+        if (
+            init.get("model") == args.model
+            and trainer.discriminator is not None
+            and init.get("discriminator") is not None
+        ):
             keys += ("disc_hidden", "conditional")
         # through the dataclass, so that fields added since the file was written read as their defaults
         saved = architecture(str(init.get("model"))).config_from_dict(init["config"]).to_dict()
@@ -249,15 +296,22 @@ class TrainingRun:
         try:
             from torch.utils.tensorboard import SummaryWriter
 
-            self.writer = SummaryWriter(str(self.out / "tb"), purge_step=self.trainer.iteration if self.resumed else None)
+            self.writer = SummaryWriter(
+                str(self.out / "tb"), purge_step=self.trainer.iteration if self.resumed else None
+            )
         except Exception as exc:  # tensorboard missing: keep training
             _log(f"TensorBoard disabled ({exc})")
 
     # -- callbacks ----------------------------------------------------------------------------
     def payload(self) -> dict[str, Any]:
         d = self.trainer.state_dict()
-        d.update(stats=self.stats.to_dict(), best=self.best, train_seconds=self.train_seconds,
-                 train_subjects=self.train_subjects, val_subject=self.args.val_subject)
+        d.update(
+            stats=self.stats.to_dict(),
+            best=self.best,
+            train_seconds=self.train_seconds,
+            train_subjects=self.train_subjects,
+            val_subject=self.args.val_subject,
+        )
         return d
 
     def save(self) -> None:
@@ -289,13 +343,23 @@ class TrainingRun:
         if improved:
             self.best = {"score": s, "iteration": it}
             save_checkpoint(self.best_path, self.payload())
-        rec = {"iteration": it, "val_windows": args.val_windows, "score_80_400": s, "score4_80_400": s4,
-               "score_nolabel_80_400": s_nl, "average": res.average, "average_nolabel": res_nl.average,
-               "train_seconds": self.train_seconds, "best": improved}
+        rec = {
+            "iteration": it,
+            "val_windows": args.val_windows,
+            "score_80_400": s,
+            "score4_80_400": s4,
+            "score_nolabel_80_400": s_nl,
+            "average": res.average,
+            "average_nolabel": res_nl.average,
+            "train_seconds": self.train_seconds,
+            "best": improved,
+        }
         with open(self.val_path, "a") as fh:
             fh.write(json.dumps(rec) + "\n")
-        _log(f"[val it {it}] S{args.val_subject} mean 80-400 ms: {s:.4f} (4 actions {s4:.4f}, no label {s_nl:.4f})"
-             f"{' *best*' if improved else ''}")
+        _log(
+            f"[val it {it}] S{args.val_subject} mean 80-400 ms: {s:.4f} (4 actions {s4:.4f}, no label {s_nl:.4f})"
+            f"{' *best*' if improved else ''}"
+        )
 
     # -- the loop -----------------------------------------------------------------------------
     def _stop_everywhere(self, stop: _StopFlag) -> bool:
@@ -314,8 +378,14 @@ class TrainingRun:
 
         args, trainer = self.args, self.trainer
         remaining = max(0, args.iterations - trainer.iteration)
-        bar = tqdm(total=args.iterations, initial=trainer.iteration, disable=not self.main_rank, dynamic_ncols=True,
-                   mininterval=1.0 if sys.stderr.isatty() else 30.0, desc=f"{args.model}/{args.config}")
+        bar = tqdm(
+            total=args.iterations,
+            initial=trainer.iteration,
+            disable=not self.main_rank,
+            dynamic_ncols=True,
+            mininterval=1.0 if sys.stderr.isatty() else 30.0,
+            desc=f"{args.model}/{args.config}",
+        )
         sums: dict[str, float] = {}
         count = 0
         stop = _StopFlag()
@@ -347,8 +417,10 @@ class TrainingRun:
                     if self.main_rank:
                         self.save()
                         bar.close()
-                        _log(f"stopped by signal {stop.signum} at iteration {it}: {self.ckpt_path} written; "
-                             f"continue with the same command and --resume")
+                        _log(
+                            f"stopped by signal {stop.signum} at iteration {it}: {self.ckpt_path} written; "
+                            f"continue with the same command and --resume"
+                        )
                     return False
         finally:
             stop.restore()
@@ -360,8 +432,10 @@ class TrainingRun:
         if self.trained and (not args.val_every or trainer.iteration % args.val_every):
             self.validate()
         self.save()
-        _log(f"done: {trainer.iteration} iterations, {self.train_seconds:.0f} s of training "
-             f"({1000 * self.train_seconds / max(1, trainer.iteration):.1f} ms/iteration); best {self.best}")
+        _log(
+            f"done: {trainer.iteration} iterations, {self.train_seconds:.0f} s of training "
+            f"({1000 * self.train_seconds / max(1, trainer.iteration):.1f} ms/iteration); best {self.best}"
+        )
         if not args.no_final_eval and self.best_path.exists():
             from .motion_gan.forecaster import load_generator
 
@@ -369,9 +443,14 @@ class TrainingRun:
             final = {}
             for tag, labels in (("labels", True), ("no_labels", False)):
                 res = validate(gen, bstats, args.data_dir, args.val_subject, "all", labels, "cpu")
-                final[tag] = {"results": res.to_json_dict()["results"], "average": res.average,
-                              "markdown": res.to_markdown()}
-                _log(f"best.pt (iteration {self.best['iteration']}) on S{args.val_subject}, {tag}:\n{res.to_markdown()}")
+                final[tag] = {
+                    "results": res.to_json_dict()["results"],
+                    "average": res.average,
+                    "markdown": res.to_markdown(),
+                }
+                _log(
+                    f"best.pt (iteration {self.best['iteration']}) on S{args.val_subject}, {tag}:\n{res.to_markdown()}"
+                )
             final.update(best=self.best, train_seconds=self.train_seconds, iterations=trainer.iteration)
             (self.out / "final_eval.json").write_text(json.dumps(final, indent=2) + "\n")
 

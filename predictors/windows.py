@@ -56,8 +56,10 @@ def test_window_starts(T1: int, T2: int, seed: int = TEST_SEED, num_windows: int
     lengths = (int(T1), int(T2))
     for T in lengths:
         if T - TEST_MARGIN <= MIN_START:
-            raise ValueError(f"a recording of {T} frames at 25 fps is too short for the test draw "
-                             f"(needs more than {MIN_START + TEST_MARGIN})")
+            raise ValueError(
+                f"a recording of {T} frames at 25 fps is too short for the test draw "
+                f"(needs more than {MIN_START + TEST_MARGIN})"
+            )
     rng = np.random.RandomState(seed)
     return [int(rng.randint(MIN_START, lengths[i % 2] - TEST_MARGIN)) for i in range(num_windows)]
 
@@ -94,17 +96,24 @@ _TEST_WINDOW_CACHE_SIZE = 512
 MAX_WINDOW_LEN = TEST_MARGIN
 
 
-def _cut_test_windows(dataset: H36MDataset, subject: int, action: str, seed: int,
-                      num_windows: int, window_len: int = WINDOW_LEN) -> tuple[np.ndarray, list[int]]:
+def _cut_test_windows(
+    dataset: H36MDataset, subject: int, action: str, seed: int, num_windows: int, window_len: int = WINDOW_LEN
+) -> tuple[np.ndarray, list[int]]:
     subs = _subaction_clips(dataset, subject, action)
     starts = test_window_starts(len(subs[0]), len(subs[1]), seed, num_windows)
-    windows = np.stack([subs[i % 2][s:s + window_len] for i, s in enumerate(starts)]).astype(np.float32)
+    windows = np.stack([subs[i % 2][s : s + window_len] for i, s in enumerate(starts)]).astype(np.float32)
     return windows, starts
 
 
-def test_windows(dataset: H36MDataset, subject: int, action: str, seed: int = TEST_SEED,
-                 cache: bool = True, num_windows: int = NUM_TEST_WINDOWS,
-                 window_len: int = WINDOW_LEN) -> tuple[np.ndarray, list[int]]:
+def test_windows(
+    dataset: H36MDataset,
+    subject: int,
+    action: str,
+    seed: int = TEST_SEED,
+    cache: bool = True,
+    num_windows: int = NUM_TEST_WINDOWS,
+    window_len: int = WINDOW_LEN,
+) -> tuple[np.ndarray, list[int]]:
     """The test windows of (subject, action): ``(windows (N, window_len, 99) float32, starts)``.
 
     ``window_len`` (default 75: 50 observed + 25 predicted frames) may grow to
@@ -208,26 +217,41 @@ def split_window(windows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarra
     more future frames for a discriminator that judges long horizons."""
     windows = np.asarray(windows)
     if windows.ndim < 2 or not SOURCE_LEN < windows.shape[-2] <= MAX_WINDOW_LEN:
-        raise ValueError(f"expected (..., L, D) windows with {SOURCE_LEN} < L <= {MAX_WINDOW_LEN} "
-                         f"(the protocol's L is {WINDOW_LEN}), got shape {windows.shape}")
+        raise ValueError(
+            f"expected (..., L, D) windows with {SOURCE_LEN} < L <= {MAX_WINDOW_LEN} "
+            f"(the protocol's L is {WINDOW_LEN}), got shape {windows.shape}"
+        )
     return windows[..., :ENCODER_LEN, :], windows[..., ENCODER_LEN, :], windows[..., SOURCE_LEN:, :]
 
 
-def make_batch(windows: np.ndarray, stats: NormalizationStats, actions: Sequence[Any] | None = None,
-               keys: Sequence[Any] | None = None) -> Batch:
+def make_batch(
+    windows: np.ndarray,
+    stats: NormalizationStats,
+    actions: Sequence[Any] | None = None,
+    keys: Sequence[Any] | None = None,
+) -> Batch:
     """Raw (B, L, 99) windows -> :class:`Batch` (normalised used columns + one-hot labels);
     L is 75 for the protocol's windows, at most ``MAX_WINDOW_LEN``."""
     windows = np.asarray(windows, dtype=np.float32)
     if windows.ndim != 3 or windows.shape[2] != 99 or not SOURCE_LEN < windows.shape[1] <= MAX_WINDOW_LEN:
-        raise ValueError(f"expected (B, L, 99) windows with {SOURCE_LEN} < L <= {MAX_WINDOW_LEN} "
-                         f"(the protocol's L is {WINDOW_LEN}), got shape {windows.shape}")
+        raise ValueError(
+            f"expected (B, L, 99) windows with {SOURCE_LEN} < L <= {MAX_WINDOW_LEN} "
+            f"(the protocol's L is {WINDOW_LEN}), got shape {windows.shape}"
+        )
     batch = len(windows)
     normed = normalize(windows, stats)
     enc, dec, tgt = split_window(normed)
     names = action_names(actions, batch) or [None] * batch
     labels = one_hot(names, batch)
-    return Batch(np.ascontiguousarray(enc), np.ascontiguousarray(dec), np.ascontiguousarray(tgt), labels, windows,
-                 tuple(names), tuple(keys) if keys is not None else (None,) * batch)
+    return Batch(
+        np.ascontiguousarray(enc),
+        np.ascontiguousarray(dec),
+        np.ascontiguousarray(tgt),
+        labels,
+        windows,
+        tuple(names),
+        tuple(keys) if keys is not None else (None,) * batch,
+    )
 
 
 def normalize(frames: np.ndarray, stats: NormalizationStats) -> np.ndarray:
@@ -261,8 +285,13 @@ class TrainingWindows:
     returns a :class:`Batch`; ``sample_windows(16)`` the raw windows, actions and keys.
     """
 
-    def __init__(self, dataset: H36MDataset, stats: NormalizationStats | None = None,
-                 seed: int | np.random.Generator | None = 0, window_len: int = WINDOW_LEN):
+    def __init__(
+        self,
+        dataset: H36MDataset,
+        stats: NormalizationStats | None = None,
+        seed: int | np.random.Generator | None = 0,
+        window_len: int = WINDOW_LEN,
+    ):
         self.dataset = dataset
         self.window_len = _check_window_len(window_len)
         self.stats = stats if stats is not None else training_stats(dataset)
@@ -287,7 +316,7 @@ class TrainingWindows:
         for i, r in enumerate(rec):
             clip = self._clips[r]
             start = int(rng.integers(MIN_START, len(clip) - length))
-            windows[i] = clip[start:start + length]
+            windows[i] = clip[start : start + length]
             keys.append(self.keys[r] + (start,))
         return windows, [k[1] for k in keys], keys
 

@@ -33,11 +33,14 @@ def _space(env_id="hri_envs/PepperAnticipate-v0", **kwargs):
 
 
 @pytest.mark.parametrize("encoder", ["conv", "gru"])
-@pytest.mark.parametrize("env_id,kwargs,keys", [
-    ("hri_envs/PepperAnticipate-v0", {}, {"history", "forecast", "robot"}),
-    ("hri_envs/PepperAnticipate-v0", {"predictor": None}, {"history", "robot"}),
-    ("hri_envs/PepperBlindMimic-v0", {}, {"history", "forecast", "robot", "observed"}),
-])
+@pytest.mark.parametrize(
+    "env_id,kwargs,keys",
+    [
+        ("hri_envs/PepperAnticipate-v0", {}, {"history", "forecast", "robot"}),
+        ("hri_envs/PepperAnticipate-v0", {"predictor": None}, {"history", "robot"}),
+        ("hri_envs/PepperBlindMimic-v0", {}, {"history", "forecast", "robot", "observed"}),
+    ],
+)
 def test_features_extractor_batch_and_single(encoder, env_id, kwargs, keys):
     space = _space(env_id, **kwargs)
     assert set(space.spaces) == keys
@@ -63,9 +66,10 @@ def test_features_extractor_in_ppo_and_sac():
     for kwargs in ({}, {"predictor": None}):
         env = gym.make("hri_envs/PepperAnticipate-v0", episode_steps=5, **kwargs)
         pk = dict(features_extractor_class=HRIFeaturesExtractor, features_extractor_kwargs=dict(encoder="gru"))
-        for model in (PPO("MultiInputPolicy", env, policy_kwargs=pk, n_steps=8, batch_size=8, n_epochs=1),
-                      SAC("MultiInputPolicy", env, policy_kwargs=pk, buffer_size=100, learning_starts=4,
-                          batch_size=4)):
+        for model in (
+            PPO("MultiInputPolicy", env, policy_kwargs=pk, n_steps=8, batch_size=8, n_epochs=1),
+            SAC("MultiInputPolicy", env, policy_kwargs=pk, buffer_size=100, learning_starts=4, batch_size=4),
+        ):
             model.learn(8)
             obs, _ = env.reset(seed=0)
             action, _ = model.predict(obs, deterministic=True)
@@ -76,11 +80,35 @@ def test_features_extractor_in_ppo_and_sac():
 def test_train_then_evaluate_end_to_end(tmp_path, capsys):
     out = tmp_path / "run"
     env_kwargs = json.dumps({"episode_steps": 40})
-    model_path = train_cli.main([
-        "--env", "hri_envs/PepperAnticipate-v0", "--algo", "ppo", "--timesteps", "256", "--out", str(out),
-        "--predictor", "zero_velocity", "--env-kwargs", env_kwargs, "--n-envs", "2", "--seed", "3",
-        "--eval-freq", "128", "--eval-episodes", "1", "--checkpoint-freq", "128",
-        "--algo-kwargs", json.dumps({"n_steps": 64, "batch_size": 64, "n_epochs": 2}), "--no-progress-bar"])
+    model_path = train_cli.main(
+        [
+            "--env",
+            "hri_envs/PepperAnticipate-v0",
+            "--algo",
+            "ppo",
+            "--timesteps",
+            "256",
+            "--out",
+            str(out),
+            "--predictor",
+            "zero_velocity",
+            "--env-kwargs",
+            env_kwargs,
+            "--n-envs",
+            "2",
+            "--seed",
+            "3",
+            "--eval-freq",
+            "128",
+            "--eval-episodes",
+            "1",
+            "--checkpoint-freq",
+            "128",
+            "--algo-kwargs",
+            json.dumps({"n_steps": 64, "batch_size": 64, "n_epochs": 2}),
+            "--no-progress-bar",
+        ]
+    )
     assert model_path == out / "model.zip" and model_path.is_file()
     config = json.loads((out / "config.json").read_text())
     assert config["status"] == "done" and config["timesteps_done"] >= 256
@@ -95,9 +123,22 @@ def test_train_then_evaluate_end_to_end(tmp_path, capsys):
     capsys.readouterr()
 
     gif = tmp_path / "ep.gif"
-    result = evaluate_cli.main(["--env", "hri_envs/PepperAnticipate-v0", "--model", str(model_path),
-                                "--episodes", "2", "--seed", "1", "--gif", str(gif),
-                                "--env-kwargs", json.dumps({"episode_steps": 10, "render_size": [96, 64]})])
+    result = evaluate_cli.main(
+        [
+            "--env",
+            "hri_envs/PepperAnticipate-v0",
+            "--model",
+            str(model_path),
+            "--episodes",
+            "2",
+            "--seed",
+            "1",
+            "--gif",
+            str(gif),
+            "--env-kwargs",
+            json.dumps({"episode_steps": 10, "render_size": [96, 64]}),
+        ]
+    )
     printed = capsys.readouterr().out
     last = printed.strip().splitlines()[-1]
     assert f"wrote {gif} (" in printed  # says where the GIF went
@@ -109,10 +150,29 @@ def test_train_then_evaluate_end_to_end(tmp_path, capsys):
 
 def test_evaluate_cli_scripted_subprocess(tmp_path):
     out = tmp_path / "r.json"
-    proc = subprocess.run([sys.executable, "-m", "agents.evaluate", "--env", "hri_envs/PepperMimic-v0",
-                           "--agent", "retarget", "--episodes", "1", "--predictor", "none",
-                           "--env-kwargs", '{"episode_steps": 20}', "--json", str(out)],
-                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "agents.evaluate",
+            "--env",
+            "hri_envs/PepperMimic-v0",
+            "--agent",
+            "retarget",
+            "--episodes",
+            "1",
+            "--predictor",
+            "none",
+            "--env-kwargs",
+            '{"episode_steps": 20}',
+            "--json",
+            str(out),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     last = proc.stdout.strip().splitlines()[-1]
     assert last.startswith("mean_reward=") and last.endswith("episodes=1")
@@ -172,11 +232,32 @@ def test_scripted_agents_accept_a_vec_env():
 
 
 def _train_args(out, timesteps=256, *extra):
-    return ["--env", "hri_envs/PepperMimic-v0", "--algo", "ppo", "--timesteps", str(timesteps), "--out", str(out),
-            "--predictor", "none", "--env-kwargs", json.dumps({"episode_steps": 40}), "--n-envs", "1",
-            "--eval-freq", "128", "--eval-episodes", "1", "--checkpoint-freq", "128",
-            "--algo-kwargs", json.dumps({"n_steps": 64, "batch_size": 64, "n_epochs": 1}), "--no-progress-bar",
-            *extra]
+    return [
+        "--env",
+        "hri_envs/PepperMimic-v0",
+        "--algo",
+        "ppo",
+        "--timesteps",
+        str(timesteps),
+        "--out",
+        str(out),
+        "--predictor",
+        "none",
+        "--env-kwargs",
+        json.dumps({"episode_steps": 40}),
+        "--n-envs",
+        "1",
+        "--eval-freq",
+        "128",
+        "--eval-episodes",
+        "1",
+        "--checkpoint-freq",
+        "128",
+        "--algo-kwargs",
+        json.dumps({"n_steps": 64, "batch_size": 64, "n_epochs": 1}),
+        "--no-progress-bar",
+        *extra,
+    ]
 
 
 def test_train_refuses_a_used_directory_and_resumes_from_its_checkpoint(tmp_path):
@@ -192,7 +273,7 @@ def test_train_refuses_a_used_directory_and_resumes_from_its_checkpoint(tmp_path
     config = json.loads((out / "config.json").read_text())
     assert config["status"] == "done" and config["timesteps_done"] == 256 and len(config["resumed"]) == 1
     evals_after = np.load(out / "eval" / "evaluations.npz")["timesteps"].tolist()
-    assert evals_after[:len(evals_before)] == evals_before and evals_after[-1] == 256
+    assert evals_after[: len(evals_before)] == evals_before and evals_after[-1] == 256
     train_cli.main(_train_args(out, 128, "--overwrite"))
     assert json.loads((out / "config.json").read_text())["timesteps_done"] == 128
 
@@ -204,8 +285,13 @@ def test_train_sigint_writes_a_checkpoint_and_the_status(tmp_path):
     out = tmp_path / "run"
     args = _train_args(out, 100000)
     args[args.index("--checkpoint-freq") + 1] = "0"
-    proc = subprocess.Popen([sys.executable, "-m", "agents.train", *args], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "agents.train", *args],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.time() + 120
     while time.time() < deadline and not (out / "eval" / "evaluations.npz").exists():
         time.sleep(0.5)
@@ -218,25 +304,55 @@ def test_train_sigint_writes_a_checkpoint_and_the_status(tmp_path):
     assert ckpt.is_file() and "--resume" in stdout
 
 
-@pytest.mark.parametrize("argv, words", [
-    (["--env", "hri_envs/PepperMimc-v0"], "unknown env id 'hri_envs/PepperMimc-v0'; did you mean 'hri_envs/PepperMimic-v0'"),
-    (["--env", "hri_envs/PepperMimic-v0", "--predictor", "nope"], "nope"),
-    (["--env", "hri_envs/PepperMimic-v0", "--env-kwargs", '{"histroy_len": 3}'], "histroy_len"),
-])
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (
+            ["--env", "hri_envs/PepperMimc-v0"],
+            "unknown env id 'hri_envs/PepperMimc-v0'; did you mean 'hri_envs/PepperMimic-v0'",
+        ),
+        (["--env", "hri_envs/PepperMimic-v0", "--predictor", "nope"], "nope"),
+        (["--env", "hri_envs/PepperMimic-v0", "--env-kwargs", '{"histroy_len": 3}'], "histroy_len"),
+    ],
+)
 def test_train_errors_while_making_subprocess_envs_are_one_line(tmp_path, argv, words):
-    proc = subprocess.run([sys.executable, "-m", "agents.train", *argv, "--timesteps", "64", "--n-envs", "2",
-                           "--out", str(tmp_path / "r")], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "agents.train",
+            *argv,
+            "--timesteps",
+            "64",
+            "--n-envs",
+            "2",
+            "--out",
+            str(tmp_path / "r"),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2
-    lines = [line for line in proc.stderr.splitlines() if line.strip() and "Warning" not in line
-             and not line.startswith("  ")]
+    lines = [
+        line
+        for line in proc.stderr.splitlines()
+        if line.strip() and "Warning" not in line and not line.startswith("  ")
+    ]
     assert len(lines) == 1 and words in lines[0], proc.stderr
 
 
 def test_evaluate_says_in_words_what_does_not_match(tmp_path):
     out = tmp_path / "run"
     train_cli.main(_train_args(out, 64, "--eval-freq", "0"))
-    run = lambda *a: subprocess.run([sys.executable, "-m", "agents.evaluate", "--episodes", "1", *a], cwd=ROOT,
-                                    capture_output=True, text=True, timeout=180)
+    run = lambda *a: subprocess.run(
+        [sys.executable, "-m", "agents.evaluate", "--episodes", "1", *a],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
     proc = run("--env", "hri_envs/PepperBlindMimic-v0", "--model", str(out))  # a directory is accepted
     assert proc.returncode == 2 and "gives 'observed' (1,), which the model was not trained on" in proc.stderr
     proc = run("--env", "hri_envs/PepperMimic-v0", "--model", str(out), "--env-kwargs", '{"history_len": 5}')
@@ -250,23 +366,61 @@ def test_evaluate_says_in_words_what_does_not_match(tmp_path):
 
 
 def test_blind_mimic_without_a_forecaster_through_the_clis(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "agents.evaluate", "--env", "hri_envs/PepperBlindMimic-v0",
-                           "--agent", "retarget", "--predictor", "none", "--episodes", "1",
-                           "--env-kwargs", '{"episode_steps": 60}'], cwd=ROOT, capture_output=True, text=True,
-                          timeout=120)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "agents.evaluate",
+            "--env",
+            "hri_envs/PepperBlindMimic-v0",
+            "--agent",
+            "retarget",
+            "--predictor",
+            "none",
+            "--episodes",
+            "1",
+            "--env-kwargs",
+            '{"episode_steps": 60}',
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert proc.stdout.strip().splitlines()[-1].endswith("episodes=1")
 
 
 def test_forecast_ablation_records_the_command_it_was_given(tmp_path):
-    proc = subprocess.run([sys.executable, "examples/forecast_ablation.py", "--summarize-only", "--timesteps", "777",
-                           "--out", str(tmp_path / "abl")], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "examples/forecast_ablation.py",
+            "--summarize-only",
+            "--timesteps",
+            "777",
+            "--out",
+            str(tmp_path / "abl"),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
-    assert "`python examples/forecast_ablation.py --summarize-only --timesteps 777 --out" in \
-        (tmp_path / "abl" / "results.md").read_text()
+    assert (
+        "`python examples/forecast_ablation.py --summarize-only --timesteps 777 --out"
+        in (tmp_path / "abl" / "results.md").read_text()
+    )
     env = {k: v for k, v in __import__("os").environ.items() if k != "HRI_H36M_DIR"}
-    proc = subprocess.run([sys.executable, "examples/forecast_ablation.py", "--out", str(tmp_path / "abl")], cwd=ROOT,
-                          capture_output=True, text=True, timeout=120, env=env)
+    proc = subprocess.run(
+        [sys.executable, "examples/forecast_ablation.py", "--out", str(tmp_path / "abl")],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
     assert proc.returncode == 2 and "pass --data-dir DIR or set HRI_H36M_DIR" in proc.stderr
 
 
@@ -277,7 +431,11 @@ def test_no_tracked_file_names_a_machine_path():
     offenders = []
     for name in out.stdout.split():
         path = ROOT / name
-        if path.suffix in (".py", ".md", ".json", ".toml", ".txt") and path.is_file() and name != "tests/test_agents.py":
+        if (
+            path.suffix in (".py", ".md", ".json", ".toml", ".txt")
+            and path.is_file()
+            and name != "tests/test_agents.py"
+        ):
             text = path.read_text(errors="ignore")
             if "/work/shared" in text or "/work/main" in text or "/home/" in text:
                 offenders.append(name)
@@ -293,8 +451,7 @@ def test_native_vec_env_trains_ppo_and_matches_sb3s_vec_env_contract(tmp_path):
     from agents.common import make_vec_env
     from agents.vec_env import NativeVecEnv
 
-    venv = make_vec_env("hri_envs/PepperMimic-v0", 4, 7, {"episode_steps": 6, "robot_model": "kinematic"},
-                        vec="native")
+    venv = make_vec_env("hri_envs/PepperMimic-v0", 4, 7, {"episode_steps": 6, "robot_model": "kinematic"}, vec="native")
     assert isinstance(venv.venv, NativeVecEnv) and venv.num_envs == 4
     obs = venv.reset()
     assert obs["history"].shape == (4, 10, 12)
@@ -310,13 +467,37 @@ def test_native_vec_env_trains_ppo_and_matches_sb3s_vec_env_contract(tmp_path):
     venv.close()
 
     out = tmp_path / "native"
-    train_cli.main(["--env", "hri_envs/PepperMimic-v0", "--algo", "ppo", "--timesteps", "256", "--out", str(out),
-                    "--predictor", "zero_velocity", "--vec", "native", "--n-envs", "4",
-                    "--env-kwargs", json.dumps({"episode_steps": 20, "robot_model": "kinematic"}),
-                    "--eval-env-kwargs", json.dumps({"robot_model": "pybullet"}), "--eval-freq", "128",
-                    "--eval-episodes", "1", "--checkpoint-freq", "0",
-                    "--algo-kwargs", json.dumps({"n_steps": 32, "batch_size": 64, "n_epochs": 1}),
-                    "--no-progress-bar"])
+    train_cli.main(
+        [
+            "--env",
+            "hri_envs/PepperMimic-v0",
+            "--algo",
+            "ppo",
+            "--timesteps",
+            "256",
+            "--out",
+            str(out),
+            "--predictor",
+            "zero_velocity",
+            "--vec",
+            "native",
+            "--n-envs",
+            "4",
+            "--env-kwargs",
+            json.dumps({"episode_steps": 20, "robot_model": "kinematic"}),
+            "--eval-env-kwargs",
+            json.dumps({"robot_model": "pybullet"}),
+            "--eval-freq",
+            "128",
+            "--eval-episodes",
+            "1",
+            "--checkpoint-freq",
+            "0",
+            "--algo-kwargs",
+            json.dumps({"n_steps": 32, "batch_size": 64, "n_epochs": 1}),
+            "--no-progress-bar",
+        ]
+    )
     config = json.loads((out / "config.json").read_text())
     assert config["status"] == "done" and config["timesteps_done"] >= 256 and config["args"]["vec"] == "native"
     assert len(np.load(out / "eval" / "evaluations.npz")["timesteps"]) >= 1

@@ -36,8 +36,9 @@ def installed_example(tmp_path, monkeypatch):
 
 def test_entry_point_name_resolves_in_gym_make(installed_example):
     assert "damped_velocity" in forecasting.names()
-    env = gym.make("hri_envs/PepperAnticipate-v0", predictor="damped_velocity", predictor_kwargs={"damping": 0.5},
-                   episode_steps=5)
+    env = gym.make(
+        "hri_envs/PepperAnticipate-v0", predictor="damped_velocity", predictor_kwargs={"damping": 0.5}, episode_steps=5
+    )
     obs, _ = env.reset(seed=0)
     forecaster = env.unwrapped.forecaster
     assert type(forecaster).__name__ == "DampedVelocity" and forecaster.damping == 0.5
@@ -50,8 +51,12 @@ def test_entry_point_name_resolves_in_subprocess_workers(installed_example):
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
     # Fresh workers have not imported hri_envs: the "module:" prefix makes gym.make import it.
-    venv = make_vec_env("hri_envs:hri_envs/PepperMimic-v0", n_envs=2, vec_env_cls=SubprocVecEnv,
-                        env_kwargs=dict(predictor="damped_velocity", episode_steps=5))
+    venv = make_vec_env(
+        "hri_envs:hri_envs/PepperMimic-v0",
+        n_envs=2,
+        vec_env_cls=SubprocVecEnv,
+        env_kwargs=dict(predictor="damped_velocity", episode_steps=5),
+    )
     try:
         names = [type(f).__name__ for f in venv.get_attr("forecaster")]
         assert names == ["DampedVelocity", "DampedVelocity"]

@@ -152,8 +152,11 @@ def test_long_horizon_discriminator_judges_the_fed_back_rollout(stats):
     # the adversarial gradient reaches the generator: after one step the two generators differ
     diff = max(float((a - b).abs().max()) for a, b in zip(adv.generator.parameters(), twin.generator.parameters()))
     assert diff > 0
-    for bad, match in ((dict(target_len=101), "target_len must be in"), (dict(adv_horizon=60), "adv_horizon must be in"),
-                       (dict(adv_horizon=20, adv_stride=21), "adv_stride must be in")):
+    for bad, match in (
+        (dict(target_len=101), "target_len must be in"),
+        (dict(adv_horizon=60), "adv_horizon must be in"),
+        (dict(adv_horizon=20, adv_stride=21), "adv_stride must be in"),
+    ):
         with pytest.raises(ValueError, match=match):
             _tiny(**bad)
 
@@ -169,8 +172,21 @@ def test_cli_trains_resumes_and_the_checkpoint_loads_as_a_forecaster(h36m_dir, t
     import predictors
     from predictors.train import main
 
-    common = ["--model", "dct_mlp", "--data-dir", str(h36m_dir), "--val-every", "2", "--ckpt-every", "2",
-              "--no-final-eval", "--device", "cpu", "--threads", "1"]
+    common = [
+        "--model",
+        "dct_mlp",
+        "--data-dir",
+        str(h36m_dir),
+        "--val-every",
+        "2",
+        "--ckpt-every",
+        "2",
+        "--no-final-eval",
+        "--device",
+        "cpu",
+        "--threads",
+        "1",
+    ]
     assert main(common + ["--out", str(tmp_path / "a"), "--iterations", "4"]) == 0
     assert main(common + ["--out", str(tmp_path / "b"), "--iterations", "2"]) == 0
     assert main(common + ["--out", str(tmp_path / "b"), "--iterations", "4", "--resume"]) == 0
@@ -211,15 +227,18 @@ def test_shipped_weights_load_by_name_and_entry_point():
     notice = (WEIGHTS_DIR / "LICENSE-NOTICE.md").read_text()
     assert "dct_mlp.pt" in notice and "non-commercial" in notice
     # a fresh interpreter that never imports predictors resolves the name through the entry point
-    code = ("import numpy as np; from hri_envs.forecasting import make; f = make('dct_mlp'); "
-            "print(f.predict(np.zeros((1, 50, 99), np.float32), 25).shape)")
+    code = (
+        "import numpy as np; from hri_envs.forecasting import make; f = make('dct_mlp'); "
+        "print(f.predict(np.zeros((1, 50, 99), np.float32), 25).shape)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert "(1, 25, 99)" in out.stdout
 
 
-@pytest.mark.parametrize("env_id", ["hri_envs/PepperMimic-v0", "hri_envs/PepperAnticipate-v0",
-                                    "hri_envs/PepperBlindMimic-v0"])
+@pytest.mark.parametrize(
+    "env_id", ["hri_envs/PepperMimic-v0", "hri_envs/PepperAnticipate-v0", "hri_envs/PepperBlindMimic-v0"]
+)
 def test_envs_run_with_the_shipped_forecaster(env_id):
     import gymnasium as gym
     from gymnasium.utils.env_checker import check_env
@@ -254,9 +273,25 @@ def test_shipped_weights_beat_residual_sup_and_zero_velocity_on_s11(h36m_dir):
 def _train_cmd(h36m_dir, out, iterations, *extra):
     import sys
 
-    return [sys.executable, "-m", "predictors.train", "--model", "dct_mlp", "--data-dir", str(h36m_dir),
-            "--out", str(out), "--iterations", str(iterations), "--threads", "1", "--no-final-eval",
-            "--val-windows", "1", *extra]
+    return [
+        sys.executable,
+        "-m",
+        "predictors.train",
+        "--model",
+        "dct_mlp",
+        "--data-dir",
+        str(h36m_dir),
+        "--out",
+        str(out),
+        "--iterations",
+        str(iterations),
+        "--threads",
+        "1",
+        "--no-final-eval",
+        "--val-windows",
+        "1",
+        *extra,
+    ]
 
 
 def test_cli_sigint_writes_a_checkpoint_and_resume_never_restarts_silently(h36m_dir, tmp_path):
@@ -267,8 +302,12 @@ def test_cli_sigint_writes_a_checkpoint_and_resume_never_restarts_silently(h36m_
     from predictors.train import main
 
     out = tmp_path / "run"
-    proc = subprocess.Popen(_train_cmd(h36m_dir, out, 100000, "--ckpt-every", "0", "--val-every", "5"),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        _train_cmd(h36m_dir, out, 100000, "--ckpt-every", "0", "--val-every", "5"),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.time() + 120
     while time.time() < deadline and not (out / "val.jsonl").exists():
         time.sleep(0.2)
@@ -284,8 +323,23 @@ def test_cli_sigint_writes_a_checkpoint_and_resume_never_restarts_silently(h36m_
     with open(out / "val.jsonl", "a") as fh:
         fh.write(json.dumps({"iteration": ckpt["iteration"] + 1000, "score_80_400": 0.0}) + "\n")
     best_before = load_checkpoint(out / "best.pt")["best"]
-    common = ["--model", "dct_mlp", "--data-dir", str(h36m_dir), "--out", str(out), "--threads", "1",
-              "--no-final-eval", "--val-windows", "1", "--val-every", "5", "--ckpt-every", "0"]
+    common = [
+        "--model",
+        "dct_mlp",
+        "--data-dir",
+        str(h36m_dir),
+        "--out",
+        str(out),
+        "--threads",
+        "1",
+        "--no-final-eval",
+        "--val-windows",
+        "1",
+        "--val-every",
+        "5",
+        "--ckpt-every",
+        "0",
+    ]
     assert main(common + ["--iterations", str(ckpt["iteration"] + 2), "--resume"]) == 0
     assert not (out / "checkpoint.pt.tmp12345").exists()
     iterations = [json.loads(line)["iteration"] for line in (out / "val.jsonl").read_text().splitlines()]
@@ -300,13 +354,16 @@ def test_cli_sigint_writes_a_checkpoint_and_resume_never_restarts_silently(h36m_
         main(common + ["--iterations", "10"])
 
 
-@pytest.mark.parametrize("extra, words", [
-    (["--iterations", "0"], "--iterations must be >= 1, got 0"),
-    (["--iterations", "-3"], "--iterations must be >= 1, got -3"),
-    (["--lr", "-1"], "--lr must be a positive number, got -1.0"),
-    (["--ckpt-every", "-1"], "--ckpt-every must be >= 0"),
-    (["--val-subject", "5"], "--val-subject 5: .*validate on another subject, e.g. --val-subject 11"),
-])
+@pytest.mark.parametrize(
+    "extra, words",
+    [
+        (["--iterations", "0"], "--iterations must be >= 1, got 0"),
+        (["--iterations", "-3"], "--iterations must be >= 1, got -3"),
+        (["--lr", "-1"], "--lr must be a positive number, got -1.0"),
+        (["--ckpt-every", "-1"], "--ckpt-every must be >= 0"),
+        (["--val-subject", "5"], "--val-subject 5: .*validate on another subject, e.g. --val-subject 11"),
+    ],
+)
 def test_cli_bad_arguments_are_one_line(h36m_dir, tmp_path, extra, words):
     from predictors.train import main
 
@@ -318,8 +375,17 @@ def test_cli_bad_arguments_are_one_line(h36m_dir, tmp_path, extra, words):
 def test_cli_resume_with_another_model_or_config_is_one_line(h36m_dir, tmp_path):
     from predictors.train import main
 
-    common = ["--data-dir", str(h36m_dir), "--out", str(tmp_path / "r"), "--val-every", "0", "--no-final-eval",
-              "--threads", "1"]
+    common = [
+        "--data-dir",
+        str(h36m_dir),
+        "--out",
+        str(tmp_path / "r"),
+        "--val-every",
+        "0",
+        "--no-final-eval",
+        "--threads",
+        "1",
+    ]
     assert main(["--model", "dct_mlp", "--iterations", "1"] + common) == 0
     with pytest.raises(SystemExit, match="holds a 'dct_mlp' run, not --model residual_sup"):
         main(["--model", "residual_sup", "--iterations", "2", "--resume"] + common)

@@ -51,8 +51,10 @@ def test_same_seed_same_rollout(env_id):
 
 
 def test_make_in_fresh_interpreter_without_import():
-    code = ("import gymnasium as gym, sys; env = gym.make('hri_envs:hri_envs/PepperMimic-v0', episode_steps=5); "
-            "obs, _ = env.reset(seed=0); print(sorted(obs)); env.close()")
+    code = (
+        "import gymnasium as gym, sys; env = gym.make('hri_envs:hri_envs/PepperMimic-v0', episode_steps=5); "
+        "obs, _ = env.reset(seed=0); print(sorted(obs)); env.close()"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert "['forecast', 'history', 'robot']" in out.stdout
@@ -85,12 +87,12 @@ def test_rgb_frame_shows_both_bodies():
     w = frame.shape[1]
     robot_px = seg[:, : w // 2] == scene.robot.body
     person_ids = list(scene.person.body_ids) + [scene.person.head_id]
-    person_px = np.isin(seg[:, w // 2:], person_ids)
+    person_px = np.isin(seg[:, w // 2 :], person_ids)
     # Pepper fills a good part of the left view, the person a good part of the right one,
     # and they are drawn as such: a white robot, a colourful person.
     assert robot_px.mean() > 0.08, robot_px.mean()
     assert person_px.mean() > 0.03, person_px.mean()
-    left, right = frame[:, : w // 2].astype(int), frame[:, w // 2:].astype(int)
+    left, right = frame[:, : w // 2].astype(int), frame[:, w // 2 :].astype(int)
     robot_rgb, person_rgb = left[robot_px], right[person_px]
     assert np.ptp(robot_rgb, axis=1).mean() < 25  # grey-white shading
     assert np.ptp(person_rgb, axis=1).mean() > 60  # saturated red / blue / skin
@@ -198,7 +200,7 @@ def test_blind_mimic_feeds_forecasts_after_the_prefix():
     assert flags[:50].all() and not flags[50:].any()  # 2 s observed, then blind
     unwrapped = env.unwrapped
     # After blindness the history is the forecaster's belief, not the truth.
-    truth = unwrapped.truth.encoded[unwrapped.frame_index - 10: unwrapped.frame_index + 1]
+    truth = unwrapped.truth.encoded[unwrapped.frame_index - 10 : unwrapped.frame_index + 1]
     assert not np.allclose(np.array(histories[-11:]), truth, atol=1e-3)
     env.close()
 
@@ -213,8 +215,15 @@ def test_action_labels_reach_a_streaming_forecaster(h36m_dir):
 
     for labels in (True, False):
         spy = Spy()
-        env = gym.make("hri_envs/PepperMimic-v0", motion="h36m", data_dir=str(h36m_dir), subjects=[11],
-                       predictor=spy, action_labels=labels, episode_steps=3)
+        env = gym.make(
+            "hri_envs/PepperMimic-v0",
+            motion="h36m",
+            data_dir=str(h36m_dir),
+            subjects=[11],
+            predictor=spy,
+            action_labels=labels,
+            episode_steps=3,
+        )
         env.reset(seed=0)
         env.step(np.zeros(12))
         assert spy.seen == ([env.unwrapped.clip.action] if labels else None)
@@ -225,22 +234,25 @@ def test_human_render_without_a_display_is_a_clear_error_not_a_dead_interpreter(
     import os
 
     # Gymnasium's own checker with its render check on, in a fresh interpreter without DISPLAY
-    code = ("import gymnasium as gym, hri_envs\n"
-            "from gymnasium.utils.env_checker import check_env\n"
-            "try:\n"
-            "    env = gym.make('hri_envs/PepperMimic-v0', render_mode='human', episode_steps=5)\n"
-            "    check_env(env.unwrapped)\n"
-            "except RuntimeError as e:\n"
-            "    print('ERROR:', e)\n"
-            "print('interpreter alive')\n")
+    code = (
+        "import gymnasium as gym, hri_envs\n"
+        "from gymnasium.utils.env_checker import check_env\n"
+        "try:\n"
+        "    env = gym.make('hri_envs/PepperMimic-v0', render_mode='human', episode_steps=5)\n"
+        "    check_env(env.unwrapped)\n"
+        "except RuntimeError as e:\n"
+        "    print('ERROR:', e)\n"
+        "print('interpreter alive')\n"
+    )
     envvars = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=envvars)
     assert out.returncode == 0, out.stderr
     assert "ERROR: render_mode='human' needs a display (DISPLAY is not set); use 'rgb_array'" in out.stdout
     assert "interpreter alive" in out.stdout
     # a DISPLAY that answers nowhere is caught the same way
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
-                         env={**envvars, "DISPLAY": ":97"})
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env={**envvars, "DISPLAY": ":97"}
+    )
     assert "cannot connect to X server ':97'" in out.stdout and "interpreter alive" in out.stdout
 
 
@@ -248,8 +260,24 @@ def test_demonstrate_gui_without_a_display_exits_at_once():
     import os
 
     envvars = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
-    out = subprocess.run([sys.executable, "-m", "agents.demonstrate", "--robot", "sim", "--agent", "retarget",
-                          "--gui", "--duration", "1"], capture_output=True, text=True, timeout=120, env=envvars)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "agents.demonstrate",
+            "--robot",
+            "sim",
+            "--agent",
+            "retarget",
+            "--gui",
+            "--duration",
+            "1",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=envvars,
+    )
     assert out.returncode == 2, (out.returncode, out.stderr)
     assert "--gui needs a display (DISPLAY is not set)" in out.stderr
     assert out.stderr.count("\n") <= 2, out.stderr
@@ -298,24 +326,31 @@ def test_episode_steps_above_the_default_is_the_episode_length(env_id, steps):
     env.close()
 
 
-@pytest.mark.parametrize("kwargs, error, words", [
-    (dict(motion="h36m", subjects="11"), TypeError, "subjects must be a subject number or a sequence"),
-    (dict(motion="h36m", subjects=[12]), ValueError, "12 is not a Human3.6M subject"),
-    (dict(subjects=[11]), ValueError, "only read with motion='h36m'"),
-    (dict(data_dir="/nonexistent/h36m"), ValueError, "data_dir='/nonexistent/h36m' is only read with motion='h36m'"),
-    (dict(distance=0), ValueError, "distance must be > 0"),
-    (dict(distance=-1.0), ValueError, "distance must be > 0"),
-    (dict(distance=float("nan")), ValueError, "distance must be a finite number"),
-    (dict(distance="far"), TypeError, "distance must be a number"),
-    (dict(mirror="no"), TypeError, "mirror must be True or False"),
-    (dict(action_labels=1), TypeError, "action_labels must be True or False"),
-    (dict(horizon_ms=float("inf")), ValueError, "horizon_ms must be a finite number"),
-    (dict(observed_s=float("nan")), ValueError, "observed_s must be a finite number"),
-    (dict(episode_steps=2.5), ValueError, "episode_steps must be a positive integer"),
-    (dict(episode_steps=True), ValueError, "episode_steps must be a positive integer"),
-    (dict(render_size=(0, 10)), ValueError, "render_size must be"),
-    (dict(predictor_kwargs=[1]), TypeError, "predictor_kwargs must be a dict"),
-])
+@pytest.mark.parametrize(
+    "kwargs, error, words",
+    [
+        (dict(motion="h36m", subjects="11"), TypeError, "subjects must be a subject number or a sequence"),
+        (dict(motion="h36m", subjects=[12]), ValueError, "12 is not a Human3.6M subject"),
+        (dict(subjects=[11]), ValueError, "only read with motion='h36m'"),
+        (
+            dict(data_dir="/nonexistent/h36m"),
+            ValueError,
+            "data_dir='/nonexistent/h36m' is only read with motion='h36m'",
+        ),
+        (dict(distance=0), ValueError, "distance must be > 0"),
+        (dict(distance=-1.0), ValueError, "distance must be > 0"),
+        (dict(distance=float("nan")), ValueError, "distance must be a finite number"),
+        (dict(distance="far"), TypeError, "distance must be a number"),
+        (dict(mirror="no"), TypeError, "mirror must be True or False"),
+        (dict(action_labels=1), TypeError, "action_labels must be True or False"),
+        (dict(horizon_ms=float("inf")), ValueError, "horizon_ms must be a finite number"),
+        (dict(observed_s=float("nan")), ValueError, "observed_s must be a finite number"),
+        (dict(episode_steps=2.5), ValueError, "episode_steps must be a positive integer"),
+        (dict(episode_steps=True), ValueError, "episode_steps must be a positive integer"),
+        (dict(render_size=(0, 10)), ValueError, "render_size must be"),
+        (dict(predictor_kwargs=[1]), TypeError, "predictor_kwargs must be a dict"),
+    ],
+)
 def test_every_keyword_is_validated(kwargs, error, words):
     with pytest.raises(error, match=words.replace("(", r"\(").replace(")", r"\)").replace(".", r"\.")):
         gym.make("hri_envs/PepperMimic-v0", **kwargs)
@@ -335,7 +370,9 @@ def test_a_non_finite_forecast_is_an_error_naming_the_forecaster(bad, representa
             return out
 
     env = gym.make("hri_envs/PepperMimic-v0", predictor=Broken(), representation=representation, episode_steps=5)
-    with pytest.raises(ValueError, match="forecaster 'broken_model' returned a non-finite forecast .*frame 3, column 7"):
+    with pytest.raises(
+        ValueError, match="forecaster 'broken_model' returned a non-finite forecast .*frame 3, column 7"
+    ):
         env.reset(seed=0)
     env.close()
 
@@ -345,8 +382,12 @@ def test_warmup_and_the_replayed_person_do_not_depend_on_the_forecaster():
     for predictor in (None, "zero_velocity"):
         env = gym.make("hri_envs/PepperMimic-v0", predictor=predictor, episode_steps=5)
         obs, info = env.reset(seed=7)
-        infos[predictor] = (env.unwrapped.warmup, info["frame"], obs["history"].copy(),
-                            env.unwrapped.clip.angles[:80].copy())
+        infos[predictor] = (
+            env.unwrapped.warmup,
+            info["frame"],
+            obs["history"].copy(),
+            env.unwrapped.clip.angles[:80].copy(),
+        )
         env.close()
     a, b = infos[None], infos["zero_velocity"]
     assert a[0] == b[0] == 50 and a[1] == b[1] == 49
@@ -370,8 +411,9 @@ def test_blind_continuation_rollout_plays_one_long_forecast(continuation):
             return history[:, -1:] + step * np.arange(1, horizon + 1)[None, :, None]
 
     fc = Ramp()
-    env = gym.make("hri_envs/PepperBlindMimic-v0", predictor=fc, episode_steps=40, observed_s=0.4,
-                   blind_continuation=continuation)
+    env = gym.make(
+        "hri_envs/PepperBlindMimic-v0", predictor=fc, episode_steps=40, observed_s=0.4, blind_continuation=continuation
+    )
     env.reset(seed=0)
     believed = []
     for _ in range(40):

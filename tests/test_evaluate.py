@@ -104,7 +104,9 @@ def test_zero_velocity_on_generated_motion(generated_dir):
     np.testing.assert_allclose(res.per_frame["walking"], expected, atol=1e-5)
     for ms, frame in zip(HORIZONS_MS, HORIZON_FRAMES):
         assert res.results["walking"][ms] == pytest.approx(expected[frame], abs=1e-5)
-    assert res.results["walking"][80] == pytest.approx(2 * 2 * (np.hypot(0.006, 0.003) + np.hypot(0.004, 0.002)) / 2, abs=1e-5)
+    assert res.results["walking"][80] == pytest.approx(
+        2 * 2 * (np.hypot(0.006, 0.003) + np.hypot(0.004, 0.002)) / 2, abs=1e-5
+    )
     assert res.average == res.results["walking"]
     # The reference code's variant (ground truth through normalise / un-normalise) agrees here.
     stats = normalization_stats([rotating_recording(1, 1), rotating_recording(2, 2)])
@@ -131,8 +133,10 @@ def test_predictor_receives_the_protocol_call(generated_dir):
     calls.clear()
     unlabelled = evaluate(Spy(), generated_dir, subject=5, actions="walking", action_labels=False)
     assert calls == [((8, 50, 99), np.float32, 25, None)]
-    assert unlabelled.results["walking"] == evaluate(ZeroVelocity(), generated_dir, subject=5,
-                                                     actions="walking").results["walking"]
+    assert (
+        unlabelled.results["walking"]
+        == evaluate(ZeroVelocity(), generated_dir, subject=5, actions="walking").results["walking"]
+    )
 
 
 def test_missing_action_is_reported_not_raised(generated_dir):
@@ -213,7 +217,8 @@ def test_paired_difference(generated_dir):
     assert held_out["num_windows"] == 24
     assert held_out["per_horizon"][400][0] == pytest.approx(-(e1[frame] + e2[frame]) / 2, abs=1e-4)
     assert held_out["per_horizon"][400][1] == pytest.approx(
-        abs(e1[frame] - e2[frame]) / 2 * np.sqrt(24 / 23) / np.sqrt(24), rel=1e-3)
+        abs(e1[frame] - e2[frame]) / 2 * np.sqrt(24 / 23) / np.sqrt(24), rel=1e-3
+    )
     first_sub = paired_difference(zv, cv, (400,), windows=slice(0, None, 2))
     assert first_sub["per_horizon"][400][0] == pytest.approx(-e1[frame], abs=1e-4)
     assert first_sub["per_horizon"][400][1] == pytest.approx(0.0, abs=1e-6)
@@ -228,8 +233,9 @@ def run_cli(*args, env_extra=None):
     env = dict(os.environ)
     env.pop("HRI_H36M_DIR", None)
     env.update(env_extra or {})
-    return subprocess.run([sys.executable, "-m", "predictors.evaluate", *args], capture_output=True, text=True,
-                          env=env, timeout=60)
+    return subprocess.run(
+        [sys.executable, "-m", "predictors.evaluate", *args], capture_output=True, text=True, env=env, timeout=60
+    )
 
 
 def assert_one_line_error(proc, *fragments):
@@ -250,38 +256,82 @@ def test_cli_unknown_predictor_and_action(generated_dir, tmp_path):
     cache = {"HRI_CACHE_DIR": str(tmp_path / "cache")}
     proc = run_cli("--data-dir", str(generated_dir), "--predictor", "no_such_model", env_extra=cache)
     assert_one_line_error(proc, "no_such_model", "zero_velocity", "constant_velocity")
-    proc = run_cli("--data-dir", str(generated_dir), "--predictor", "zero_velocity", "--actions", "walking,flying",
-                   env_extra=cache)
+    proc = run_cli(
+        "--data-dir", str(generated_dir), "--predictor", "zero_velocity", "--actions", "walking,flying", env_extra=cache
+    )
     assert_one_line_error(proc, "flying")
 
 
 def test_cli_evaluating_nothing_is_an_error(generated_dir, tmp_path):
-    proc = run_cli("--data-dir", str(generated_dir), "--predictor", "zero_velocity", "--actions", "eating",
-                   env_extra={"HRI_CACHE_DIR": str(tmp_path / "cache")})
+    proc = run_cli(
+        "--data-dir",
+        str(generated_dir),
+        "--predictor",
+        "zero_velocity",
+        "--actions",
+        "eating",
+        env_extra={"HRI_CACHE_DIR": str(tmp_path / "cache")},
+    )
     assert_one_line_error(proc, "nothing evaluated", "eating")
 
 
 def test_cli_windows_and_stderr(generated_dir, tmp_path):
     cache = {"HRI_CACHE_DIR": str(tmp_path / "cache")}
-    proc = run_cli("--data-dir", str(generated_dir), "--predictor", "zero_velocity", "--actions", "walking",
-                   "--windows", "0", env_extra=cache)
+    proc = run_cli(
+        "--data-dir",
+        str(generated_dir),
+        "--predictor",
+        "zero_velocity",
+        "--actions",
+        "walking",
+        "--windows",
+        "0",
+        env_extra=cache,
+    )
     assert_one_line_error(proc, "--windows")
-    proc = run_cli("--data-dir", str(generated_dir), "--predictor", "zero_velocity", "--actions", "walking",
-                   "--windows", "32", "--stderr", env_extra=cache)
+    proc = run_cli(
+        "--data-dir",
+        str(generated_dir),
+        "--predictor",
+        "zero_velocity",
+        "--actions",
+        "walking",
+        "--windows",
+        "32",
+        "--stderr",
+        env_extra=cache,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "32 seeded windows per action" in proc.stdout and "the protocol uses 8" in proc.stdout
     e1, e2 = per_subaction_zero_velocity_error()
     se80 = abs(e1[1] - e2[1]) / 2 * np.sqrt(32 / 31) / np.sqrt(32)
     assert f"{(e1[1] + e2[1]) / 2:.3f} ± {se80:.3f}" in proc.stdout
-    proc = run_cli("--data-dir", str(generated_dir), "--predictor", "zero_velocity", "--actions", "walking",
-                   "--no-labels", env_extra=cache)
+    proc = run_cli(
+        "--data-dir",
+        str(generated_dir),
+        "--predictor",
+        "zero_velocity",
+        "--actions",
+        "walking",
+        "--no-labels",
+        env_extra=cache,
+    )
     assert proc.returncode == 0 and "without action labels" in proc.stdout, proc.stderr
 
 
 def test_cli_table_and_json(generated_dir, tmp_path):
     out = tmp_path / "out" / "zv.json"
-    proc = run_cli("--data-dir", str(generated_dir), "--predictor", "zero_velocity", "--actions", "walking,eating",
-                   "--json", str(out), env_extra={"HRI_CACHE_DIR": str(tmp_path / "cache")})
+    proc = run_cli(
+        "--data-dir",
+        str(generated_dir),
+        "--predictor",
+        "zero_velocity",
+        "--actions",
+        "walking,eating",
+        "--json",
+        str(out),
+        env_extra={"HRI_CACHE_DIR": str(tmp_path / "cache")},
+    )
     assert proc.returncode == 0, proc.stderr
     assert "| action | 80 | 160 | 320 | 400 | 560 | 1000 |" in proc.stdout
     assert "| eating | missing" in proc.stdout and "| average (1) |" in proc.stdout
@@ -301,16 +351,47 @@ def test_plot_writes_both_figures(generated_dir, tmp_path, capsys):
     from predictors import plot
 
     out = tmp_path / "figs" / "walking.png"
-    rc = plot.main(["--data-dir", str(generated_dir), "--subject", "5", "--predictor", "zero_velocity",
-                    "--predictor", "constant_velocity", "--action", "walking", "--window", "3",
-                    "--error-actions", "walking,eating", "--out", str(out)])
+    rc = plot.main(
+        [
+            "--data-dir",
+            str(generated_dir),
+            "--subject",
+            "5",
+            "--predictor",
+            "zero_velocity",
+            "--predictor",
+            "constant_velocity",
+            "--action",
+            "walking",
+            "--window",
+            "3",
+            "--error-actions",
+            "walking,eating",
+            "--out",
+            str(out),
+        ]
+    )
     assert rc == 0
     errors = tmp_path / "figs" / "walking_errors.png"
     for path in (out, errors):
         assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert str(errors) in capsys.readouterr().out
-    rc = plot.main(["--data-dir", str(generated_dir), "--subject", "5", "--predictor", "zero_velocity",
-                    "--action", "walking", "--window", "8", "--out", str(out)])
+    rc = plot.main(
+        [
+            "--data-dir",
+            str(generated_dir),
+            "--subject",
+            "5",
+            "--predictor",
+            "zero_velocity",
+            "--action",
+            "walking",
+            "--window",
+            "8",
+            "--out",
+            str(out),
+        ]
+    )
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "window" in err[0]
 
@@ -321,11 +402,32 @@ def test_compare_predictors_example(generated_dir, tmp_path):
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     out = tmp_path / "cmp" / "comparison"
     env = dict(os.environ, HRI_CACHE_DIR=str(tmp_path / "cache"), MPLBACKEND="Agg")
-    proc = subprocess.run([sys.executable, os.path.join(root, "examples", "compare_predictors.py"),
-                           "--data-dir", str(generated_dir), "--subject", "5", "--actions", "walking",
-                           "--windows", "16", "--predictors", "zero_velocity", "constant_velocity",
-                           "--reference", "zero_velocity", "--out", str(out)],
-                          capture_output=True, text=True, env=env, timeout=120, cwd=root)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            os.path.join(root, "examples", "compare_predictors.py"),
+            "--data-dir",
+            str(generated_dir),
+            "--subject",
+            "5",
+            "--actions",
+            "walking",
+            "--windows",
+            "16",
+            "--predictors",
+            "zero_velocity",
+            "constant_velocity",
+            "--reference",
+            "zero_velocity",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+        cwd=root,
+    )
     assert proc.returncode == 0, proc.stderr
     data = json.loads(out.with_suffix(".json").read_text())
     e1, e2 = per_subaction_zero_velocity_error()
@@ -333,7 +435,10 @@ def test_compare_predictors_example(generated_dir, tmp_path):
     assert diff == pytest.approx(-(e1[9] + e2[9]) / 2, abs=1e-4)
     assert data["predictors"]["zero_velocity"]["motion_kept"]["400"] == 0.0
     assert data["predictors"]["constant_velocity"]["motion_kept"]["400"] == pytest.approx(1.0, abs=1e-3)
-    assert out.with_suffix(".png").stat().st_size > 10_000 and "| constant_velocity |" in out.with_suffix(".md").read_text()
+    assert (
+        out.with_suffix(".png").stat().st_size > 10_000
+        and "| constant_velocity |" in out.with_suffix(".md").read_text()
+    )
 
 
 # --- long horizons and the realism metrics ------------------------------------------------------
@@ -341,8 +446,9 @@ def test_compare_predictors_example(generated_dir, tmp_path):
 
 def test_long_horizon_keeps_the_standard_columns(generated_dir):
     short = evaluate("zero_velocity", generated_dir, subject=5, actions="walking")
-    long = evaluate("zero_velocity", generated_dir, subject=5, actions="walking", horizon_ms=4000,
-                    metrics=("euler", "npss", "pskl"))
+    long = evaluate(
+        "zero_velocity", generated_dir, subject=5, actions="walking", horizon_ms=4000, metrics=("euler", "npss", "pskl")
+    )
     assert long.horizons_ms == (80, 160, 320, 400, 560, 1000, 2000, 3000, 4000)
     for ms in (80, 160, 320, 400, 560, 1000):
         assert long.results["walking"][ms] == short.results["walking"][ms]
@@ -369,7 +475,9 @@ def test_realism_metrics_closed_forms():
     # identical sequences
     assert npss(truth, truth) == pytest.approx(0.0, abs=1e-12)
     same = power_spectrum_stats(truth, truth)
-    assert same["kl_pred_true"] == pytest.approx(0.0, abs=1e-12) and same["kl_true_pred"] == pytest.approx(0.0, abs=1e-12)
+    assert same["kl_pred_true"] == pytest.approx(0.0, abs=1e-12) and same["kl_true_pred"] == pytest.approx(
+        0.0, abs=1e-12
+    )
     assert same["entropy_pred"] == pytest.approx(same["entropy_true"])
     # a pure sinusoid against a shifted one: the same power spectrum (4 whole periods in the window)
     sine = np.sin(2 * np.pi * 4 * t / 40)[None, :, None]
@@ -393,14 +501,37 @@ def test_realism_metrics_closed_forms():
 
 def test_cli_long_horizon_and_metrics(generated_dir, tmp_path):
     out = tmp_path / "r.json"
-    proc = run_cli("--data-dir", str(generated_dir), "--subject", "5", "--predictor", "zero_velocity", "--actions",
-                   "walking", "--horizon-ms", "2000", "--metrics", "euler,npss,pskl", "--json", str(out),
-                   env_extra={"HRI_CACHE_DIR": str(tmp_path / "cache")})
+    proc = run_cli(
+        "--data-dir",
+        str(generated_dir),
+        "--subject",
+        "5",
+        "--predictor",
+        "zero_velocity",
+        "--actions",
+        "walking",
+        "--horizon-ms",
+        "2000",
+        "--metrics",
+        "euler,npss,pskl",
+        "--json",
+        str(out),
+        env_extra={"HRI_CACHE_DIR": str(tmp_path / "cache")},
+    )
     assert proc.returncode == 0, proc.stderr
     assert "| action | 80 | 160 | 320 | 400 | 560 | 1000 | 2000 |" in proc.stdout
     assert "| 1-2s |" in proc.stdout
     data = json.loads(out.read_text())
     assert set(data["results"]["walking"]) == {"80", "160", "320", "400", "560", "1000", "2000"}
-    proc = run_cli("--data-dir", str(generated_dir), "--subject", "5", "--predictor", "zero_velocity",
-                   "--horizon-ms", "5000", env_extra={"HRI_CACHE_DIR": str(tmp_path / "cache")})
+    proc = run_cli(
+        "--data-dir",
+        str(generated_dir),
+        "--subject",
+        "5",
+        "--predictor",
+        "zero_velocity",
+        "--horizon-ms",
+        "5000",
+        env_extra={"HRI_CACHE_DIR": str(tmp_path / "cache")},
+    )
     assert_one_line_error(proc, "horizon_ms must be")

@@ -18,8 +18,26 @@ ROOT = Path(__file__).resolve().parent.parent
 SCRIPT = ROOT / "examples" / "forecast_ablation.py"
 ARMS = ("none", "zero_velocity")
 # PPO collects one full rollout (512 steps with one env) whatever --timesteps below that.
-TINY = ["--motion", "synthetic", "--timesteps", "64", "--seeds", "0", "--arms", *ARMS, "--scripted", "random",
-        "--n-envs", "1", "--eval-episodes", "1", "--eval-freq", "0", "--checkpoint-freq", "0"]
+TINY = [
+    "--motion",
+    "synthetic",
+    "--timesteps",
+    "64",
+    "--seeds",
+    "0",
+    "--arms",
+    *ARMS,
+    "--scripted",
+    "random",
+    "--n-envs",
+    "1",
+    "--eval-episodes",
+    "1",
+    "--eval-freq",
+    "0",
+    "--checkpoint-freq",
+    "0",
+]
 
 
 def _env() -> dict:
@@ -27,8 +45,9 @@ def _env() -> dict:
 
 
 def _run(args: list[str], timeout: float = 300) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(SCRIPT), *args], cwd=ROOT, env=_env(), capture_output=True,
-                          text=True, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, str(SCRIPT), *args], cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=timeout
+    )
 
 
 def _records(out: Path) -> list[dict]:
@@ -79,9 +98,12 @@ def test_ablation_on_a_local_ray_cluster(tmp_path):
     (broken / "config.json").write_text(json.dumps({"status": "done"}))
     more = _run(["--ray", "local", "--ray-num-cpus", "2", "--out", str(out), *TINY, "--seeds", "1", "--scripted"])
     assert more.returncode == 0, more.stdout[-3000:] + more.stderr[-3000:]
-    new = _records(out)[len(records):]
+    new = _records(out)[len(records) :]
     assert sorted((r["job"], r["arm"], r["returncode"] == 0) for r in new) == [
-        ("evaluate", "none", False), ("evaluate", "zero_velocity", True), ("train", "zero_velocity", True)]
+        ("evaluate", "none", False),
+        ("evaluate", "zero_velocity", True),
+        ("train", "zero_velocity", True),
+    ]
     assert not (broken / "eval_s11.json").exists()
     rows = {r["arm"]: r for r in json.loads((out / "results.json").read_text())["rows"]}
     assert rows["zero_velocity"]["seeds"] == [0, 1] and rows["none"]["seeds"] == [0]
@@ -89,13 +111,21 @@ def test_ablation_on_a_local_ray_cluster(tmp_path):
 
 # Runs the script as __main__ with ray unimportable (a None entry in sys.modules makes
 # `import ray` raise ImportError), whether or not ray is installed here.
-_WITHOUT_RAY = ("import runpy, sys; sys.modules['ray'] = None; sys.argv = [sys.argv[1], *sys.argv[2:]]; "
-                "runpy.run_path(sys.argv[0], run_name='__main__')")
+_WITHOUT_RAY = (
+    "import runpy, sys; sys.modules['ray'] = None; sys.argv = [sys.argv[1], *sys.argv[2:]]; "
+    "runpy.run_path(sys.argv[0], run_name='__main__')"
+)
 
 
 def _run_without_ray(args: list[str]) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-c", _WITHOUT_RAY, str(SCRIPT), *args], cwd=ROOT, env=_env(),
-                          capture_output=True, text=True, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-c", _WITHOUT_RAY, str(SCRIPT), *args],
+        cwd=ROOT,
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
 
 
 def test_ray_flag_without_ray_installed(tmp_path):

@@ -104,7 +104,8 @@ def test_entry_point_resolution(tmp_path, monkeypatch, clean_registry):
     """A name declared by an installed distribution's entry point resolves without register()."""
     pkg = tmp_path / "third_party_fc"
     pkg.mkdir()
-    (pkg / "__init__.py").write_text(textwrap.dedent("""
+    (pkg / "__init__.py").write_text(
+        textwrap.dedent("""
         import numpy as np
         from hri_envs.forecasting import Forecaster
 
@@ -115,7 +116,8 @@ def test_entry_point_resolution(tmp_path, monkeypatch, clean_registry):
                 self.factor = factor
             def predict(self, history, horizon, actions=None):
                 return np.repeat(np.asarray(history, np.float32)[:, -1:] * self.factor, horizon, axis=1)
-    """))
+    """)
+    )
     monkeypatch.syspath_prepend(str(tmp_path))
     fake = importlib.metadata.EntryPoint(name="doubler", value="third_party_fc:Doubler", group=F.ENTRY_POINT_GROUP)
     real = importlib.metadata.entry_points
@@ -159,10 +161,10 @@ def test_zero_velocity_repeats_last_frame():
 
 def test_constant_velocity_numbers():
     hist = np.zeros((1, 3, 99), np.float32)
-    hist[0, :, 0] = [5.0, 7.0, 8.0]      # root translation increments: the last one is repeated
-    hist[0, :, 4] = [0.1, 0.2, 0.25]      # root rotation increments: repeated too
-    hist[0, :, 10] = [0.0, 0.5, 0.75]     # a joint: extrapolated by its last change, +0.25 a frame
-    hist[0, :, 98] = [1.0, 1.0, 1.0]      # a still joint stays
+    hist[0, :, 0] = [5.0, 7.0, 8.0]  # root translation increments: the last one is repeated
+    hist[0, :, 4] = [0.1, 0.2, 0.25]  # root rotation increments: repeated too
+    hist[0, :, 10] = [0.0, 0.5, 0.75]  # a joint: extrapolated by its last change, +0.25 a frame
+    hist[0, :, 98] = [1.0, 1.0, 1.0]  # a still joint stays
     out = F.make("constant_velocity").predict(hist, 4, actions=["walking"])
     assert out.shape == (1, 4, 99) and out.dtype == np.float32
     np.testing.assert_allclose(out[0, :, 0], [8.0] * 4)
@@ -219,9 +221,9 @@ def test_streaming_equals_predict(name):
     for t in range(70):
         streaming.observe(frames[:, t])
         lo = max(0, t + 1 - F.DEFAULT_HISTORY_LENGTH)
-        assert np.array_equal(streaming.observed, frames[:, lo:t + 1])
+        assert np.array_equal(streaming.observed, frames[:, lo : t + 1])
         if t in (0, 1, 30, 49, 50, 69):
-            assert np.array_equal(streaming.forecast(5), batch.predict(frames[:, lo:t + 1], 5))
+            assert np.array_equal(streaming.forecast(5), batch.predict(frames[:, lo : t + 1], 5))
     with pytest.raises(ValueError):
         streaming.observe(frames[:2, 0])
 
@@ -235,7 +237,7 @@ def test_streaming_buffer_variants():
     frames = np.arange(2 * 9 * 99, dtype=np.float32).reshape(2, 9, 99)
     short = Last(history_length=3)
     short.reset(2)
-    short.observe(frames[:, :5])   # several frames at once
+    short.observe(frames[:, :5])  # several frames at once
     short.forecast(1)
     assert np.array_equal(short.seen, frames[:, 2:5])
     assert short.actions is None
@@ -266,9 +268,11 @@ def test_action_arguments():
 
 
 def test_imports_stay_light():
-    code = ("import sys, hri_envs, hri_envs.forecasting, predictors, predictors.windows, predictors.evaluate; "
-            "bad = [m for m in sys.modules if m.split('.')[0] in ('torch', 'pybullet', 'matplotlib')]; "
-            "assert not bad, bad")
+    code = (
+        "import sys, hri_envs, hri_envs.forecasting, predictors, predictors.windows, predictors.evaluate; "
+        "bad = [m for m in sys.modules if m.split('.')[0] in ('torch', 'pybullet', 'matplotlib')]; "
+        "assert not bad, bad"
+    )
     subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
 
 

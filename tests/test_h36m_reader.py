@@ -4,8 +4,13 @@ import numpy as np
 import pytest
 
 from hri_envs.motion import (
-    DataNotFoundError, H36MDataset, MalformedRecordingError, MissingRecordingWarning, normalization_stats,
-    parse_recording, resolve_data_dir,
+    DataNotFoundError,
+    H36MDataset,
+    MalformedRecordingError,
+    MissingRecordingWarning,
+    normalization_stats,
+    parse_recording,
+    resolve_data_dir,
 )
 from recordings import write_recording
 
@@ -114,10 +119,7 @@ def test_missing_recordings_are_one_summary_line_per_directory_and_process(h36m_
     import subprocess
     import sys
 
-    code = ("import warnings\n"
-            "from hri_envs.motion import H36MDataset\n"
-            "for _ in range(3):\n"
-            "    H36MDataset(None)\n")
+    code = "import warnings\nfrom hri_envs.motion import H36MDataset\nfor _ in range(3):\n    H36MDataset(None)\n"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     lines = [line for line in out.stderr.splitlines() if "absent" in line]

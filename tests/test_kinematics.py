@@ -18,10 +18,10 @@ def test_bone_lengths_equal_offsets_in_every_frame():
 def test_rest_pose_geometry():
     pos = forward_kinematics(np.zeros(99))
     assert pos.shape == (32, 3)
-    assert pos[sk.L_HIP, 1] > 0 > pos[sk.R_HIP, 1]           # left leg at +y
-    assert pos[sk.L_TOE, 0] > pos[sk.L_ANKLE, 0]             # toes ahead of the ankles
+    assert pos[sk.L_HIP, 1] > 0 > pos[sk.R_HIP, 1]  # left leg at +y
+    assert pos[sk.L_TOE, 0] > pos[sk.L_ANKLE, 0]  # toes ahead of the ankles
     assert pos[sk.R_TOE, 0] > pos[sk.R_ANKLE, 0]
-    assert pos[sk.HEAD, 2] > pos[sk.PELVIS, 2] + 0.5          # head above the pelvis
+    assert pos[sk.HEAD, 2] > pos[sk.PELVIS, 2] + 0.5  # head above the pelvis
     assert np.isclose(pos[sk.HEAD_TOP, 2] - pos[sk.L_ANKLE, 2] + 0, 0.7267 + 0.8971, atol=1e-3)
 
 

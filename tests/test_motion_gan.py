@@ -101,7 +101,9 @@ def test_wrong_config_and_corrupted_checkpoint(stats, tmp_path):
     with pytest.raises(CheckpointError, match="another configuration.*hidden"):
         other.load_state_dict(load_checkpoint(path), str(path))
     with pytest.raises(CheckpointError, match="residual_sup"):
-        Trainer("residual_sup", _tiny("residual_sup"), len(stats.used)).load_state_dict(load_checkpoint(path), str(path))
+        Trainer("residual_sup", _tiny("residual_sup"), len(stats.used)).load_state_dict(
+            load_checkpoint(path), str(path)
+        )
     bad = tmp_path / "bad.pt"
     bad.write_bytes(path.read_bytes()[:200])
     with pytest.raises(CheckpointError, match="corrupted"):
@@ -127,11 +129,13 @@ def test_streaming_equals_naive_over_the_same_history(stats):
         fc.observe(frames[:, t])
         if t in (5, 30, 59):
             stream = fc.forecast(10)
-            naive = fc.predict(frames[:, :t + 1], 10, actions=["walking", None])
+            naive = fc.predict(frames[:, : t + 1], 10, actions=["walking", None])
             np.testing.assert_allclose(stream, naive, atol=1e-5)
     assert stream.shape == (2, 10, 99) and stream.dtype == np.float32
     # ignored columns come back as the training mean
-    np.testing.assert_allclose(stream[..., stats.ignored], np.broadcast_to(stats.mean[stats.ignored], (2, 10, len(stats.ignored))), atol=1e-6)
+    np.testing.assert_allclose(
+        stream[..., stats.ignored], np.broadcast_to(stats.mean[stats.ignored], (2, 10, len(stats.ignored))), atol=1e-6
+    )
     win = _forecaster(stats, streaming="window")
     win.reset(2)
     for t in range(60):
@@ -200,8 +204,21 @@ def test_motion_gan_is_the_default_class():
 def test_cli_resume_reproduces_the_straight_run(h36m_dir, tmp_path):
     from predictors.train import main
 
-    common = ["--model", "motion_gan", "--data-dir", str(h36m_dir), "--val-every", "0", "--ckpt-every", "2",
-              "--no-final-eval", "--device", "cpu", "--threads", "1"]
+    common = [
+        "--model",
+        "motion_gan",
+        "--data-dir",
+        str(h36m_dir),
+        "--val-every",
+        "0",
+        "--ckpt-every",
+        "2",
+        "--no-final-eval",
+        "--device",
+        "cpu",
+        "--threads",
+        "1",
+    ]
     assert main(common + ["--out", str(tmp_path / "a"), "--iterations", "4"]) == 0
     assert main(common + ["--out", str(tmp_path / "b"), "--iterations", "2"]) == 0
     with pytest.raises(SystemExit, match="--resume"):
@@ -227,8 +244,22 @@ def test_cli_init_starts_the_adversarial_phase_from_an_l2_generator(h36m_dir, tm
     common = ["--data-dir", str(h36m_dir), "--val-every", "0", "--no-final-eval", "--device", "cpu", "--threads", "1"]
     assert main(["--model", "residual_sup", "--out", str(tmp_path / "l2"), "--iterations", "2"] + common) == 0
     l2 = load_checkpoint(tmp_path / "l2" / "checkpoint.pt")
-    assert main(["--model", "motion_gan", "--out", str(tmp_path / "gan"), "--iterations", "1",
-                 "--init", str(tmp_path / "l2" / "checkpoint.pt")] + common) == 0
+    assert (
+        main(
+            [
+                "--model",
+                "motion_gan",
+                "--out",
+                str(tmp_path / "gan"),
+                "--iterations",
+                "1",
+                "--init",
+                str(tmp_path / "l2" / "checkpoint.pt"),
+            ]
+            + common
+        )
+        == 0
+    )
     gan = load_checkpoint(tmp_path / "gan" / "checkpoint.pt")
     assert gan["iteration"] == 1 and gan["model"] == "motion_gan"
     assert gan["stats"] == l2["stats"]  # the L2 run's statistics travel with its generator
@@ -236,8 +267,21 @@ def test_cli_init_starts_the_adversarial_phase_from_an_l2_generator(h36m_dir, tm
     steps = [float((l2["generator"][k] - gan["generator"][k]).abs().max()) for k in l2["generator"]]
     assert 0 < max(steps) <= 1.1e-3, steps
     with pytest.raises(SystemExit, match="another configuration .*hidden"):  # paper layout, small weights
-        main(["--model", "motion_gan", "--config", "paper", "--out", str(tmp_path / "paper"), "--iterations", "1",
-              "--init", str(tmp_path / "l2" / "checkpoint.pt")] + common)
+        main(
+            [
+                "--model",
+                "motion_gan",
+                "--config",
+                "paper",
+                "--out",
+                str(tmp_path / "paper"),
+                "--iterations",
+                "1",
+                "--init",
+                str(tmp_path / "l2" / "checkpoint.pt"),
+            ]
+            + common
+        )
 
 
 def test_torchrun_two_processes_on_cpu(h36m_dir, tmp_path):
@@ -248,12 +292,40 @@ def test_torchrun_two_processes_on_cpu(h36m_dir, tmp_path):
     import sys
 
     env = dict(os.environ, OMP_NUM_THREADS="1")
-    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2",
-           "-m", "predictors.train", "--model", "motion_gan", "--data-dir", str(h36m_dir), "--out",
-           str(tmp_path / "ddp"), "--iterations", "3", "--val-every", "0", "--ckpt-every", "3",
-           "--no-final-eval", "--device", "cpu", "--threads", "1"]
-    out = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env,
-                         cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    cmd = [
+        sys.executable,
+        "-m",
+        "torch.distributed.run",
+        "--standalone",
+        "--nproc_per_node=2",
+        "-m",
+        "predictors.train",
+        "--model",
+        "motion_gan",
+        "--data-dir",
+        str(h36m_dir),
+        "--out",
+        str(tmp_path / "ddp"),
+        "--iterations",
+        "3",
+        "--val-every",
+        "0",
+        "--ckpt-every",
+        "3",
+        "--no-final-eval",
+        "--device",
+        "cpu",
+        "--threads",
+        "1",
+    ]
+    out = subprocess.run(
+        cmd,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+        cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+    )
     assert out.returncode == 0, out.stderr[-3000:]
     ckpt = load_checkpoint(tmp_path / "ddp" / "checkpoint.pt")
     assert ckpt["iteration"] == 3
@@ -271,10 +343,31 @@ def test_adversarial_ablation_pairs_the_runs(h36m_dir, tmp_path):
 
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     out = tmp_path / "ablation"
-    cmd = [sys.executable, os.path.join(root, "examples", "adversarial_ablation.py"), "--data-dir", str(h36m_dir),
-           "--init", str(WEIGHTS_DIR / "residual_sup.pt"), "--seeds", "0", "1", "--iterations", "2",
-           "--val-every", "1", "--val-windows", "1", "--eval-windows", "2", "--lambda", "1e12",
-           "--runs", str(tmp_path / "runs"), "--out", str(out)]
+    cmd = [
+        sys.executable,
+        os.path.join(root, "examples", "adversarial_ablation.py"),
+        "--data-dir",
+        str(h36m_dir),
+        "--init",
+        str(WEIGHTS_DIR / "residual_sup.pt"),
+        "--seeds",
+        "0",
+        "1",
+        "--iterations",
+        "2",
+        "--val-every",
+        "1",
+        "--val-windows",
+        "1",
+        "--eval-windows",
+        "2",
+        "--lambda",
+        "1e12",
+        "--runs",
+        str(tmp_path / "runs"),
+        "--out",
+        str(out),
+    ]
     env = dict(os.environ, OMP_NUM_THREADS="1")
     first = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env, cwd=root)
     assert first.returncode == 0, first.stderr[-3000:]
@@ -290,9 +383,16 @@ def test_adversarial_ablation_pairs_the_runs(h36m_dir, tmp_path):
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env, cwd=root)
     assert again.returncode == 0, again.stderr[-3000:]
     assert "0 of 4 runs to train" in again.stdout
-    bad = subprocess.run(cmd[:2] + ["--init", str(tmp_path / "missing.pt")], capture_output=True, text=True,
-                         timeout=60, env=env, cwd=root)
+    bad = subprocess.run(
+        cmd[:2] + ["--init", str(tmp_path / "missing.pt")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=env,
+        cwd=root,
+    )
     assert bad.returncode == 2 and "missing.pt" in bad.stderr
-    no_held_out = subprocess.run(cmd + ["--eval-windows", "1"], capture_output=True, text=True, timeout=60, env=env,
-                                 cwd=root)
+    no_held_out = subprocess.run(
+        cmd + ["--eval-windows", "1"], capture_output=True, text=True, timeout=60, env=env, cwd=root
+    )
     assert no_held_out.returncode == 2 and "--eval-windows (1) must exceed --val-windows (1)" in no_held_out.stderr

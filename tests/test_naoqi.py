@@ -31,11 +31,13 @@ from hri_envs.robots.naoqi_camera import K_BGR, K_DEPTH, K_RGB, decode_image, en
 ROOT = Path(__file__).resolve().parents[1]
 try:
     import qi  # noqa: F401
+
     HAVE_QI = True
 except ImportError:
     HAVE_QI = False
-needs_qi = pytest.mark.skipif(not HAVE_QI, reason="libqi's Python bindings (pip install qi, the 'robot' extra) "
-                                                   "are not installed")
+needs_qi = pytest.mark.skipif(
+    not HAVE_QI, reason="libqi's Python bindings (pip install qi, the 'robot' extra) are not installed"
+)
 LOWER, UPPER, _ = pm.limits()
 
 
@@ -79,8 +81,10 @@ def _free_port() -> int:
 
 # ----------------------------------------------------------------------------- light imports
 def test_bridge_modules_import_without_qi():
-    code = ("import sys, hri_envs, hri_envs.robots, hri_envs.robots.naoqi, hri_envs.robots.naoqi_camera, "
-            "hri_envs.robots.fake_naoqi; print('qi' in sys.modules, 'pybullet' in sys.modules)")
+    code = (
+        "import sys, hri_envs, hri_envs.robots, hri_envs.robots.naoqi, hri_envs.robots.naoqi_camera, "
+        "hri_envs.robots.fake_naoqi; print('qi' in sys.modules, 'pybullet' in sys.modules)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["False", "False"]
@@ -89,12 +93,18 @@ def test_bridge_modules_import_without_qi():
 #: PyBulletPepper.camera_intrinsics before the camera table moved to pepper_model:
 #: camera -> {(width, height): (fx, fy, cx, cy)}.
 OLD_INTRINSICS = {
-    "CameraTop": {(320, 240): (299.0250324796905, 299.263744733179, 159.5, 119.5),
-                  (640, 480): (598.050064959381, 598.527489466358, 319.5, 239.5)},
-    "CameraBottom": {(320, 240): (299.0250324796905, 299.263744733179, 159.5, 119.5),
-                     (640, 480): (598.050064959381, 598.527489466358, 319.5, 239.5)},
-    "CameraDepth": {(320, 240): (288.6476408434278, 289.7056274847714, 159.5, 119.5),
-                    (640, 480): (577.2952816868556, 579.4112549695428, 319.5, 239.5)},
+    "CameraTop": {
+        (320, 240): (299.0250324796905, 299.263744733179, 159.5, 119.5),
+        (640, 480): (598.050064959381, 598.527489466358, 319.5, 239.5),
+    },
+    "CameraBottom": {
+        (320, 240): (299.0250324796905, 299.263744733179, 159.5, 119.5),
+        (640, 480): (598.050064959381, 598.527489466358, 319.5, 239.5),
+    },
+    "CameraDepth": {
+        (320, 240): (288.6476408434278, 289.7056274847714, 159.5, 119.5),
+        (640, 480): (577.2952816868556, 579.4112549695428, 319.5, 239.5),
+    },
 }
 
 
@@ -151,8 +161,11 @@ def test_robots_do_not_import_perception():
                 names = [alias.name for alias in node.names]
             else:
                 continue
-            offenders += [f"{path.name}:{node.lineno}: {n}" for n in names
-                          if n.startswith(("..perception", "hri_envs.perception"))]
+            offenders += [
+                f"{path.name}:{node.lineno}: {n}"
+                for n in names
+                if n.startswith(("..perception", "hri_envs.perception"))
+            ]
     assert not offenders, offenders
 
 
@@ -193,8 +206,12 @@ def test_start_commands_and_rest_in_order(fake):
     robot.close()  # idempotent
 
     methods = fake.methods()
-    assert methods[:4] == ["ALMotion.wakeUp", "ALMotion.setStiffnesses", "ALMotion.robotIsWakeUp",
-                           "ALBasicAwareness.pauseAwareness"]
+    assert methods[:4] == [
+        "ALMotion.wakeUp",
+        "ALMotion.setStiffnesses",
+        "ALMotion.robotIsWakeUp",
+        "ALBasicAwareness.pauseAwareness",
+    ]
     assert methods[-2:] == ["ALBasicAwareness.resumeAwareness", "ALMotion.rest"]
     stiff = fake.calls[1]
     assert stiff.args == (list(CONTROLLED_JOINTS), 1.0)
@@ -208,7 +225,7 @@ def test_start_commands_and_rest_in_order(fake):
         names, angles, fraction = call.args
         assert names == list(CONTROLLED_JOINTS)
         assert fraction == pytest.approx(0.35)
-        np.testing.assert_allclose(angles, ours, rtol=0, atol=1e-12)     # in order, as sent
+        np.testing.assert_allclose(angles, ours, rtol=0, atol=1e-12)  # in order, as sent
         assert np.all(np.asarray(angles) >= LOWER - 1e-12) and np.all(np.asarray(angles) <= UPPER + 1e-12)
     # a NaN entry holds the previous target
     assert commands[5].args[1][5] == pytest.approx(commands[4].args[1][5])
@@ -241,7 +258,7 @@ def test_pacing_on_the_injected_clock(fake):
     for _ in range(50):
         robot.command(pm.STAND_INIT)
     times = np.array([c.time for c in robot.commands]) - 1000.0
-    np.testing.assert_allclose(times, np.arange(50) / 25.0, atol=1e-9)   # exactly on the 25 Hz grid
+    np.testing.assert_allclose(times, np.arange(50) / 25.0, atol=1e-9)  # exactly on the 25 Hz grid
     assert sum(clock.slept) == pytest.approx(49 / 25.0)
     assert time.monotonic() - wall < 1.5  # virtual sleeps: 2 s of commands without waiting 2 s
 
@@ -269,8 +286,8 @@ def test_velocities_come_from_the_clock(fake):
     target = q0.copy()
     target[2] -= 1.0
     robot.command(target)
-    time.sleep(0.05)          # the fake robot moves in real time ...
-    clock.t += 0.5            # ... and the bridge's clock says 0.5 s passed
+    time.sleep(0.05)  # the fake robot moves in real time ...
+    clock.t += 0.5  # ... and the bridge's clock says 0.5 s passed
     q1, v1 = robot.joint_state()
     np.testing.assert_allclose(v1, (q1 - q0) / 0.5, atol=1e-9)
     assert v1[2] < 0
@@ -519,7 +536,7 @@ def test_fake_camera_depth_runs_through_the_perception_pipeline(fake):
     mm = np.full((240, 320), 4000, dtype=np.uint16)
     for i in EVALUATED:
         c, r = np.rint(uv[i]).astype(int)
-        mm[r - 3: r + 4, c - 3: c + 4] = np.uint16(round(z[i] * 1000))
+        mm[r - 3 : r + 4, c - 3 : c + 4] = np.uint16(round(z[i] * 1000))
     fake.set_image(DEPTH_CAMERA, mm)
     robot = _bridge(fake.url, dry_run=True)
     with NaoqiCamera(robot, rgb=False) as cam:
@@ -530,7 +547,7 @@ def test_fake_camera_depth_runs_through_the_perception_pipeline(fake):
     kp = Keypoints2D(np.where(conf[:, None] > 0, uv, 0.0), conf)
     lifted = lift(kp, depth, camera, surface_offset=0.0)
     err = np.linalg.norm(lifted.points[list(EVALUATED)] - body[list(EVALUATED)], axis=1)
-    assert np.all(err < 0.003), err   # 1 mm depth quantisation on the wire
+    assert np.all(err < 0.003), err  # 1 mm depth quantisation on the wire
     conversion = importlib.util.find_spec("hri_envs.perception.conversion")
     if conversion is not None:
         from hri_envs.perception import conversion as conv
@@ -542,8 +559,9 @@ def test_fake_camera_depth_runs_through_the_perception_pipeline(fake):
 
 
 perception_pipeline = importlib.util.find_spec("hri_envs.perception.pipeline") is not None
-needs_perception = pytest.mark.skipif(not perception_pipeline,
-                                      reason="the perception pipeline (hri_envs.perception) is not there yet")
+needs_perception = pytest.mark.skipif(
+    not perception_pipeline, reason="the perception pipeline (hri_envs.perception) is not there yet"
+)
 
 
 def _person_scene(head=(0.0, 0.17)):
@@ -650,10 +668,30 @@ def test_demonstrate_camera_source_against_the_fake(fake, tmp_path):
     writer.start()
     restore = _restore_sigterm()
     try:
-        result = demonstrate.main(["--robot", fake.url, "--agent", "forecast_retarget", "--predictor",
-                                   "constant_velocity", "--source", "camera", "--keypoints-dir", str(tmp_path),
-                                   "--stream-port", "0", "--duration", "0.6", "--blind-after", "0.3",
-                                   "--countdown", "0", "--settle", "0"])
+        result = demonstrate.main(
+            [
+                "--robot",
+                fake.url,
+                "--agent",
+                "forecast_retarget",
+                "--predictor",
+                "constant_velocity",
+                "--source",
+                "camera",
+                "--keypoints-dir",
+                str(tmp_path),
+                "--stream-port",
+                "0",
+                "--duration",
+                "0.6",
+                "--blind-after",
+                "0.3",
+                "--countdown",
+                "0",
+                "--settle",
+                "0",
+            ]
+        )
     finally:
         stop.set()
         writer.join()
@@ -679,9 +717,26 @@ def test_demonstrate_against_the_fake_robot(fake, capsys):
 
     restore = _restore_sigterm()
     try:
-        result = demonstrate.main(["--robot", fake.url, "--agent", "forecast_retarget", "--predictor",
-                                   "constant_velocity", "--duration", "1.0", "--blind-after", "0.6",
-                                   "--countdown", "0", "--settle", "0.2", "--speed-fraction", "0.3"])
+        result = demonstrate.main(
+            [
+                "--robot",
+                fake.url,
+                "--agent",
+                "forecast_retarget",
+                "--predictor",
+                "constant_velocity",
+                "--duration",
+                "1.0",
+                "--blind-after",
+                "0.6",
+                "--countdown",
+                "0",
+                "--settle",
+                "0.2",
+                "--speed-fraction",
+                "0.3",
+            ]
+        )
     finally:
         restore()
     methods = fake.methods()
@@ -699,8 +754,23 @@ def test_demonstrate_against_the_fake_robot(fake, capsys):
 @needs_qi
 def test_demonstrate_sigint_ends_in_rest(fake):
     env = dict(os.environ, PYTHONPATH=str(ROOT), MPLBACKEND="Agg")
-    cmd = [sys.executable, "-m", "agents.demonstrate", "--robot", fake.url, "--agent", "forecast_retarget",
-           "--predictor", "constant_velocity", "--duration", "60", "--countdown", "0", "--settle", "0"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "agents.demonstrate",
+        "--robot",
+        fake.url,
+        "--agent",
+        "forecast_retarget",
+        "--predictor",
+        "constant_velocity",
+        "--duration",
+        "60",
+        "--countdown",
+        "0",
+        "--settle",
+        "0",
+    ]
     proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         deadline = time.monotonic() + 40
@@ -740,8 +810,22 @@ def test_demonstrate_stops_on_a_dropped_connection(fake):
     restore = _restore_sigterm()
     try:
         with pytest.raises(SystemExit, match="lost the connection"):
-            demonstrate.main(["--robot", fake.url, "--agent", "forecast_retarget", "--predictor", "constant_velocity",
-                              "--duration", "20", "--countdown", "0", "--settle", "0"])
+            demonstrate.main(
+                [
+                    "--robot",
+                    fake.url,
+                    "--agent",
+                    "forecast_retarget",
+                    "--predictor",
+                    "constant_velocity",
+                    "--duration",
+                    "20",
+                    "--countdown",
+                    "0",
+                    "--settle",
+                    "0",
+                ]
+            )
     finally:
         restore()
         dropper.join()
@@ -784,8 +868,9 @@ def test_demonstration_runs_the_envs_episode_core():
     clip = synthetic_clip("pointing", 2, duration=settings.clip_frames / 25)
     robot = SimRobot(ghost=False)
     try:
-        demo = Demonstration(settings, settings.make_forecaster(), RetargetAgent(settings), robot, ClipPerson(clip),
-                             steps, settle_s=0)
+        demo = Demonstration(
+            settings, settings.make_forecaster(), RetargetAgent(settings), robot, ClipPerson(clip), steps, settle_s=0
+        )
         result = demo.run()
     finally:
         robot.close()
@@ -808,13 +893,15 @@ def test_demonstrate_sim_with_an_sb3_model(tmp_path, capsys):
     model = PPO("MultiInputPolicy", env, n_steps=16, batch_size=16, seed=0, device="cpu")
     model.save(tmp_path / "model.zip")
     env.close()
-    (tmp_path / "config.json").write_text('{"algo": "ppo", "env_kwargs": {"predictor": "zero_velocity", '
-                                          '"history_len": 5, "forecast_len": 4}}')
+    (tmp_path / "config.json").write_text(
+        '{"algo": "ppo", "env_kwargs": {"predictor": "zero_velocity", "history_len": 5, "forecast_len": 4}}'
+    )
     gif = tmp_path / "demo.gif"
     restore = _restore_sigterm()
     try:
-        result = demonstrate.main(["--robot", "sim", "--model", str(tmp_path), "--duration", "0.4",
-                                   "--blind-after", "0.2", "--gif", str(gif)])
+        result = demonstrate.main(
+            ["--robot", "sim", "--model", str(tmp_path), "--duration", "0.4", "--blind-after", "0.2", "--gif", str(gif)]
+        )
         with pytest.raises(SystemExit, match="does not match"):
             _mismatch(tmp_path)
     finally:
@@ -836,8 +923,13 @@ def test_fake_naoqi_on_a_busy_port_is_one_line():
     from hri_envs.robots.fake_naoqi import FakePepper
 
     with FakePepper() as fake:
-        proc = subprocess.run([sys.executable, "-m", "hri_envs.robots.fake_naoqi", "--port", str(fake.port)],
-                              cwd=ROOT, capture_output=True, text=True, timeout=60)
+        proc = subprocess.run(
+            [sys.executable, "-m", "hri_envs.robots.fake_naoqi", "--port", str(fake.port)],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
     assert f"cannot listen on tcp://127.0.0.1:{fake.port}" in proc.stderr

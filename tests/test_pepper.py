@@ -15,7 +15,12 @@ from hri_envs.robots.base import CONTROLLED_JOINTS
 
 p = pytest.importorskip("pybullet")
 from hri_envs.robots.pepper_sim import (  # noqa: E402
-    CAMERAS, PHYSICS_DT, SUBSTEPS, PyBulletPepper, setup_physics)
+    CAMERAS,
+    PHYSICS_DT,
+    SUBSTEPS,
+    PyBulletPepper,
+    setup_physics,
+)
 
 REPO = Path(__file__).resolve().parents[1]
 REF_JSON = REPO.parent / "shared" / "reference" / "pepper_kinematics.json"  # beside the checkout
@@ -38,9 +43,14 @@ REF_LIMITS = {
 }
 # StandInit positions in the floor frame (reference "derived" section), metres.
 REF_STANDINIT = {
-    "LElbow": (-0.0552, 0.1855, 0.7309), "LWrist": (0.0298, 0.1742, 0.6079), "LHand": (0.044, 0.1724, 0.5873),
-    "RElbow": (-0.0552, -0.1856, 0.7292), "RWrist": (0.03, -0.1736, 0.6063), "RHand": (0.0442, -0.1716, 0.5858),
-    "Neck": (-0.0279, -0.0014, 0.9908), "HeadTop": (-0.0637, -0.0021, 1.2037),
+    "LElbow": (-0.0552, 0.1855, 0.7309),
+    "LWrist": (0.0298, 0.1742, 0.6079),
+    "LHand": (0.044, 0.1724, 0.5873),
+    "RElbow": (-0.0552, -0.1856, 0.7292),
+    "RWrist": (0.03, -0.1736, 0.6063),
+    "RHand": (0.0442, -0.1716, 0.5858),
+    "Neck": (-0.0279, -0.0014, 0.9908),
+    "HeadTop": (-0.0637, -0.0021, 1.2037),
 }
 
 
@@ -55,17 +65,21 @@ def sim():
 
 
 def test_import_without_pybullet_or_torch():
-    code = ("import sys, hri_envs, hri_envs.robots, hri_envs.retarget, hri_envs.rewards, "
-            "hri_envs.robots.pepper_model, hri_envs.robots.base; "
-            "bad = [m for m in ('pybullet', 'torch') if m in sys.modules]; "
-            "assert not bad, bad")
+    code = (
+        "import sys, hri_envs, hri_envs.robots, hri_envs.retarget, hri_envs.rewards, "
+        "hri_envs.robots.pepper_model, hri_envs.robots.base; "
+        "bad = [m for m in ('pybullet', 'torch') if m in sys.modules]; "
+        "assert not bad, bad"
+    )
     subprocess.run([sys.executable, "-c", code], check=True, cwd=REPO)
 
 
 def test_urdf_loads_with_reference_limits(sim):
     cid, robot = sim
-    names = {p.getJointInfo(robot.body, i, physicsClientId=cid)[1].decode(): i
-             for i in range(p.getNumJoints(robot.body, physicsClientId=cid))}
+    names = {
+        p.getJointInfo(robot.body, i, physicsClientId=cid)[1].decode(): i
+        for i in range(p.getNumJoints(robot.body, physicsClientId=cid))
+    }
     for n, (lo, hi, v) in REF_LIMITS.items():
         info = p.getJointInfo(robot.body, names[n], physicsClientId=cid)
         assert info[2] == p.JOINT_REVOLUTE, n
@@ -275,6 +289,13 @@ def test_compiled_fk_matches_generic_tree_walk():
             np.testing.assert_allclose(keys[name], ref[link][1], atol=1e-12, err_msg=name)
         np.testing.assert_allclose(pm.head_rotation(poses), ref["Head"][0], atol=1e-12)
         k = {name: ref[link][1] for name, link in pm.KEYPOINT_LINKS.items()}
-        expected = np.stack([unit(k["LElbow"] - k["LShoulder"]), unit(k["LWrist"] - k["LElbow"]),
-                             unit(k["RElbow"] - k["RShoulder"]), unit(k["RWrist"] - k["RElbow"])], axis=-2)
+        expected = np.stack(
+            [
+                unit(k["LElbow"] - k["LShoulder"]),
+                unit(k["LWrist"] - k["LElbow"]),
+                unit(k["RElbow"] - k["RShoulder"]),
+                unit(k["RWrist"] - k["RElbow"]),
+            ],
+            axis=-2,
+        )
         np.testing.assert_allclose(pm.limb_directions(poses), expected, atol=1e-12)

@@ -18,11 +18,28 @@ import hri_envs  # noqa: F401
 from hri_envs.envs.base import PepperHRIEnv
 from hri_envs.motion import forward_kinematics, in_place_joints, integrate_root, synthetic_clip
 from hri_envs.motion import skeleton as sk
-from hri_envs.perception import (EVALUATED, EVALUATED_H36M, NEUTRAL_FRAME, PERCEPTION_CAMERA, PERCEPTION_HEAD,
-                                 ExpmapConverter, Keypoints2D, OpenPoseDirectory, OpenPoseFormatError,
-                                 PinholeCamera, RGBDFrame, SimulatedDetector, draw_keypoints, h36m_to_body25, lift,
-                                 pepper_camera, read_openpose_json, reconstruction_errors, register_depth,
-                                 register_rgbd)
+from hri_envs.perception import (
+    EVALUATED,
+    EVALUATED_H36M,
+    NEUTRAL_FRAME,
+    PERCEPTION_CAMERA,
+    PERCEPTION_HEAD,
+    ExpmapConverter,
+    Keypoints2D,
+    OpenPoseDirectory,
+    OpenPoseFormatError,
+    PinholeCamera,
+    RGBDFrame,
+    SimulatedDetector,
+    draw_keypoints,
+    h36m_to_body25,
+    lift,
+    pepper_camera,
+    read_openpose_json,
+    reconstruction_errors,
+    register_depth,
+    register_rgbd,
+)
 from hri_envs.perception.conversion import HINGE_BLEND_DEG, HINGED_LIMBS, root_rotation_data
 from hri_envs.perception.keypoints import BODY25_TO_H36M, NUM_KEYPOINTS
 
@@ -78,7 +95,7 @@ def test_projection_then_lifting_is_exact_with_perfect_depth():
     ray = np.linalg.norm(cam.rays(np.nan_to_num(uv)), axis=-1)
     for k in np.nonzero(found)[0]:
         u, v = np.rint(uv[k]).astype(int)
-        depth[v - 1:v + 2, u - 1:u + 2] = z[k] - offset[k] / ray[k]
+        depth[v - 1 : v + 2, u - 1 : u + 2] = z[k] - offset[k] / ray[k]
     kp = Keypoints2D(np.where(found[:, None], uv, 0.0), found * 0.9)
     k3 = lift(kp, depth, cam, surface_offset=offset)
     assert np.array_equal(k3.found(), found)
@@ -87,16 +104,16 @@ def test_projection_then_lifting_is_exact_with_perfect_depth():
     depth0 = np.full_like(depth, cam.far)
     for k in np.nonzero(found)[0]:
         u, v = np.rint(uv[k]).astype(int)
-        depth0[v - 2:v + 3, u - 2:u + 3] = z[k]
+        depth0[v - 2 : v + 3, u - 2 : u + 3] = z[k]
     np.testing.assert_allclose(lift(kp, depth0, cam, surface_offset=0.0).points[found], points[found], atol=2e-6)
 
 
 def test_lifting_is_robust_to_holes_and_background():
     cam = PinholeCamera.from_pepper()
     kp = Keypoints2D(np.tile([160.0, 120.0], (NUM_KEYPOINTS, 1)), np.r_[0.9, np.zeros(NUM_KEYPOINTS - 1)])
-    depth = np.full((cam.height, cam.width), 4.0, np.float32)       # the wall
-    depth[118:123, 158:163] = 2.0                                    # the limb
-    depth[118:120, 158:163] = np.nan                                 # sensor holes
+    depth = np.full((cam.height, cam.width), 4.0, np.float32)  # the wall
+    depth[118:123, 158:163] = 2.0  # the limb
+    depth[118:120, 158:163] = np.nan  # sensor holes
     depth[122, 158:161] = 0.0
     k3 = lift(kp, depth, cam, surface_offset=0.0)
     assert k3.found()[0] and not k3.found()[1:].any()
@@ -115,14 +132,14 @@ def test_lifting_puts_implausible_and_hidden_limb_keypoints_at_the_bone_length()
     depth = np.full((cam.height, cam.width), 4.0, np.float32)  # the wall
     for k in np.nonzero(found)[0]:
         u, v = np.rint(uv[k]).astype(int)
-        depth[v - 2:v + 3, u - 2:u + 3] = z[k]
+        depth[v - 2 : v + 3, u - 2 : u + 3] = z[k]
     conf = found * 0.9
     lw, le = 7, 6  # LWrist, LElbow
     u, v = np.rint(uv[lw]).astype(int)
-    depth[v - 2:v + 3, u - 2:u + 3] = 4.0            # the wrist's patch misses the thin limb
+    depth[v - 2 : v + 3, u - 2 : u + 3] = 4.0  # the wrist's patch misses the thin limb
     u, v = np.rint(uv[le]).astype(int)
-    depth[v - 2:v + 3, u - 2:u + 3] = z[le] - 0.3    # something in front of the elbow ...
-    conf[le] = 0.1                                   # ... so the detector's confidence is low
+    depth[v - 2 : v + 3, u - 2 : u + 3] = z[le] - 0.3  # something in front of the elbow ...
+    conf[le] = 0.1  # ... so the detector's confidence is low
     k3 = lift(Keypoints2D(np.where(found[:, None], uv, 0.0), conf), depth, cam, surface_offset=0.0)
     ok = [k for k in np.nonzero(found)[0] if k not in (lw, le)]
     np.testing.assert_allclose(k3.points[ok], points[ok], atol=2e-6)
@@ -165,8 +182,7 @@ def test_register_rgbd_places_both_cameras_at_the_head_angles_and_uses_the_repor
     normal = depth_cam.optical_rotation[:, 2]
     wall = depth_cam.position + 2.5 * normal
     rgb = SimpleNamespace(data=np.zeros((240, 320, 3), np.uint8), width=320, height=240, timestamp=12.5, fov=fov)
-    depth = SimpleNamespace(data=np.full((240, 320), 2.5, np.float32), width=320, height=240, timestamp=12.5,
-                            fov=None)
+    depth = SimpleNamespace(data=np.full((240, 320), 2.5, np.float32), width=320, height=240, timestamp=12.5, fov=None)
     frame = register_rgbd(rgb, depth, head)
     assert isinstance(frame, RGBDFrame) and frame.head == head and frame.timestamp == 12.5
     assert frame.camera.fx == pytest.approx(160 / np.tan(0.5)) and frame.camera.fy == pytest.approx(120 / np.tan(0.375))
@@ -178,7 +194,8 @@ def test_register_rgbd_places_both_cameras_at_the_head_angles_and_uses_the_repor
     points = frame.camera.back_project(np.stack([cols, rows], -1).astype(float), frame.depth[rows, cols])
     np.testing.assert_allclose((points - wall) @ normal, 0.0, atol=0.02)  # every registered pixel on the wall
     assert pepper_camera("CameraTop", 320, 240, *head, fov=(float("nan"), 0.7)).fx == pytest.approx(
-        PinholeCamera.from_pepper("CameraTop", 320, 240, *head).fx)  # implausible fov: the model's
+        PinholeCamera.from_pepper("CameraTop", 320, 240, *head).fx
+    )  # implausible fov: the model's
 
 
 def test_perception_camera_is_the_head_camera_at_the_fixed_pose(scene):
@@ -192,8 +209,12 @@ def test_perception_camera_is_the_head_camera_at_the_fixed_pose(scene):
     cam = PinholeCamera.from_pepper(PERCEPTION_CAMERA)
     np.testing.assert_allclose(cam.position, sim_cam.position, atol=1e-6)
     np.testing.assert_allclose(cam.rotation, sim_cam.rotation, atol=1e-6)
-    view = p.computeViewMatrix(cam.position.tolist(), (cam.position + cam.rotation[:, 0]).tolist(),
-                               cam.rotation[:, 2].tolist(), physicsClientId=scene.client)
+    view = p.computeViewMatrix(
+        cam.position.tolist(),
+        (cam.position + cam.rotation[:, 0]).tolist(),
+        cam.rotation[:, 2].tolist(),
+        physicsClientId=scene.client,
+    )
     np.testing.assert_allclose(cam.view_matrix(), view, atol=1e-5)
 
 
@@ -297,10 +318,18 @@ def test_simulated_detector_projects_degrades_and_judges_occlusion():
 def _person(points: dict, conf=0.8):
     flat = [0.0] * 75
     for k, (x, y) in points.items():
-        flat[3 * k: 3 * k + 3] = [x, y, conf]
-    return {"person_id": [-1], "pose_keypoints_2d": flat, "face_keypoints_2d": [], "hand_left_keypoints_2d": [],
-            "hand_right_keypoints_2d": [], "pose_keypoints_3d": [], "face_keypoints_3d": [],
-            "hand_left_keypoints_3d": [], "hand_right_keypoints_3d": []}
+        flat[3 * k : 3 * k + 3] = [x, y, conf]
+    return {
+        "person_id": [-1],
+        "pose_keypoints_2d": flat,
+        "face_keypoints_2d": [],
+        "hand_left_keypoints_2d": [],
+        "hand_right_keypoints_2d": [],
+        "pose_keypoints_3d": [],
+        "face_keypoints_3d": [],
+        "hand_left_keypoints_3d": [],
+        "hand_right_keypoints_3d": [],
+    }
 
 
 def _write(path, obj_or_text):
@@ -312,8 +341,10 @@ def _write(path, obj_or_text):
 def test_openpose_reader_on_hand_written_json(tmp_path):
     full = {k: (100.0 + 3 * k, 50.0 + 7 * k) for k in range(25)}
     partial = {1: (300.0, 60.0), 2: (280.0, 62.0), 5: (320.0, 61.0)}  # a second, cut-off person
-    f = _write(tmp_path / "000000000000_keypoints.json", {"version": 1.3, "people": [_person(partial, 0.9),
-                                                                                    _person(full, 0.7)]})
+    f = _write(
+        tmp_path / "000000000000_keypoints.json",
+        {"version": 1.3, "people": [_person(partial, 0.9), _person(full, 0.7)]},
+    )
     kp = read_openpose_json(f)
     assert kp.person and kp.meta["people"] == 2 and kp.meta["person_index"] == 1  # the whole body wins
     np.testing.assert_allclose(kp.xy[3], full[3])
@@ -337,7 +368,9 @@ def test_openpose_reader_on_hand_written_json(tmp_path):
         with pytest.raises(OpenPoseFormatError, match="d_keypoints.json"):
             read_openpose_json(_write(tmp_path / "d_keypoints.json", text))
     # normalised coordinates (OpenPose --keypoint_scale 3): every keypoint at (0.5, 0.5) is no skeleton
-    centred = _write(tmp_path / "n_keypoints.json", {"version": 1.3, "people": [_person({k: (0.5, 0.5) for k in range(25)})]})
+    centred = _write(
+        tmp_path / "n_keypoints.json", {"version": 1.3, "people": [_person({k: (0.5, 0.5) for k in range(25)})]}
+    )
     with pytest.raises(OpenPoseFormatError, match="n_keypoints.json: every detected keypoint lies in .*normalised"):
         read_openpose_json(centred)
 
@@ -373,7 +406,10 @@ def test_openpose_directory_source_live(tmp_path):
     for name in ("photo_10", "photo_9", "photo_100"):
         _write(d2 / f"{name}_keypoints.json", one)
     assert [f.name for f in OpenPoseDirectory(d2).frames()] == [
-        "photo_9_keypoints.json", "photo_10_keypoints.json", "photo_100_keypoints.json"]
+        "photo_9_keypoints.json",
+        "photo_10_keypoints.json",
+        "photo_100_keypoints.json",
+    ]
     assert list(OpenPoseDirectory(tmp_path / "missing").stream(timeout=0.05)) == []
 
 
@@ -382,8 +418,11 @@ def _angle(a, b):
     return np.arctan2(np.linalg.norm(np.cross(a, b), axis=-1), np.sum(a * b, axis=-1))
 
 
-BONES = [(sk.R_HIP, sk.L_HIP), (sk.THORAX, sk.L_SHOULDER), (sk.THORAX, sk.R_SHOULDER)] + \
-    [(a, b) for _, _, (a, b, c) in HINGED_LIMBS] + [(b, c) for _, _, (a, b, c) in HINGED_LIMBS]
+BONES = (
+    [(sk.R_HIP, sk.L_HIP), (sk.THORAX, sk.L_SHOULDER), (sk.THORAX, sk.R_SHOULDER)]
+    + [(a, b) for _, _, (a, b, c) in HINGED_LIMBS]
+    + [(b, c) for _, _, (a, b, c) in HINGED_LIMBS]
+)
 
 
 def _convert_sequence(poses):
@@ -412,8 +451,9 @@ def test_conversion_then_fk_reproduces_the_observed_bone_directions():
     results = _convert_sequence(poses)
     worst = 0.0
     for joints, res in zip(poses, results):
-        fk = forward_kinematics(res.frame, root_rotation=root_rotation_data(res.root_rotation),
-                                root_position=res.root_position)
+        fk = forward_kinematics(
+            res.frame, root_rotation=root_rotation_data(res.root_rotation), root_position=res.root_position
+        )
         assert _angle(fk[sk.THORAX] - fk[sk.PELVIS], joints[sk.THORAX] - joints[sk.PELVIS]) < 1e-3
         for a, b in BONES:
             err = _angle(fk[b] - fk[a], joints[b] - joints[a])
@@ -427,7 +467,7 @@ def test_conversion_then_fk_reproduces_the_observed_bone_directions():
             worst = max(worst, err)
         # the knees and elbows are one-DOF hinges, as in the data
         for _, lower, _ in HINGED_LIMBS:
-            np.testing.assert_allclose(res.frame[3 + 3 * lower + 1: 6 + 3 * lower], 0.0, atol=1e-9)
+            np.testing.assert_allclose(res.frame[3 + 3 * lower + 1 : 6 + 3 * lower], 0.0, atol=1e-9)
     assert worst < np.radians(HINGE_BLEND_DEG)
 
 
@@ -468,7 +508,7 @@ def test_unobserved_joints_hold_then_go_neutral():
     assert not np.allclose(seen.frame[cols], NEUTRAL_FRAME[cols])
     # never-observable joints (head, hands, feet) are always neutral
     for j in (sk.HEAD, sk.THORAX, sk.L_WRIST, sk.R_ANKLE):
-        np.testing.assert_allclose(seen.frame[3 + 3 * j: 6 + 3 * j], NEUTRAL_FRAME[3 + 3 * j: 6 + 3 * j])
+        np.testing.assert_allclose(seen.frame[3 + 3 * j : 6 + 3 * j], NEUTRAL_FRAME[3 + 3 * j : 6 + 3 * j])
 
 
 # --------------------------------------------------------------------------- envs
@@ -488,7 +528,9 @@ def test_camera_sourced_env_passes_check_env():
 @pytest.mark.parametrize("env_id", ["hri_envs/PepperAnticipate-v0", "hri_envs/PepperBlindMimic-v0"])
 def test_camera_source_in_every_env_sees_what_mocap_sees_and_scores_the_truth(env_id):
     kw = dict(CAMERA_ENV, observed_s=0.12) if "Blind" in env_id else dict(CAMERA_ENV)
-    envs = {src: gym.make(env_id, actions=["walking"], **dict(kw, observation_source=src)) for src in ("camera", "mocap")}
+    envs = {
+        src: gym.make(env_id, actions=["walking"], **dict(kw, observation_source=src)) for src in ("camera", "mocap")
+    }
     obs = {src: e.reset(seed=5)[0] for src, e in envs.items()}
     for _ in range(5):
         a = obs["mocap"]["history"][-1]
@@ -533,8 +575,14 @@ def test_openpose_live_demo_leaves_no_temporary_folder(tmp_path):
 
     root = Path(__file__).resolve().parents[1]
     env = {**os.environ, "TMPDIR": str(tmp_path)}
-    proc = subprocess.run([sys.executable, "examples/openpose_live.py", "--demo", "--demo-frames", "3", "--timeout", "2"],
-                          cwd=root, capture_output=True, text=True, timeout=120, env=env)
+    proc = subprocess.run(
+        [sys.executable, "examples/openpose_live.py", "--demo", "--demo-frames", "3", "--timeout", "2"],
+        cwd=root,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "14/14 joints in 3D" in proc.stdout
     assert list(tmp_path.iterdir()) == []

@@ -31,8 +31,10 @@ def upright_body(n=()):
 def human_pose(l_up, l_fore, r_up, r_fore):
     """Person with the given (suite-frame) upper-arm / forearm directions."""
     j = upright_body()
-    for (sh, el, wr, th, tt, hd), up, fo in (((17, 18, 19, 20, 21, 22), l_up, l_fore),
-                                             ((25, 26, 27, 28, 29, 30), r_up, r_fore)):
+    for (sh, el, wr, th, tt, hd), up, fo in (
+        ((17, 18, 19, 20, 21, 22), l_up, l_fore),
+        ((25, 26, 27, 28, 29, 30), r_up, r_fore),
+    ):
         up = np.asarray(up, float) / np.linalg.norm(up)
         fo = np.asarray(fo, float) / np.linalg.norm(fo)
         j[el] = j[sh] + UPPER * up
@@ -72,9 +74,13 @@ def random_rotation(rng):
     q = rng.normal(size=4)
     q /= np.linalg.norm(q)
     w, x, y, z = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def rot_z(a):
@@ -88,6 +94,7 @@ def rot_y(a):
 
 
 # ----------------------------------------------------------------------------------
+
 
 def test_round_trip_of_pepper_poses():
     """Pepper FK -> human array -> retarget(mirror=False) recovers every angle."""
@@ -294,8 +301,9 @@ def test_batched_solver_equals_per_frame_and_per_arm():
     for head in (None, heads):
         for mirror in (True, False):
             batch = rt.retarget(human, head_rotation=head, mirror=mirror)
-            single = np.stack([rt.retarget(human[k], None if head is None else head[k], mirror=mirror)
-                               for k in range(n)])
+            single = np.stack(
+                [rt.retarget(human[k], None if head is None else head[k], mirror=mirror) for k in range(n)]
+            )
             np.testing.assert_allclose(batch, single, atol=1e-12)
 
     def unit(v):
@@ -314,8 +322,9 @@ def test_batched_solver_equals_per_frame_and_per_arm():
     np.testing.assert_allclose(full[:, 7:], right, atol=1e-12)
     for k in range(0, n, 7):
         np.testing.assert_allclose(rt.solve_arm("L", dirs[k, 0], dirs[k, 1], thumbs[k, 0]), left[k], atol=1e-12)
-    np.testing.assert_allclose(rt.retarget_from_directions(dirs)[:, 2:7], rt.solve_arm("L", dirs[:, 0], dirs[:, 1]),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        rt.retarget_from_directions(dirs)[:, 2:7], rt.solve_arm("L", dirs[:, 0], dirs[:, 1]), atol=1e-12
+    )
 
 
 def test_solver_constants_are_frozen_dataclasses():
@@ -334,19 +343,32 @@ def test_solver_constants_are_frozen_dataclasses():
     # (branch, arm, frame) layout: the left arm's constants first in each branch, then the right's
     assert np.all(k.flexion_sign.reshape(2, 2, 3) == np.array([-1.0, 1.0])[None, :, None])
     lo, hi = rt.joint_limits()
-    np.testing.assert_array_equal(k.shoulder_roll_hi.reshape(2, 2, 3)[0, :, 0],
-                                  hi[[J["LShoulderRoll"], J["RShoulderRoll"]]])
+    np.testing.assert_array_equal(
+        k.shoulder_roll_hi.reshape(2, 2, 3)[0, :, 0], hi[[J["LShoulderRoll"], J["RShoulderRoll"]]]
+    )
 
 
 def test_human_joints_are_the_skeleton_joints():
     """The retargeting reads the Human3.6M joints it documents, by the skeleton's names."""
     from hri_envs.motion import skeleton as sk
 
-    names = {sk.L_SHOULDER: "LeftArm", sk.L_ELBOW: "LeftForeArm", sk.L_WRIST: "LeftHand",
-             sk.L_THUMB: "LeftHandThumb", sk.L_THUMB_TIP: "LeftThumbSite", sk.R_SHOULDER: "RightArm",
-             sk.R_ELBOW: "RightForeArm", sk.R_WRIST: "RightHand", sk.R_THUMB: "RightHandThumb",
-             sk.R_THUMB_TIP: "RightThumbSite", sk.PELVIS: "Hips", sk.R_HIP: "RightUpLeg", sk.L_HIP: "LeftUpLeg",
-             sk.THORAX: "Neck", sk.HEAD_TOP: "HeadSite"}
+    names = {
+        sk.L_SHOULDER: "LeftArm",
+        sk.L_ELBOW: "LeftForeArm",
+        sk.L_WRIST: "LeftHand",
+        sk.L_THUMB: "LeftHandThumb",
+        sk.L_THUMB_TIP: "LeftThumbSite",
+        sk.R_SHOULDER: "RightArm",
+        sk.R_ELBOW: "RightForeArm",
+        sk.R_WRIST: "RightHand",
+        sk.R_THUMB: "RightHandThumb",
+        sk.R_THUMB_TIP: "RightThumbSite",
+        sk.PELVIS: "Hips",
+        sk.R_HIP: "RightUpLeg",
+        sk.L_HIP: "LeftUpLeg",
+        sk.THORAX: "Neck",
+        sk.HEAD_TOP: "HeadSite",
+    }
     for index, name in names.items():
         assert sk.JOINT_NAMES[index] == name
     # the thumb tip (not the base) gives WristYaw when it is away from the wrist

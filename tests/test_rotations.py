@@ -15,8 +15,11 @@ def random_rotvecs(rng, n, angles):
 def test_expmap_rotmat_round_trip(kind):
     rng = np.random.default_rng(0)
     n = 500
-    angles = {"generic": rng.uniform(0, np.pi, n), "near_zero": rng.uniform(0, 1e-6, n),
-              "near_pi": np.pi - rng.uniform(0, 1e-6, n)}[kind]
+    angles = {
+        "generic": rng.uniform(0, np.pi, n),
+        "near_zero": rng.uniform(0, 1e-6, n),
+        "near_pi": np.pi - rng.uniform(0, 1e-6, n),
+    }[kind]
     r = random_rotvecs(rng, n, angles)
     R = rot.expmap_to_rotmat(r)
     # Proper rotations, up to the literature's eps32 in k = r / (theta + eps).

@@ -13,12 +13,31 @@ import pytest
 from hri_envs.motion import forward_kinematics, in_place_joints
 from hri_envs.motion.clip import MotionClip
 from hri_envs.motion.skeleton import (
-    BONES, HEAD, JOINT_NAMES, L_ANKLE, L_HIP, L_KNEE, L_SHOULDER, L_WRIST, PELVIS, R_ANKLE, R_HIP,
-    R_KNEE, R_SHOULDER, R_WRIST, THORAX,
+    BONES,
+    HEAD,
+    JOINT_NAMES,
+    L_ANKLE,
+    L_HIP,
+    L_KNEE,
+    L_SHOULDER,
+    L_WRIST,
+    PELVIS,
+    R_ANKLE,
+    R_HIP,
+    R_KNEE,
+    R_SHOULDER,
+    R_WRIST,
+    THORAX,
 )
 from hri_envs.motion.synthetic import (
-    HUMAN_RANGES, MAX_COLUMN_ACCEL, MAX_COLUMN_RATE, SYNTHETIC_ACTIONS, SyntheticMotion,
-    human_range_arrays, neutral_pose, synthetic_clip,
+    HUMAN_RANGES,
+    MAX_COLUMN_ACCEL,
+    MAX_COLUMN_RATE,
+    SYNTHETIC_ACTIONS,
+    SyntheticMotion,
+    human_range_arrays,
+    neutral_pose,
+    synthetic_clip,
 )
 
 SEEDS = (0, 1, 2, 3)
@@ -43,6 +62,7 @@ def rel(joints: np.ndarray, arm: str) -> np.ndarray:
 
 # ---------------------------------------------------------------------------------------
 # The format.
+
 
 def test_required_actions_are_listed():
     for name in ("walking", "waving", "dancing"):
@@ -91,6 +111,7 @@ def test_root_columns_stand_in_place():
 # ---------------------------------------------------------------------------------------
 # Human ranges and smoothness.
 
+
 def test_human_ranges_table_is_complete_and_ordered():
     assert set(HUMAN_RANGES) == set(JOINT_NAMES[1:])
     lo, hi = human_range_arrays()
@@ -111,8 +132,9 @@ def test_inside_human_ranges(action):
         angles = synthetic_clip(action, seed).angles.astype(np.float64)
         below, above = lo - angles, angles - hi
         worst = np.maximum(below, above).max(axis=0)
-        bad = [f"{JOINT_NAMES[(c - 3) // 3]}[{'xyz'[(c - 3) % 3]}] by {worst[c]:.3f}"
-               for c in np.flatnonzero(worst > 1e-5)]
+        bad = [
+            f"{JOINT_NAMES[(c - 3) // 3]}[{'xyz'[(c - 3) % 3]}] by {worst[c]:.3f}" for c in np.flatnonzero(worst > 1e-5)
+        ]
         assert not bad, f"{action} seed {seed} leaves HUMAN_RANGES: {bad}"
 
 
@@ -123,7 +145,7 @@ def test_smooth_columns_and_joint_speeds(action, fps):
         clip, joints = clip_and_joints(action, seed, 8.0, fps)
         a = clip.angles[:, 6:].astype(np.float64)
         rate = np.abs(np.diff(a, axis=0)).max() * fps
-        accel = np.abs(np.diff(a, n=2, axis=0)).max() * fps ** 2
+        accel = np.abs(np.diff(a, n=2, axis=0)).max() * fps**2
         assert rate < MAX_COLUMN_RATE, f"{action} seed {seed}: {rate:.2f} rad/s"
         assert accel < MAX_COLUMN_ACCEL, f"{action} seed {seed}: {accel:.1f} rad/s^2"
         speed = np.linalg.norm(np.diff(joints, axis=0), axis=-1).max() * fps
@@ -145,12 +167,13 @@ def test_upright(action):
 # ---------------------------------------------------------------------------------------
 # Neutral pose.
 
+
 def test_neutral_pose_has_the_arms_down_at_the_sides():
     pose = neutral_pose()
     assert pose.shape == (99,) and pose.dtype == np.float32
     j = forward_kinematics(pose)
     for shoulder, wrist in ARMS.values():
-        assert j[wrist, 2] < j[shoulder, 2] - 0.35      # wrist well below the shoulder
+        assert j[wrist, 2] < j[shoulder, 2] - 0.35  # wrist well below the shoulder
         assert abs(j[wrist, 0] - j[shoulder, 0]) < 0.15  # hanging, not reaching
     assert j[L_WRIST, 1] > 0.15 > -0.15 > j[R_WRIST, 1]  # left hand on the left (+y)
     assert j[L_SHOULDER, 1] > j[R_SHOULDER, 1]
@@ -163,6 +186,7 @@ def test_neutral_pose_has_the_arms_down_at_the_sides():
 
 # ---------------------------------------------------------------------------------------
 # The actions do what they are named after.
+
 
 def test_waving_raises_one_hand_above_the_shoulder_and_waves_side_to_side():
     arms_used = set()
@@ -196,7 +220,7 @@ def test_pointing_and_reaching_extend_an_arm_forward_then_back(action):
         first = int(np.argmax(ahead[arm]))
         # From the hanging arm (wrist less than 0.25 m and half the peak ahead), out, and back.
         rest = min(0.25, 0.5 * fwd.max())
-        assert fwd[:first + 1].min() < rest and fwd[first:].min() < rest, "...and comes back"
+        assert fwd[: first + 1].min() < rest and fwd[first:].min() < rest, "...and comes back"
         if action == "pointing":
             assert np.linalg.norm(rel(joints, arm), axis=1).max() > 0.5  # straight arm: 0.53 m
             t = int(np.argmax(fwd))
@@ -247,6 +271,7 @@ def test_idle_keeps_the_arms_down_and_moves_little():
 # ---------------------------------------------------------------------------------------
 # SyntheticMotion.
 
+
 def test_synthetic_motion_samples_actions_and_seeds_from_the_rng():
     source = SyntheticMotion(duration=4.0, fps=25.0)
     a = [source.sample(np.random.default_rng(5)) for _ in range(2)]
@@ -265,6 +290,7 @@ def test_synthetic_motion_samples_actions_and_seeds_from_the_rng():
 
 # ---------------------------------------------------------------------------------------
 # Drawing.
+
 
 def _axes(projection=None):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -311,8 +337,9 @@ def test_save_clip_gif_writes_an_animation(tmp_path):
     from hri_envs.motion.draw import save_clip_gif
 
     clip = synthetic_clip("waving", 0, duration=1.2, fps=25.0)  # 30 frames
-    path = save_clip_gif(clip, tmp_path / "sub" / "wave.gif", title="wave", view=("front", "side"),
-                         stride=3, size=1.5, dpi=40)
+    path = save_clip_gif(
+        clip, tmp_path / "sub" / "wave.gif", title="wave", view=("front", "side"), stride=3, size=1.5, dpi=40
+    )
     frames = iio.imread(path, index=None)
     assert frames.shape[0] == 10 and frames.ndim == 4
     assert frames.std(axis=0).max() > 0  # it moves

@@ -53,22 +53,36 @@ def _run_singles_and_vector(env_id, n, steps, seed=10, **kwargs):
 def test_vector_env_equals_n_single_envs_with_pybullet(env_id):
     """The same seeds give the same observations and rewards as N single envs, across an
     autoreset (episodes of 12 steps, 30 steps played)."""
-    obs_gap, reward_gap, truncations = _run_singles_and_vector(env_id, 3, 30, predictor="constant_velocity",
-                                                               episode_steps=12, observed_s=0.2)
+    obs_gap, reward_gap, truncations = _run_singles_and_vector(
+        env_id, 3, 30, predictor="constant_velocity", episode_steps=12, observed_s=0.2
+    )
     assert truncations == 6  # each of the 3 episodes ended twice
     assert obs_gap == 0.0 and reward_gap < 1e-12, (obs_gap, reward_gap)
 
 
 def test_vector_env_kinematic_equals_single_kinematic_and_runs_without_a_forecaster():
     for predictor in (None, "zero_velocity"):
-        obs_gap, reward_gap, _ = _run_singles_and_vector("hri_envs/PepperBlindMimic-v0", 4, 20, predictor=predictor,
-                                                         robot_model="kinematic", episode_steps=15, observed_s=0.2)
+        obs_gap, reward_gap, _ = _run_singles_and_vector(
+            "hri_envs/PepperBlindMimic-v0",
+            4,
+            20,
+            predictor=predictor,
+            robot_model="kinematic",
+            episode_steps=15,
+            observed_s=0.2,
+        )
         assert obs_gap == 0.0 and reward_gap < 1e-12, (predictor, obs_gap, reward_gap)
 
 
 def test_vector_env_spaces_seeding_and_same_step_autoreset():
-    venv = gym.make_vec("hri_envs/PepperAnticipate-v0", num_envs=3, vectorization_mode="vector_entry_point",
-                        robot_model="kinematic", episode_steps=5, autoreset_mode="same_step")
+    venv = gym.make_vec(
+        "hri_envs/PepperAnticipate-v0",
+        num_envs=3,
+        vectorization_mode="vector_entry_point",
+        robot_model="kinematic",
+        episode_steps=5,
+        autoreset_mode="same_step",
+    )
     assert isinstance(venv, gym.vector.VectorEnv) and venv.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
     assert venv.observation_space["history"].shape == (3, 10, 12) and venv.action_space.shape == (3, 12)
     obs, info = venv.reset(seed=1)
@@ -95,13 +109,16 @@ def test_vector_env_errors():
     with pytest.raises(ValueError, match="num_envs must be a positive integer"):
         gym.make_vec("hri_envs/PepperMimic-v0", num_envs=0, vectorization_mode="vector_entry_point")
     with pytest.raises(ValueError, match="observation_source='camera' is not batched"):
-        gym.make_vec("hri_envs/PepperMimic-v0", num_envs=2, vectorization_mode="vector_entry_point",
-                     observation_source="camera")
+        gym.make_vec(
+            "hri_envs/PepperMimic-v0", num_envs=2, vectorization_mode="vector_entry_point", observation_source="camera"
+        )
     with pytest.raises(ValueError, match="robot_model='physx'"):
-        gym.make_vec("hri_envs/PepperMimic-v0", num_envs=2, vectorization_mode="vector_entry_point",
-                     robot_model="physx")
-    venv = gym.make_vec("hri_envs/PepperMimic-v0", num_envs=2, vectorization_mode="vector_entry_point",
-                        robot_model="kinematic")
+        gym.make_vec(
+            "hri_envs/PepperMimic-v0", num_envs=2, vectorization_mode="vector_entry_point", robot_model="physx"
+        )
+    venv = gym.make_vec(
+        "hri_envs/PepperMimic-v0", num_envs=2, vectorization_mode="vector_entry_point", robot_model="kinematic"
+    )
     with pytest.raises(RuntimeError, match="call reset"):
         venv.step(np.zeros((2, 12)))
     venv.reset(seed=0)
@@ -113,8 +130,14 @@ def test_vector_env_errors():
 
 
 def test_vector_env_renders_every_episode():
-    venv = gym.make_vec("hri_envs/PepperAnticipate-v0", num_envs=2, vectorization_mode="vector_entry_point",
-                        robot_model="kinematic", render_mode="rgb_array", render_size=(96, 64))
+    venv = gym.make_vec(
+        "hri_envs/PepperAnticipate-v0",
+        num_envs=2,
+        vectorization_mode="vector_entry_point",
+        robot_model="kinematic",
+        render_mode="rgb_array",
+        render_size=(96, 64),
+    )
     venv.reset(seed=0)
     frames = venv.render()
     assert len(frames) == 2 and all(f.shape == (64, 96, 3) and f.dtype == np.uint8 for f in frames)

@@ -74,14 +74,16 @@ def test_test_windows_cut_downsampled_frames(ramp_dir):
     assert windows.shape == (8, 75, 99) and windows.dtype == np.float32
     assert starts == W.test_window_starts(210, 201)
     for i, s in enumerate(starts):
-        assert windows[i, 0, 20] == (i % 2) + 1                      # sub-action (i mod 2) + 1
+        assert windows[i, 0, 20] == (i % 2) + 1  # sub-action (i mod 2) + 1
         assert np.array_equal(windows[i, :, 10], 2 * np.arange(s, s + 75))  # 25 fps frames s..s+74
     again, starts2 = W.test_windows(ds, 5, "walking")
-    assert again is windows and starts2 == starts                  # cached
+    assert again is windows and starts2 == starts  # cached
     fresh, _ = W.test_windows(ds, 5, "walking", cache=False)
     assert np.array_equal(fresh, windows)
     with pytest.raises(W.MissingRecordingError, match="S5/eating_1"):
-        W.test_windows(H36MDataset(ramp_dir, subjects=[5], actions=["walking", "eating"], warn_missing=False), 5, "eating")
+        W.test_windows(
+            H36MDataset(ramp_dir, subjects=[5], actions=["walking", "eating"], warn_missing=False), 5, "eating"
+        )
 
 
 def test_split_window_encoder_decoder_target():
@@ -107,7 +109,7 @@ def test_training_windows_of_four_seconds(h36m_dir):
     assert batch.windows.shape == (6, 150, 99)
     for window, (subject, action, sub, start) in zip(batch.windows, batch.keys):
         clip = ds.array(subject, action, sub)[::2]
-        assert np.array_equal(window, clip[start:start + 150].astype(np.float32))
+        assert np.array_equal(window, clip[start : start + 150].astype(np.float32))
     again = W.TrainingWindows(ds, stats=sampler.stats, seed=4, window_len=150).sample(6)
     assert again.keys == batch.keys
     with pytest.raises(ValueError, match="window_len must be in"):
@@ -130,7 +132,9 @@ def test_normalise_unnormalise_round_trip():
     back = W.unnormalize(normed, stats)
     assert back.shape == (4, 7, 99) and back.dtype == np.float32
     np.testing.assert_allclose(back[..., stats.used], frames[..., stats.used], atol=1e-5)
-    np.testing.assert_allclose(back[..., stats.ignored], np.broadcast_to(stats.mean[stats.ignored], (4, 7, 5)), atol=1e-6)
+    np.testing.assert_allclose(
+        back[..., stats.ignored], np.broadcast_to(stats.mean[stats.ignored], (4, 7, 5)), atol=1e-6
+    )
 
 
 def test_one_hot_labels():
@@ -148,10 +152,14 @@ def test_make_batch_and_training_windows(tmp_path, monkeypatch):
     monkeypatch.setenv("HRI_CACHE_DIR", str(tmp_path / "cache"))
     rng = np.random.default_rng(1)
     root = tmp_path / "h36m"
-    for subject, action, sub, n in ((1, "walking", 1, 400), (1, "eating", 2, 300), (6, "smoking", 1, 260),
-                                    (6, "posing", 1, 100)):  # posing: too short for a window (50 frames)
+    for subject, action, sub, n in (
+        (1, "walking", 1, 400),
+        (1, "eating", 2, 300),
+        (6, "smoking", 1, 260),
+        (6, "posing", 1, 100),
+    ):  # posing: too short for a window (50 frames)
         frames = rng.normal(size=(n, 99)) * 0.1
-        frames[:, 7] = np.arange(n)            # the 50 Hz frame index
+        frames[:, 7] = np.arange(n)  # the 50 Hz frame index
         frames[:, 8] = ACTIONS.index(action)
         write_recording(root / f"S{subject}" / f"{action}_{sub}.txt", frames)
     ds = H36MDataset(root, subjects=[1, 6], actions="all", warn_missing=False)

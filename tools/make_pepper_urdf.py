@@ -63,6 +63,7 @@ def vec(v) -> str:
 # Primitive geometry helpers.  Each returns a dict describing one shape.
 # ----------------------------------------------------------------------------------
 
+
 def cyl(r, length, xyz=(0, 0, 0), rpy=(0, 0, 0), colour="white", collide=True):
     return dict(kind="cylinder", radius=r, length=length, xyz=xyz, rpy=rpy, colour=colour, collide=collide)
 
@@ -159,8 +160,10 @@ def torso_shapes():
     # uses a milder -12 deg so it sits flush on the (vertical) primitive chest.
     tilt = -0.21
     c, sn = math.cos(tilt), math.sin(tilt)
+
     def on_tablet(dx, dz):  # point in tablet frame (x normal, z up) -> torso frame
         return (0.0839249 + 0.012 + c * dx + sn * dz, 0.0, 0.06251 - sn * dx + c * dz)
+
     s.append(box((0.016, 0.250, 0.175), on_tablet(-0.004, -0.035), (0, tilt, 0), colour="screen_bezel"))
     s.append(box((0.006, 0.222, 0.140), on_tablet(0.006, -0.035), (0, tilt, 0), colour="screen", collide=False))
     return s
@@ -184,13 +187,30 @@ def head_shapes():
         # cylinder axis along the surface normal: rpy (0, pi/2 + pitch', yaw) on z-axis
         rpy = (0.0, HALF_PI + pitch, yaw)
         n = (x / r, y / r, (z - centre[2]) / r)
-        s.append(cyl(0.027, 0.004, (x + 0.001 * n[0], y + 0.001 * n[1], z + 0.001 * n[2]), rpy,
-                     colour="eye_ring", collide=False))
-        s.append(cyl(0.020, 0.004, (x + 0.0025 * n[0], y + 0.0025 * n[1], z + 0.0025 * n[2]), rpy,
-                     colour="dark", collide=False))
+        s.append(
+            cyl(
+                0.027,
+                0.004,
+                (x + 0.001 * n[0], y + 0.001 * n[1], z + 0.001 * n[2]),
+                rpy,
+                colour="eye_ring",
+                collide=False,
+            )
+        )
+        s.append(
+            cyl(
+                0.020,
+                0.004,
+                (x + 0.0025 * n[0], y + 0.0025 * n[1], z + 0.0025 * n[2]),
+                rpy,
+                colour="dark",
+                collide=False,
+            )
+        )
         # ear / speaker discs on the sides
-        s.append(cyl(0.04, 0.006, (-0.005, side * (r - 0.002), 0.100), (HALF_PI, 0, 0),
-                     colour="light_grey", collide=False))
+        s.append(
+            cyl(0.04, 0.006, (-0.005, side * (r - 0.002), 0.100), (HALF_PI, 0, 0), colour="light_grey", collide=False)
+        )
     # small dark camera lenses on the surface: CameraTop (forehead), CameraBottom (mouth)
     for z in (0.1630, 0.0620):
         x = math.sqrt(r * r - (z - centre[2]) ** 2)
@@ -261,6 +281,7 @@ VISUALS = {
 # Tree assembly
 # ----------------------------------------------------------------------------------
 
+
 def build(ref: dict):
     links_ref = {l["name"]: l for l in ref["links"]}
     joints_ref = {j["name"]: j for j in ref["joints"]}
@@ -281,13 +302,18 @@ def build(ref: dict):
         order.append(name)
 
     def add_joint(name, jtype, parent, child, xyz, rpy, axis=None, lim=None):
-        joints.append(dict(name=name, type=jtype, parent=parent, child=child, xyz=tuple(xyz),
-                           rpy=tuple(rpy), axis=axis, lim=lim))
+        joints.append(
+            dict(name=name, type=jtype, parent=parent, child=child, xyz=tuple(xyz), rpy=tuple(rpy), axis=axis, lim=lim)
+        )
 
     def lim_of(jname):
         j = joints_ref[jname]
-        return dict(lower=j["limits"]["lower"], upper=j["limits"]["upper"],
-                    velocity=j["velocity_max_rad_s"], effort=j["effort_max_Nm"])
+        return dict(
+            lower=j["limits"]["lower"],
+            upper=j["limits"]["upper"],
+            velocity=j["velocity_max_rad_s"],
+            effort=j["effort_max_Nm"],
+        )
 
     # --- floor-rooted legs ---------------------------------------------------------
     add_link("base_footprint", MASSLESS)
@@ -304,40 +330,61 @@ def build(ref: dict):
 
     add_link("Pelvis", inertial_of("Pelvis", com_rev["Pelvis"]))
     j = fr_joints["KneePitch"]
-    add_joint("KneePitch", "revolute", "Tibia", "Pelvis", j["origin_xyz"], j["origin_rpy"], j["axis"],
-              lim_of("KneePitch"))
+    add_joint(
+        "KneePitch", "revolute", "Tibia", "Pelvis", j["origin_xyz"], j["origin_rpy"], j["axis"], lim_of("KneePitch")
+    )
     add_link("Hip", inertial_of("Hip", com_rev["Hip"]))
     j = fr_joints["HipPitch"]
-    add_joint("HipPitch", "revolute", "Pelvis", "Hip", j["origin_xyz"], j["origin_rpy"], j["axis"],
-              lim_of("HipPitch"))
+    add_joint("HipPitch", "revolute", "Pelvis", "Hip", j["origin_xyz"], j["origin_rpy"], j["axis"], lim_of("HipPitch"))
     add_link("torso_hiproll", MASSLESS)
     j = fr_joints["HipRoll"]
-    add_joint("HipRoll", "revolute", "Hip", "torso_hiproll", j["origin_xyz"], j["origin_rpy"], j["axis"],
-              lim_of("HipRoll"))
+    add_joint(
+        "HipRoll", "revolute", "Hip", "torso_hiproll", j["origin_xyz"], j["origin_rpy"], j["axis"], lim_of("HipRoll")
+    )
     add_link("torso", inertial_of("torso"))
     j = fr_joints["torso_offset"]
     add_joint("torso_offset", "fixed", "torso_hiproll", "torso", j["origin_xyz"], j["origin_rpy"])
 
     # --- head and arms: as in the torso-rooted reference -----------------------------
-    for jname in ("HeadYaw", "HeadPitch",
-                  "LShoulderPitch", "LShoulderRoll", "LElbowYaw", "LElbowRoll", "LWristYaw", "LHand",
-                  "RShoulderPitch", "RShoulderRoll", "RElbowYaw", "RElbowRoll", "RWristYaw", "RHand"):
+    for jname in (
+        "HeadYaw",
+        "HeadPitch",
+        "LShoulderPitch",
+        "LShoulderRoll",
+        "LElbowYaw",
+        "LElbowRoll",
+        "LWristYaw",
+        "LHand",
+        "RShoulderPitch",
+        "RShoulderRoll",
+        "RElbowYaw",
+        "RElbowRoll",
+        "RWristYaw",
+        "RHand",
+    ):
         jr = joints_ref[jname]
         add_link(jr["child"], inertial_of(jr["child"]))
         if jname.endswith("Hand"):
             # hand opening actuator: fixed in this primitive model (fingers are rigid)
             add_joint(jname, "fixed", jr["parent"], jr["child"], jr["origin_xyz"], jr["origin_rpy"])
         else:
-            add_joint(jname, "revolute", jr["parent"], jr["child"], jr["origin_xyz"], jr["origin_rpy"],
-                      jr["axis"], lim_of(jname))
+            add_joint(
+                jname,
+                "revolute",
+                jr["parent"],
+                jr["child"],
+                jr["origin_xyz"],
+                jr["origin_rpy"],
+                jr["axis"],
+                lim_of(jname),
+            )
 
     # thumb base frames (first thumb joint origin, fixed): used for WristYaw retargeting
     fingers = {f["name"]: f for f in ref["hand_finger_joints"]["joints"]}
     for side, wrist in (("L", "l_wrist"), ("R", "r_wrist")):
         fj = fingers[f"{side}Thumb1"]
         add_link(f"{side}Thumb1_link", MASSLESS)
-        add_joint(f"{side}Thumb1_fixedjoint", "fixed", wrist, f"{side}Thumb1_link", fj["origin_xyz"],
-                  fj["origin_rpy"])
+        add_joint(f"{side}Thumb1_fixedjoint", "fixed", wrist, f"{side}Thumb1_link", fj["origin_xyz"], fj["origin_rpy"])
 
     # --- massless sensor frames --------------------------------------------------------
     fixed = {f["child"]: f for f in ref["fixed_frames"]}
@@ -355,41 +402,52 @@ def build(ref: dict):
 
 def link_xml(name, inertial) -> str:
     mass, com, I = inertial
-    out = [f'  <link name="{name}">',
-           "    <inertial>",
-           f'      <origin xyz="{vec(com)}" rpy="0 0 0"/>',
-           f'      <mass value="{fmt(mass)}"/>',
-           '      <inertia ixx="{}" ixy="{}" ixz="{}" iyy="{}" iyz="{}" izz="{}"/>'.format(
-               *(fmt(I[k]) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"))),
-           "    </inertial>"]
+    out = [
+        f'  <link name="{name}">',
+        "    <inertial>",
+        f'      <origin xyz="{vec(com)}" rpy="0 0 0"/>',
+        f'      <mass value="{fmt(mass)}"/>',
+        '      <inertia ixx="{}" ixy="{}" ixz="{}" iyy="{}" iyz="{}" izz="{}"/>'.format(
+            *(fmt(I[k]) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"))
+        ),
+        "    </inertial>",
+    ]
     shapes = VISUALS.get(name, lambda: [])()
     for s in shapes:
-        out += ["    <visual>",
-                f'      <origin xyz="{vec(s["xyz"])}" rpy="{vec(s["rpy"])}"/>',
-                f"      <geometry>{geometry_xml(s)}</geometry>",
-                f'      <material name="{s["colour"]}"/>',
-                "    </visual>"]
+        out += [
+            "    <visual>",
+            f'      <origin xyz="{vec(s["xyz"])}" rpy="{vec(s["rpy"])}"/>',
+            f"      <geometry>{geometry_xml(s)}</geometry>",
+            f'      <material name="{s["colour"]}"/>',
+            "    </visual>",
+        ]
     for s in shapes:
         if s["collide"]:
-            out += ["    <collision>",
-                    f'      <origin xyz="{vec(s["xyz"])}" rpy="{vec(s["rpy"])}"/>',
-                    f"      <geometry>{geometry_xml(s)}</geometry>",
-                    "    </collision>"]
+            out += [
+                "    <collision>",
+                f'      <origin xyz="{vec(s["xyz"])}" rpy="{vec(s["rpy"])}"/>',
+                f"      <geometry>{geometry_xml(s)}</geometry>",
+                "    </collision>",
+            ]
     out.append("  </link>")
     return "\n".join(out)
 
 
 def joint_xml(j) -> str:
-    out = [f'  <joint name="{j["name"]}" type="{j["type"]}">',
-           f'    <parent link="{j["parent"]}"/>',
-           f'    <child link="{j["child"]}"/>',
-           f'    <origin xyz="{vec(j["xyz"])}" rpy="{vec(j["rpy"])}"/>']
+    out = [
+        f'  <joint name="{j["name"]}" type="{j["type"]}">',
+        f'    <parent link="{j["parent"]}"/>',
+        f'    <child link="{j["child"]}"/>',
+        f'    <origin xyz="{vec(j["xyz"])}" rpy="{vec(j["rpy"])}"/>',
+    ]
     if j["axis"] is not None:
         out.append(f'    <axis xyz="{vec(j["axis"])}"/>')
     if j["lim"] is not None:
         L = j["lim"]
-        out.append(f'    <limit lower="{fmt(L["lower"])}" upper="{fmt(L["upper"])}" '
-                   f'effort="{fmt(L["effort"])}" velocity="{fmt(L["velocity"])}"/>')
+        out.append(
+            f'    <limit lower="{fmt(L["lower"])}" upper="{fmt(L["upper"])}" '
+            f'effort="{fmt(L["effort"])}" velocity="{fmt(L["velocity"])}"/>'
+        )
     out.append("  </joint>")
     return "\n".join(out)
 

@@ -40,16 +40,20 @@ def main() -> None:
     # 1. A class defined right here.
     register("observed_mean", Mean, description="mean of the observed joint angles")
     # 2. A "module:attribute" string: imported lazily, on the first make().
-    register("damped_velocity_0.5", "custom_predictor.damped:DampedVelocity",
-             description="damped velocity (pass damping=...)")
+    register(
+        "damped_velocity_0.5",
+        "custom_predictor.damped:DampedVelocity",
+        description="damped velocity (pass damping=...)",
+    )
     print("registered forecasters:", ", ".join(names()))
 
     history = np.zeros((2, 50, 99), np.float32)
     history[:, :, 10] = np.linspace(0.0, 1.0, 50)
     for name, kwargs in (("observed_mean", {}), ("damped_velocity_0.5", {"damping": 0.5})):
         forecaster = make(name, **kwargs)
-        print(f"{name}: {forecaster!r} -> forecast of column 10:",
-              np.round(forecaster.predict(history, 5)[0, :, 10], 3))
+        print(
+            f"{name}: {forecaster!r} -> forecast of column 10:", np.round(forecaster.predict(history, 5)[0, :, 10], 3)
+        )
 
     if args.data_dir:
         from predictors.evaluate import evaluate

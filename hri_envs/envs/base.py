@@ -60,12 +60,32 @@ from ..motion.sources import make_motion_source
 from ..rewards import tracking_reward
 from ..robots.base import CONTROLLED_JOINTS
 from .episode import BLIND_CONTINUATIONS, HOLD_AFTER_FRAMES, ClipTruth, ForecastBelief, blind_plan, ghost_joints
-from .representation import (BOUNDS, DIMENSIONS, EXPMAP_BOUND, EXPMAP_TRANSLATION_SCALE, POSITION_BOUND,
-                             REPRESENTATIONS, action_to_angles, angles_to_action, encode)
+from .representation import (
+    BOUNDS,
+    DIMENSIONS,
+    EXPMAP_BOUND,
+    EXPMAP_TRANSLATION_SCALE,
+    POSITION_BOUND,
+    REPRESENTATIONS,
+    action_to_angles,
+    angles_to_action,
+    encode,
+)
 
-__all__ = ["PepperHRIEnv", "action_to_angles", "angles_to_action", "blind_plan", "BLIND_CONTINUATIONS",
-           "HOLD_AFTER_FRAMES", "REPRESENTATIONS", "OBSERVATION_SOURCES", "ROBOT_MODELS", "POSITION_BOUND",
-           "EXPMAP_BOUND", "EXPMAP_TRANSLATION_SCALE"]
+__all__ = [
+    "PepperHRIEnv",
+    "action_to_angles",
+    "angles_to_action",
+    "blind_plan",
+    "BLIND_CONTINUATIONS",
+    "HOLD_AFTER_FRAMES",
+    "REPRESENTATIONS",
+    "OBSERVATION_SOURCES",
+    "ROBOT_MODELS",
+    "POSITION_BOUND",
+    "EXPMAP_BOUND",
+    "EXPMAP_TRANSLATION_SCALE",
+]
 
 OBSERVATION_SOURCES = ("mocap", "camera")
 ROBOT_MODELS = ("pybullet", "kinematic")
@@ -85,19 +105,41 @@ def _finite(value: Any, name: str) -> float:
 class EnvSettings:
     """The validated keywords every env (single or vector) takes; see :class:`PepperHRIEnv`."""
 
-    def __init__(self, *, default_horizon_ms: float, default_observed_s: float | None, motion: Any = "synthetic",
-                 data_dir: str | None = None, subjects=None, actions=None, predictor: Any = "zero_velocity",
-                 predictor_kwargs: dict | None = None, history_len: int = 10, forecast_len: int = 10,
-                 representation: str = "pepper", mirror: bool = True, horizon_ms: float | None = None,
-                 distance: float = 2.0, episode_steps: int = 200, predictor_history_len: int = 50,
-                 action_labels: bool = False, observed_s: float | None = None, blind_continuation: str = "rollout",
-                 render_mode: str | None = None, render_forecast: bool = True,
-                 render_size: tuple[int, int] = (480, 320), observation_source: str = "mocap",
-                 robot_model: str = "pybullet", render_modes=("rgb_array", "human")):
-        choices: tuple[tuple[str, Any, tuple[str, ...]], ...] = (("representation", representation, REPRESENTATIONS),
-                                     ("blind_continuation", blind_continuation, BLIND_CONTINUATIONS),
-                                     ("observation_source", observation_source, OBSERVATION_SOURCES),
-                                     ("robot_model", robot_model, ROBOT_MODELS))
+    def __init__(
+        self,
+        *,
+        default_horizon_ms: float,
+        default_observed_s: float | None,
+        motion: Any = "synthetic",
+        data_dir: str | None = None,
+        subjects=None,
+        actions=None,
+        predictor: Any = "zero_velocity",
+        predictor_kwargs: dict | None = None,
+        history_len: int = 10,
+        forecast_len: int = 10,
+        representation: str = "pepper",
+        mirror: bool = True,
+        horizon_ms: float | None = None,
+        distance: float = 2.0,
+        episode_steps: int = 200,
+        predictor_history_len: int = 50,
+        action_labels: bool = False,
+        observed_s: float | None = None,
+        blind_continuation: str = "rollout",
+        render_mode: str | None = None,
+        render_forecast: bool = True,
+        render_size: tuple[int, int] = (480, 320),
+        observation_source: str = "mocap",
+        robot_model: str = "pybullet",
+        render_modes=("rgb_array", "human"),
+    ):
+        choices: tuple[tuple[str, Any, tuple[str, ...]], ...] = (
+            ("representation", representation, REPRESENTATIONS),
+            ("blind_continuation", blind_continuation, BLIND_CONTINUATIONS),
+            ("observation_source", observation_source, OBSERVATION_SOURCES),
+            ("robot_model", robot_model, ROBOT_MODELS),
+        )
         for name, value, allowed in choices:
             if value not in allowed:
                 raise ValueError(f"{name}={value!r}: expected one of {allowed}")
@@ -107,23 +149,36 @@ class EnvSettings:
             from ..sim.display import require_display
 
             require_display()  # PyBullet's GUI would end the interpreter instead
-        counts: tuple[tuple[str, Any], ...] = (("history_len", history_len), ("forecast_len", forecast_len),
-                                               ("episode_steps", episode_steps),
-                                               ("predictor_history_len", predictor_history_len))
+        counts: tuple[tuple[str, Any], ...] = (
+            ("history_len", history_len),
+            ("forecast_len", forecast_len),
+            ("episode_steps", episode_steps),
+            ("predictor_history_len", predictor_history_len),
+        )
         for name, count in counts:
-            if isinstance(count, bool) or not isinstance(count, (int, np.integer, float)) or int(count) != count \
-                    or count < 1:
+            if (
+                isinstance(count, bool)
+                or not isinstance(count, (int, np.integer, float))
+                or int(count) != count
+                or count < 1
+            ):
                 raise ValueError(f"{name} must be a positive integer, got {count!r}")
-        flags: tuple[tuple[str, Any], ...] = (("mirror", mirror), ("action_labels", action_labels),
-                                              ("render_forecast", render_forecast))
+        flags: tuple[tuple[str, Any], ...] = (
+            ("mirror", mirror),
+            ("action_labels", action_labels),
+            ("render_forecast", render_forecast),
+        )
         for name, flag in flags:
             if not isinstance(flag, (bool, np.bool_)):
                 raise TypeError(f"{name} must be True or False, got {flag!r}")
         distance = _finite(distance, "distance")
         if distance <= 0:
             raise ValueError(f"distance must be > 0 (metres between robot and person), got {distance!r}")
-        if not (isinstance(render_size, (tuple, list)) and len(render_size) == 2
-                and all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v > 0 for v in render_size)):
+        if not (
+            isinstance(render_size, (tuple, list))
+            and len(render_size) == 2
+            and all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v > 0 for v in render_size)
+        ):
             raise ValueError(f"render_size must be (width, height) positive integers, got {render_size!r}")
         if predictor_kwargs is not None and not isinstance(predictor_kwargs, dict):
             raise TypeError(f"predictor_kwargs must be a dict, got {type(predictor_kwargs).__name__}")
@@ -132,8 +187,11 @@ class EnvSettings:
         if observation_source == "camera" and robot_model != "pybullet":
             raise ValueError("observation_source='camera' renders the robot's camera: it needs robot_model='pybullet'")
         self.representation, self.mirror = representation, bool(mirror)
-        self.blind_continuation, self.observation_source, self.robot_model = \
-            blind_continuation, observation_source, robot_model
+        self.blind_continuation, self.observation_source, self.robot_model = (
+            blind_continuation,
+            observation_source,
+            robot_model,
+        )
         self.history_len, self.forecast_len = int(history_len), int(forecast_len)
         self.episode_steps, self.distance, self.action_labels = int(episode_steps), distance, bool(action_labels)
         self.render_mode, self.render_forecast, self.render_size = render_mode, render_forecast, tuple(render_size)
@@ -159,11 +217,19 @@ class EnvSettings:
         return forecasting.make(self.predictor, **self.predictor_kwargs) if self.predictor is not None else None
 
     def make_belief(self, forecaster, num_episodes: int = 1) -> ForecastBelief:
-        return ForecastBelief(forecaster, num_episodes, representation=self.representation, mirror=self.mirror,
-                              history_len=self.history_len, forecast_len=self.forecast_len,
-                              predictor_history_len=self.predictor_history_len, warmup=self.warmup,
-                              episode_steps=self.episode_steps, observed_steps=self.observed_steps,
-                              blind_continuation=self.blind_continuation)
+        return ForecastBelief(
+            forecaster,
+            num_episodes,
+            representation=self.representation,
+            mirror=self.mirror,
+            history_len=self.history_len,
+            forecast_len=self.forecast_len,
+            predictor_history_len=self.predictor_history_len,
+            warmup=self.warmup,
+            episode_steps=self.episode_steps,
+            observed_steps=self.observed_steps,
+            blind_continuation=self.blind_continuation,
+        )
 
     def observation_space(self, with_forecast: bool) -> spaces.Dict:
         dim, bound = DIMENSIONS[self.representation], BOUNDS[self.representation]
@@ -229,13 +295,17 @@ class PepperHRIEnv(SettingsAttributes, gym.Env):
 
     def __init__(self, **kwargs):
         kwargs.setdefault("episode_steps", self.default_episode_steps)
-        self.settings = cfg = EnvSettings(default_horizon_ms=self.default_horizon_ms,
-                                          default_observed_s=self.default_observed_s,
-                                          render_modes=self.metadata["render_modes"], **kwargs)
+        self.settings = cfg = EnvSettings(
+            default_horizon_ms=self.default_horizon_ms,
+            default_observed_s=self.default_observed_s,
+            render_modes=self.metadata["render_modes"],
+            **kwargs,
+        )
         self._adopt(cfg)
         self.render_mode = cfg.render_mode
-        self.motion_source = make_motion_source(cfg.motion, data_dir=cfg.data_dir, subjects=cfg.subjects,
-                                                actions=cfg.actions)
+        self.motion_source = make_motion_source(
+            cfg.motion, data_dir=cfg.data_dir, subjects=cfg.subjects, actions=cfg.actions
+        )
         self.forecaster = cfg.make_forecaster()
         self.belief = cfg.make_belief(self.forecaster)
         self.observation_space = cfg.observation_space(self.forecaster is not None)
@@ -275,9 +345,14 @@ class PepperHRIEnv(SettingsAttributes, gym.Env):
             self._scene.robot.reset_pose(first_target)  # its arms may be in view
             seen, seen_encoded = self._perceive_warmup(), None
         else:
-            seen, seen_encoded = clip.angles[:t + 1], truth.encoded[:t + 1]
-        self.belief.begin([0], seen[None], None if seen_encoded is None else seen_encoded[None],
-                          labels=[self.settings.label(clip)], clips=[clip])
+            seen, seen_encoded = clip.angles[: t + 1], truth.encoded[: t + 1]
+        self.belief.begin(
+            [0],
+            seen[None],
+            None if seen_encoded is None else seen_encoded[None],
+            labels=[self.settings.label(clip)],
+            clips=[clip],
+        )
         self._motor.reset_pose(first_target)
         self._show()
         return self._observation(), self._info()
@@ -338,8 +413,11 @@ class PepperHRIEnv(SettingsAttributes, gym.Env):
         if self._scene is None and needs_scene:
             from ..sim.scene import Scene
 
-            self._scene = Scene(distance=self.distance, gui=self.render_mode == "human",
-                                ghost=self.render_forecast and self.forecaster is not None and self.render_mode is not None)
+            self._scene = Scene(
+                distance=self.distance,
+                gui=self.render_mode == "human",
+                ghost=self.render_forecast and self.forecaster is not None and self.render_mode is not None,
+            )
         if self._motor is None:
             if self.robot_model == "pybullet":
                 self._motor = _SceneMotor(self._scene)
@@ -361,8 +439,9 @@ class PepperHRIEnv(SettingsAttributes, gym.Env):
             self._perception = SimulatedPerception(self._scene)
         # The detector's noise is drawn from the env's RNG, so reset(seed=...) fixes it too.
         self._perception.reset(seed=int(self.np_random.integers(2**31 - 1)))
-        return np.stack([self._perception(self._clip_truth().actor_joints[i]).frame
-                         for i in range(self.warmup)]).astype(np.float32)
+        return np.stack(
+            [self._perception(self._clip_truth().actor_joints[i]).frame for i in range(self.warmup)]
+        ).astype(np.float32)
 
     def _observation(self, robot_state=None) -> dict:
         # The robot does not move between the reward and the observation: read it once a step.
@@ -371,8 +450,12 @@ class PepperHRIEnv(SettingsAttributes, gym.Env):
 
     def _info(self) -> dict:
         t = self.frame_index
-        return {"frame": t, "observed": self.is_observed(), "action": self.clip.action,
-                "target_angles": self._clip_truth().targets[t + self.horizon].copy()}
+        return {
+            "frame": t,
+            "observed": self.is_observed(),
+            "action": self.clip.action,
+            "target_angles": self._clip_truth().targets[t + self.horizon].copy(),
+        }
 
     def _show(self) -> None:
         """The replayed person and the forecast ghost (the furthest forecast frame: where the

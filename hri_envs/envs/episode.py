@@ -90,8 +90,11 @@ class ClipTruth:
         pos, rots = forward_kinematics(frames, return_rotations=True)
         targets = retarget(pos, head_rotation=rots[:, sk.HEAD], mirror=mirror)
         actor, actor_rot, actor_pos = in_place_joints(frames, return_root=True)
-        encoded = angles_to_action(targets).astype(np.float32) if representation == "pepper" \
+        encoded = (
+            angles_to_action(targets).astype(np.float32)
+            if representation == "pepper"
             else encode(frames, representation, mirror)
+        )
         return cls(frames, targets, human_limb_directions(pos, mirror=mirror), actor, actor_rot, actor_pos, encoded)
 
 
@@ -116,10 +119,21 @@ class ForecastBelief:
         blind_continuation: one of :data:`BLIND_CONTINUATIONS`.
     """
 
-    def __init__(self, forecaster: Any, num_episodes: int = 1, *, representation: str = "pepper",
-                 mirror: bool = True, history_len: int = 10, forecast_len: int = 10,
-                 predictor_history_len: int = 50, warmup: int | None = None, episode_steps: int = 200,
-                 observed_steps: int | None = None, blind_continuation: str = "rollout"):
+    def __init__(
+        self,
+        forecaster: Any,
+        num_episodes: int = 1,
+        *,
+        representation: str = "pepper",
+        mirror: bool = True,
+        history_len: int = 10,
+        forecast_len: int = 10,
+        predictor_history_len: int = 50,
+        warmup: int | None = None,
+        episode_steps: int = 200,
+        observed_steps: int | None = None,
+        blind_continuation: str = "rollout",
+    ):
         if blind_continuation not in BLIND_CONTINUATIONS:
             raise ValueError(f"blind_continuation={blind_continuation!r}: expected one of {BLIND_CONTINUATIONS}")
         self.forecaster = forecaster
@@ -163,16 +177,24 @@ class ForecastBelief:
         if self.forecast is not None:
             f = self.forecast[rows]
             obs["forecast"] = encode(f.reshape(-1, 99), self.representation, self.mirror).reshape(
-                len(rows), self.forecast_len, -1)
-        obs["robot"] = robot_features(np.asarray(angles).reshape(len(rows), 12),
-                                      np.asarray(velocities).reshape(len(rows), 12))
+                len(rows), self.forecast_len, -1
+            )
+        obs["robot"] = robot_features(
+            np.asarray(angles).reshape(len(rows), 12), np.asarray(velocities).reshape(len(rows), 12)
+        )
         if self.observed_steps is not None:
             obs["observed"] = self.is_observed(rows).astype(np.float32)[:, None]
         return obs
 
     # ------------------------------------------------------------------------------ updates
-    def begin(self, rows: Sequence[int] | np.ndarray, seen: np.ndarray, seen_encoded: np.ndarray | None = None,
-              labels: Sequence[str | None] | None = None, clips: Sequence[Any] | None = None) -> None:
+    def begin(
+        self,
+        rows: Sequence[int] | np.ndarray,
+        seen: np.ndarray,
+        seen_encoded: np.ndarray | None = None,
+        labels: Sequence[str | None] | None = None,
+        clips: Sequence[Any] | None = None,
+    ) -> None:
         """Start episodes ``rows``: ``seen`` (n, warmup, 99) are the frames observed before step 0
         (``seen_encoded`` (n, >= history_len, D) their representation, computed when None);
         ``labels`` the action label each forecaster call gets (None: none); ``clips`` the
@@ -180,8 +202,8 @@ class ForecastBelief:
         idx = np.atleast_1d(np.asarray(rows, dtype=np.int64))
         seen = np.asarray(seen, dtype=np.float32).reshape(len(idx), self.warmup, 99)
         if seen_encoded is None:
-            seen_encoded = np.stack([encode(s[-self.history_len:], self.representation, self.mirror) for s in seen])
-        seen_encoded = np.asarray(seen_encoded, dtype=np.float32)[:, -self.history_len:]
+            seen_encoded = np.stack([encode(s[-self.history_len :], self.representation, self.mirror) for s in seen])
+        seen_encoded = np.asarray(seen_encoded, dtype=np.float32)[:, -self.history_len :]
         self.belief[idx] = seen
         self.history[idx] = seen_encoded
         self.step_count[idx] = 0
@@ -200,8 +222,13 @@ class ForecastBelief:
             self.forecast = np.zeros((self.num_episodes, self.forecast_len, 99), dtype=np.float32)
         self.forecast[idx] = fresh[idx]
 
-    def advance(self, frames: np.ndarray, seen: np.ndarray | None = None, encoded: np.ndarray | None = None,
-                active: np.ndarray | None = None) -> np.ndarray:
+    def advance(
+        self,
+        frames: np.ndarray,
+        seen: np.ndarray | None = None,
+        encoded: np.ndarray | None = None,
+        active: np.ndarray | None = None,
+    ) -> np.ndarray:
         """One step of every episode: the clock moves on, and each episode's newest believed
         frame is chosen by the rules of the module docstring. ``frames`` (N, 99): the new true
         or perceived frame of every episode (rows not seen may hold anything); ``seen`` (N,)
@@ -250,7 +277,7 @@ class ForecastBelief:
                 plan = self._plans[r]
                 assert plan is not None  # a planned row holds its plan
                 k = self.t[r] - self._plan_t[r]
-                forecast[r] = plan[k + 1:k + 1 + self.forecast_len]
+                forecast[r] = plan[k + 1 : k + 1 + self.forecast_len]
         return new
 
     # ------------------------------------------------------------------------------ forecaster
@@ -290,7 +317,7 @@ class ForecastBelief:
             self._check(out, self.num_episodes, horizon)
             return out[rows]
         self._bind(rows, self.t[rows] if t is None else t)
-        history = self.belief[rows, -self.predictor_history_len:]
+        history = self.belief[rows, -self.predictor_history_len :]
         out = np.asarray(self.forecaster.predict(history, horizon, actions=self._labels(rows)), dtype=np.float32)
         self._check(out, len(rows), horizon)
         return out
@@ -313,13 +340,16 @@ class ForecastBelief:
 
     def _check(self, frames: np.ndarray, batch: int, horizon: int) -> None:
         if frames.shape != (batch, horizon, 99):
-            raise ValueError(f"forecaster {self.forecaster_name()} returned shape {frames.shape}, "
-                             f"expected ({batch}, {horizon}, 99)")
+            raise ValueError(
+                f"forecaster {self.forecaster_name()} returned shape {frames.shape}, expected ({batch}, {horizon}, 99)"
+            )
         if not np.all(np.isfinite(frames)):
             bad = np.argwhere(~np.isfinite(frames))[0]
-            raise ValueError(f"forecaster {self.forecaster_name()} returned a non-finite forecast "
-                             f"(first at frame {bad[1]}, column {bad[2]}: {frames[tuple(bad)]}) at frame "
-                             f"{int(self.t[bad[0]])}")
+            raise ValueError(
+                f"forecaster {self.forecaster_name()} returned a non-finite forecast "
+                f"(first at frame {bad[1]}, column {bad[2]}: {frames[tuple(bad)]}) at frame "
+                f"{int(self.t[bad[0]])}"
+            )
 
     def forecaster_name(self) -> str:
         name = getattr(self.forecaster, "name", None)

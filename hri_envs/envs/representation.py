@@ -49,8 +49,9 @@ def angles_to_action(angles: np.ndarray) -> np.ndarray:
 def robot_features(angles: np.ndarray, velocities: np.ndarray) -> np.ndarray:
     """(..., 12) joint angles and velocities -> the (..., 24) ``robot`` observation: the angles
     mapped like actions, then the velocities over their limits, clipped to [-1, 1]."""
-    return np.concatenate([angles_to_action(angles), np.clip(np.asarray(velocities) / VELOCITY_LIMITS, -1, 1)],
-                          axis=-1).astype(np.float32)
+    return np.concatenate(
+        [angles_to_action(angles), np.clip(np.asarray(velocities) / VELOCITY_LIMITS, -1, 1)], axis=-1
+    ).astype(np.float32)
 
 
 def encode(frames: np.ndarray, representation: str, mirror: bool = True) -> np.ndarray:

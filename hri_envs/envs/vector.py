@@ -55,25 +55,30 @@ class PepperHRIVectorEnv(SettingsAttributes, VectorEnv):
 
     single_env_class: type[PepperHRIEnv] = PepperHRIEnv
 
-    def __init__(self, num_envs: int = 1, autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
-                 **kwargs: Any):
+    def __init__(self, num_envs: int = 1, autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, **kwargs: Any):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         mode = _autoreset_mode(autoreset_mode)
         cls = self.single_env_class
         kwargs.setdefault("episode_steps", cls.default_episode_steps)
-        self.settings = cfg = EnvSettings(default_horizon_ms=cls.default_horizon_ms,
-                                          default_observed_s=cls.default_observed_s,
-                                          render_modes=("rgb_array",), **kwargs)
+        self.settings = cfg = EnvSettings(
+            default_horizon_ms=cls.default_horizon_ms,
+            default_observed_s=cls.default_observed_s,
+            render_modes=("rgb_array",),
+            **kwargs,
+        )
         if cfg.observation_source != "mocap":
-            raise ValueError("observation_source='camera' is not batched: use gym.make_vec(..., "
-                             "vectorization_mode='sync') (or 'async') for camera observations")
+            raise ValueError(
+                "observation_source='camera' is not batched: use gym.make_vec(..., "
+                "vectorization_mode='sync') (or 'async') for camera observations"
+            )
         self.num_envs = int(num_envs)
         self.autoreset_mode = mode
         self.metadata = {"render_modes": ["rgb_array"], "render_fps": FPS, "autoreset_mode": mode}
         self.render_mode = cfg.render_mode
-        self.motion_source = make_motion_source(cfg.motion, data_dir=cfg.data_dir, subjects=cfg.subjects,
-                                                actions=cfg.actions)
+        self.motion_source = make_motion_source(
+            cfg.motion, data_dir=cfg.data_dir, subjects=cfg.subjects, actions=cfg.actions
+        )
         self.forecaster = cfg.make_forecaster()
         self.belief = cfg.make_belief(self.forecaster, self.num_envs)
         self.single_observation_space = cfg.observation_space(self.forecaster is not None)
@@ -160,8 +165,9 @@ class PepperHRIVectorEnv(SettingsAttributes, VectorEnv):
         if self.autoreset_mode == AutoresetMode.SAME_STEP and truncated.any():
             angles, velocities = self._motors.joint_state()
             final_obs = self.belief.observation(angles, velocities)
-            infos["final_obs"] = np.array([{k: v[i] for k, v in final_obs.items()} if truncated[i] else None
-                                           for i in range(n)], dtype=object)
+            infos["final_obs"] = np.array(
+                [{k: v[i] for k, v in final_obs.items()} if truncated[i] else None for i in range(n)], dtype=object
+            )
             infos["_final_obs"] = truncated.copy()
             infos["final_info"] = {k: v for k, v in infos.items() if not k.startswith("final")}
             infos["_final_info"] = truncated.copy()
@@ -201,8 +207,8 @@ class PepperHRIVectorEnv(SettingsAttributes, VectorEnv):
                 raise ValueError(f"motion source gave a clip of {len(clip)} frames, need {self.clip_frames}")
             truth = ClipTruth.compute(clip.angles, self.representation, self.mirror)
             self.clips[r], self.truths[r] = clip, truth
-            seen.append(clip.angles[:t + 1])
-            encoded.append(truth.encoded[:t + 1])
+            seen.append(clip.angles[: t + 1])
+            encoded.append(truth.encoded[: t + 1])
             labels.append(self.settings.label(clip))
             clips.append(clip)
         self.belief.begin(rows, np.stack(seen), np.stack(encoded), labels=labels, clips=clips)
@@ -212,11 +218,16 @@ class PepperHRIVectorEnv(SettingsAttributes, VectorEnv):
     def _infos(self, rows) -> dict[str, Any]:
         t = self.belief.t
         everyone = np.ones(self.num_envs, dtype=bool)
-        return {"frame": t.copy(), "_frame": everyone.copy(),
-                "observed": self.belief.is_observed(), "_observed": everyone.copy(),
-                "action": np.array([c.action for c in self.clips], dtype=object), "_action": everyone.copy(),
-                "target_angles": np.stack([tr.targets[ti + self.horizon] for tr, ti in zip(self.truths, t)]),
-                "_target_angles": everyone.copy()}
+        return {
+            "frame": t.copy(),
+            "_frame": everyone.copy(),
+            "observed": self.belief.is_observed(),
+            "_observed": everyone.copy(),
+            "action": np.array([c.action for c in self.clips], dtype=object),
+            "_action": everyone.copy(),
+            "target_angles": np.stack([tr.targets[ti + self.horizon] for tr, ti in zip(self.truths, t)]),
+            "_target_angles": everyone.copy(),
+        }
 
     @staticmethod
     def _merge_infos(infos: dict, fresh: dict, rows: np.ndarray) -> dict:
@@ -236,8 +247,9 @@ class PepperHRIVectorEnv(SettingsAttributes, VectorEnv):
             if self._render_scene is None:
                 from ..sim.scene import Scene
 
-                self._render_scene = Scene(distance=self.settings.distance,
-                                           ghost=self.settings.render_forecast and self.forecaster is not None)
+                self._render_scene = Scene(
+                    distance=self.settings.distance, ghost=self.settings.render_forecast and self.forecaster is not None
+                )
             scene = self._render_scene
             scene.robot.reset_pose(self._motors.q[i])
         t = int(self.belief.t[i])
@@ -254,8 +266,9 @@ def _autoreset_mode(value) -> AutoresetMode:
         key = value.replace("_", "").lower()
         value = next((m for m in AutoresetMode if m.value.lower() == key), value)
     if value not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
-        raise ValueError(f"autoreset_mode={value!r}: expected AutoresetMode.NEXT_STEP or SAME_STEP "
-                         "('next_step' or 'same_step')")
+        raise ValueError(
+            f"autoreset_mode={value!r}: expected AutoresetMode.NEXT_STEP or SAME_STEP ('next_step' or 'same_step')"
+        )
     return value
 
 

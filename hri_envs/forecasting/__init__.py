@@ -22,26 +22,67 @@ This package is numpy-only: importing it never imports torch or pybullet.
 
 from .baselines import ConstantVelocity, Oracle, OracleNotBoundError, ZeroVelocity
 from .protocol import (
-    DEFAULT_HISTORY_LENGTH, FPS, Forecaster, MotionForecaster, StreamingForecaster, action_indices, action_names,
+    DEFAULT_HISTORY_LENGTH,
+    FPS,
+    Forecaster,
+    MotionForecaster,
+    StreamingForecaster,
+    action_indices,
+    action_names,
     check_history,
 )
 from .registry import (
-    ENTRY_POINT_GROUP, ForecasterSpec, UnknownForecasterError, describe, make, names, register, spec, unregister,
+    ENTRY_POINT_GROUP,
+    ForecasterSpec,
+    UnknownForecasterError,
+    describe,
+    make,
+    names,
+    register,
+    spec,
+    unregister,
 )
 
 #: The forecaster the envs use when none is given.
 DEFAULT_FORECASTER = "zero_velocity"
 
-register("zero_velocity", "hri_envs.forecasting.baselines:ZeroVelocity",
-         description="every predicted frame is the last observed frame (the env default)")
-register("constant_velocity", "hri_envs.forecasting.baselines:ConstantVelocity",
-         description="extrapolates the last frame-to-frame change (root increments repeated)")
-register("oracle", "hri_envs.forecasting.baselines:Oracle",
-         description="the replayed clip's true future via bind_episode (privileged; simulation only)")
+register(
+    "zero_velocity",
+    "hri_envs.forecasting.baselines:ZeroVelocity",
+    description="every predicted frame is the last observed frame (the env default)",
+)
+register(
+    "constant_velocity",
+    "hri_envs.forecasting.baselines:ConstantVelocity",
+    description="extrapolates the last frame-to-frame change (root increments repeated)",
+)
+register(
+    "oracle",
+    "hri_envs.forecasting.baselines:Oracle",
+    description="the replayed clip's true future via bind_episode (privileged; simulation only)",
+)
 
 __all__ = [
-    "ConstantVelocity", "DEFAULT_FORECASTER", "DEFAULT_HISTORY_LENGTH", "ENTRY_POINT_GROUP", "FPS", "Forecaster",
-    "ForecasterSpec", "MotionForecaster", "Oracle", "OracleNotBoundError", "StreamingForecaster",
-    "UnknownForecasterError", "ZeroVelocity", "action_indices", "action_names", "check_history", "describe",
-    "make", "names", "register", "spec", "unregister",
+    "ConstantVelocity",
+    "DEFAULT_FORECASTER",
+    "DEFAULT_HISTORY_LENGTH",
+    "ENTRY_POINT_GROUP",
+    "FPS",
+    "Forecaster",
+    "ForecasterSpec",
+    "MotionForecaster",
+    "Oracle",
+    "OracleNotBoundError",
+    "StreamingForecaster",
+    "UnknownForecasterError",
+    "ZeroVelocity",
+    "action_indices",
+    "action_names",
+    "check_history",
+    "describe",
+    "make",
+    "names",
+    "register",
+    "spec",
+    "unregister",
 ]

@@ -97,7 +97,8 @@ class Oracle(Forecaster):
         if self._clips is None:
             raise OracleNotBoundError(
                 "the oracle forecaster reads the replayed clip's true future: call "
-                "bind_episode(clip, t) first (the env does this; it is for simulation only)")
+                "bind_episode(clip, t) first (the env does this; it is for simulation only)"
+            )
         history = check_history(history, horizon)
         assert self._t is not None  # bind_episode sets the clips and their indices together
         batch = history.shape[0]

@@ -54,25 +54,20 @@ class MotionForecaster(Protocol):
     ``isinstance(obj, MotionForecaster)`` checks only that ``predict`` exists.
     """
 
-    def predict(self, history: np.ndarray, horizon: int, actions: Sequence[Any] | None = None) -> np.ndarray:
-        ...
+    def predict(self, history: np.ndarray, horizon: int, actions: Sequence[Any] | None = None) -> np.ndarray: ...
 
 
 @runtime_checkable
 class StreamingForecaster(Protocol):
     """A forecaster that also offers the streaming form (``reset``/``observe``/``forecast``)."""
 
-    def predict(self, history: np.ndarray, horizon: int, actions: Sequence[Any] | None = None) -> np.ndarray:
-        ...
+    def predict(self, history: np.ndarray, horizon: int, actions: Sequence[Any] | None = None) -> np.ndarray: ...
 
-    def reset(self, batch_size: int = 1) -> None:
-        ...
+    def reset(self, batch_size: int = 1) -> None: ...
 
-    def observe(self, frames: np.ndarray) -> None:
-        ...
+    def observe(self, frames: np.ndarray) -> None: ...
 
-    def forecast(self, horizon: int) -> np.ndarray:
-        ...
+    def forecast(self, horizon: int) -> np.ndarray: ...
 
 
 def check_history(history: np.ndarray, horizon: int) -> np.ndarray:
@@ -177,15 +172,15 @@ class Forecaster:
         capacity = self._buffer.shape[1]
         if self.history_length is None and self._count + k > capacity:
             grown = np.zeros((batch, max(2 * capacity, self._count + k), NUM_COLUMNS), dtype=np.float32)
-            grown[:, :self._count] = self._buffer[:, :self._count]
+            grown[:, : self._count] = self._buffer[:, : self._count]
             self._buffer, capacity = grown, grown.shape[1]
         if self._count + k <= capacity:
-            self._buffer[:, self._count:self._count + k] = frames
+            self._buffer[:, self._count : self._count + k] = frames
             self._count += k
         else:  # full: keep the most recent `capacity` frames
             keep = capacity - min(k, capacity)
-            self._buffer[:, :keep] = self._buffer[:, self._count - keep:self._count]
-            self._buffer[:, keep:] = frames[:, k - (capacity - keep):]
+            self._buffer[:, :keep] = self._buffer[:, self._count - keep : self._count]
+            self._buffer[:, keep:] = frames[:, k - (capacity - keep) :]
             self._count = capacity
 
     @property
@@ -193,14 +188,14 @@ class Forecaster:
         """(B, n, 99): the frames currently in the streaming buffer, oldest first (a copy)."""
         if self._buffer is None:
             raise RuntimeError(f"{type(self).__name__}: call reset(batch_size) first")
-        return self._buffer[:, :self._count].copy()
+        return self._buffer[:, : self._count].copy()
 
     def forecast(self, horizon: int, actions: Sequence[Any] | None = None) -> np.ndarray:
         """``predict`` on the buffered frames: (B, horizon, 99) float32. ``actions`` (length B)
         overrides, for this call, the labels given to :meth:`reset`."""
         if self._buffer is None or self._count == 0:
             raise RuntimeError(f"{type(self).__name__}.forecast needs at least one observe() after reset()")
-        return self.predict(self._buffer[:, :self._count], horizon, self._actions if actions is None else actions)
+        return self.predict(self._buffer[:, : self._count], horizon, self._actions if actions is None else actions)
 
     # -- privileged -----------------------------------------------------------------------
     def bind_episode(self, clip, t: int) -> None:

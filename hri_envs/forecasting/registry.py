@@ -69,8 +69,10 @@ class ForecasterSpec:
         except TypeError as exc:
             raise TypeError(f"forecaster {self.name!r} ({self.target}): {exc}") from exc
         if not callable(getattr(obj, "predict", None)):
-            raise TypeError(f"forecaster {self.name!r} ({self.target}) built {type(obj).__name__}, "
-                            "which has no predict(history, horizon, actions=None)")
+            raise TypeError(
+                f"forecaster {self.name!r} ({self.target}) built {type(obj).__name__}, "
+                "which has no predict(history, horizon, actions=None)"
+            )
         return obj
 
 
@@ -113,12 +115,15 @@ def _entry_point_specs() -> dict[str, ForecasterSpec]:
 
 def _check_name(name: str) -> str:
     if not isinstance(name, str) or not name or ":" in name or name != name.strip():
-        raise ValueError(f"a forecaster name must be a non-empty string without ':' or surrounding spaces, got {name!r}")
+        raise ValueError(
+            f"a forecaster name must be a non-empty string without ':' or surrounding spaces, got {name!r}"
+        )
     return name
 
 
-def register(name: str, entry_point: str | Callable[..., Any], *, description: str = "",
-             overwrite: bool = False) -> ForecasterSpec:
+def register(
+    name: str, entry_point: str | Callable[..., Any], *, description: str = "", overwrite: bool = False
+) -> ForecasterSpec:
     """Register a forecaster factory under ``name``.
 
     Args:
@@ -139,7 +144,9 @@ def register(name: str, entry_point: str | Callable[..., Any], *, description: s
     """
     _check_name(name)
     if not isinstance(entry_point, str) and not callable(entry_point):
-        raise TypeError(f"forecaster {name!r}: entry_point must be 'module:attribute' or a callable, got {entry_point!r}")
+        raise TypeError(
+            f"forecaster {name!r}: entry_point must be 'module:attribute' or a callable, got {entry_point!r}"
+        )
     if isinstance(entry_point, str) and entry_point.count(":") != 1:
         raise ValueError(f"forecaster {name!r}: entry point {entry_point!r} is not 'module:attribute'")
     new = ForecasterSpec(name, entry_point, description)
@@ -149,8 +156,9 @@ def register(name: str, entry_point: str | Callable[..., Any], *, description: s
             if description and not old.description:
                 _REGISTRY[name] = new
             return _REGISTRY[name]
-        raise ValueError(f"a forecaster named {name!r} is already registered ({old.target}); "
-                         "pass overwrite=True to replace it")
+        raise ValueError(
+            f"a forecaster named {name!r} is already registered ({old.target}); pass overwrite=True to replace it"
+        )
     _REGISTRY[name] = new
     return new
 
@@ -169,7 +177,8 @@ def names() -> list[str]:
 def _unknown(name: Any) -> UnknownForecasterError:
     return UnknownForecasterError(
         f"unknown forecaster {name!r}; registered: {', '.join(names()) or '(none)'} "
-        f"(register one with hri_envs.forecasting.register or an {ENTRY_POINT_GROUP!r} entry point)")
+        f"(register one with hri_envs.forecasting.register or an {ENTRY_POINT_GROUP!r} entry point)"
+    )
 
 
 def spec(name: str) -> ForecasterSpec:
@@ -213,5 +222,7 @@ def make(name: Any, **kwargs) -> Any:
         return ForecasterSpec(name, name, origin="module:attribute").make(**kwargs)
     if callable(name):
         return ForecasterSpec(getattr(name, "__name__", repr(name)), name, origin="callable").make(**kwargs)
-    raise TypeError(f"make expects a forecaster name, a 'module:attribute' string, a class, "
-                    f"a forecaster object or None; got {name!r}")
+    raise TypeError(
+        f"make expects a forecaster name, a 'module:attribute' string, a class, "
+        f"a forecaster object or None; got {name!r}"
+    )

@@ -21,7 +21,7 @@ _TAU = 2.0 * np.pi
 def _min_jerk(x: np.ndarray) -> np.ndarray:
     """0 -> 1 minimum-jerk profile over x in [0, 1] (zero velocity and acceleration at ends)."""
     x = np.clip(x, 0.0, 1.0)
-    return x ** 3 * (10.0 - 15.0 * x + 6.0 * x * x)
+    return x**3 * (10.0 - 15.0 * x + 6.0 * x * x)
 
 
 def _sway(rng: np.random.Generator, t: np.ndarray, max_hz: float, n: int = 5) -> np.ndarray:
@@ -62,6 +62,7 @@ def _blend(p: dict, key: str, target, weight: np.ndarray) -> None:
 
 # ----------------------------------------------------------------------------------------
 # Posture and idle behaviour shared by every action.
+
 
 def _base(rng: np.random.Generator, t: np.ndarray, amount: float = 1.0) -> dict[str, np.ndarray]:
     """Per-seed posture around :data:`NEUTRAL` plus idle sway (breathing, weight, gaze)."""
@@ -109,6 +110,7 @@ def _pick_side(rng: np.random.Generator) -> str:
 # ----------------------------------------------------------------------------------------
 # Actions.
 
+
 def _idle(rng, t, duration):
     return _base(rng, t, amount=1.5)
 
@@ -131,8 +133,7 @@ def _walking(rng, t, duration):
         # Stance (cycle 0-0.6): the foot stays flat, toe up at heel strike, push off at the
         # end. Swing: the foot follows the shin instead of staying level.
         shin = p[s + "hip_flex"] - p[s + "knee"]
-        p[s + "ankle"] += (0.15 * _bump(c, 0.0, 10.0) - 0.25 * _bump(c, 0.56, 10.0)
-                           + _bump(c, 0.8, 3.0) * (shin + 0.1))
+        p[s + "ankle"] += 0.15 * _bump(c, 0.0, 10.0) - 0.25 * _bump(c, 0.56, 10.0) + _bump(c, 0.8, 3.0) * (shin + 0.1)
         p[s + "toe"] += 0.25 * _bump(c, 0.55, 10.0)
         # The arm swings with the opposite leg; a little more elbow bend when forward.
         swing = np.cos(_TAU * (cycles[other] - 0.97))
@@ -164,7 +165,7 @@ def _waving(rng, t, duration):
         p[side + "shrug"] += 0.15 * a
         # The wave: elbow flexion swinging the hand side to side, the hand flapping along.
         hz, amp = rng.uniform(1.6, 2.6), rng.uniform(0.28, 0.42)
-        env = a ** 3
+        env = a**3
         osc = np.sin(_TAU * hz * (t - g[0]))
         p[side + "elbow"] += env * amp * osc
         p[side + "wrist_dev"] += env * 0.25 * np.sin(_TAU * hz * (t - g[0]) - 0.8)
@@ -178,8 +179,7 @@ def _pointing(rng, t, duration):
     p = _base(rng, t)
     side = _pick_side(rng)
     sign = _SIGN[side]
-    for i, g in enumerate(_gestures(rng, duration, (0.3, 1.0), (0.5, 0.8), (0.8, 2.0), (0.6, 0.9),
-                                    (0.6, 1.6))):
+    for i, g in enumerate(_gestures(rng, duration, (0.3, 1.0), (0.5, 0.8), (0.8, 2.0), (0.6, 0.9), (0.6, 1.6))):
         a = _activation(t, g)
         # Target: azimuth 0 straight ahead, + toward the pointing arm's side; elevation
         # from the hanging arm, pi/2 at shoulder height. The first one is ahead.
@@ -204,13 +204,15 @@ def _reaching(rng, t, duration):
         a = _activation(t, g)
         both = rng.random() < 0.3
         az = rng.uniform(-0.1, 0.4) if both else rng.uniform(-0.25, 0.6)
-        el = rng.uniform(0.95, 1.45)         # world elevation of the arm: waist to chest
+        el = rng.uniform(0.95, 1.45)  # world elevation of the arm: waist to chest
         lean = rng.uniform(0.12, 0.24) * (1.6 - el) / 0.6
         reach_elbow = rng.uniform(0.1, 0.35)
         arms = ("l_", "r_") if both else (side,)
         # Through the move the elbow first bends, lifting the hand on an arc.
-        transit = (np.sin(np.pi * np.clip((t - g[0]) / g[1], 0, 1)) ** 2
-                   + np.sin(np.pi * np.clip((t - g[0] - g[1] - g[2]) / g[3], 0, 1)) ** 2)
+        transit = (
+            np.sin(np.pi * np.clip((t - g[0]) / g[1], 0, 1)) ** 2
+            + np.sin(np.pi * np.clip((t - g[0] - g[1] - g[2]) / g[3], 0, 1)) ** 2
+        )
         for s in arms:
             _blend(p, s + "arm_flex", (el + lean) * np.cos(az), a)
             _blend(p, s + "arm_abd", el * np.sin(az), a)
@@ -218,7 +220,7 @@ def _reaching(rng, t, duration):
             _blend(p, s + "elbow", reach_elbow, a)
             p[s + "elbow"] += 0.35 * transit
             # Grasp: the wrist flexes once the hand is there.
-            p[s + "wrist_flex"] += 0.35 * a ** 4
+            p[s + "wrist_flex"] += 0.35 * a**4
         p["trunk_flex"] += lean * a
         p["neck_flex"] += 0.25 * a
         if not both:
@@ -246,6 +248,7 @@ def _dance_body(rng: np.random.Generator, p: dict[str, np.ndarray], beat: np.nda
 
 # The dance's arm figures, each (beat, half, one) -> the parameters it sets: ``beat`` advances
 # 2 pi per beat, ``half`` per two beats, ``one`` is ones over the clip's frames.
+
 
 def _v_arms(beat: np.ndarray, half: np.ndarray, one: np.ndarray) -> dict[str, np.ndarray]:
     """Arms raised sideways in a V, swaying with the body."""
@@ -302,17 +305,24 @@ def _side_wave(beat: np.ndarray, half: np.ndarray, one: np.ndarray) -> dict[str,
 _DANCE_FIGURES = (_v_arms, _cross_swing, _pumps, _side_wave)
 
 
-def _mix_figures(p: dict[str, np.ndarray], order: list[int], t: np.ndarray, duration: float, beat_hz: float,
-                 beat: np.ndarray, half: np.ndarray) -> None:
+def _mix_figures(
+    p: dict[str, np.ndarray],
+    order: list[int],
+    t: np.ndarray,
+    duration: float,
+    beat_hz: float,
+    beat: np.ndarray,
+    half: np.ndarray,
+) -> None:
     """Mix the figures into the pose, in place, in ``order`` (indices into :data:`_DANCE_FIGURES`).
 
     Each figure lasts two bars and crossfades into the next over two beats; the weights are a
     smooth partition of unity over the segments.
     """
     one = np.ones_like(t)
-    bar = 4.0 / beat_hz                       # four beats
-    seg = 2.0 * bar                           # each figure lasts two bars
-    fade = 2.0 / beat_hz                      # crossfade over two beats
+    bar = 4.0 / beat_hz  # four beats
+    seg = 2.0 * bar  # each figure lasts two bars
+    fade = 2.0 / beat_hz  # crossfade over two beats
     n_seg = int(np.ceil(duration / seg)) + 1
     edges = np.arange(1, n_seg) * seg
     weights = np.zeros((n_seg, len(t)))
@@ -336,8 +346,8 @@ def _mix_figures(p: dict[str, np.ndarray], order: list[int], t: np.ndarray, dura
 def _dancing(rng, t, duration):
     p = _base(rng, t, amount=0.5)
     beat_hz = rng.uniform(1.7, 2.2)
-    beat = _TAU * beat_hz * t + rng.uniform(0, _TAU)      # one beat per 2 pi
-    half = 0.5 * beat                                      # one cycle per two beats
+    beat = _TAU * beat_hz * t + rng.uniform(0, _TAU)  # one beat per 2 pi
+    half = 0.5 * beat  # one cycle per two beats
     _dance_body(rng, p, beat, half)
     # Every clip opens with the arms raised sideways and the low, bent-arm swing (in either
     # order), then the other figures in a random order.

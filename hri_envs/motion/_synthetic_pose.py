@@ -16,25 +16,40 @@ from .skeleton import NUM_COLUMNS
 # Neutral pose: the few hand-written constants (rounded from looking at real frames) that
 # turn the all-zero pose (arms straight up) into a person standing with arms at the sides.
 
-_CLAVICLE_Z = 1.9     # clavicles rotated about the forward axis: the arms come down (real ~1.9)
-_NECK_X = -0.65       # the neck leans forward ...
-_HEAD_X = 0.70        # ... and the head tips back over it, so the face looks ahead
-_FOOT_PITCH = -0.25   # ankle-to-ball bone slopes down to the floor ...
-_TOE_X = 0.30         # ... and the toes bend back up, flat on the floor
+_CLAVICLE_Z = 1.9  # clavicles rotated about the forward axis: the arms come down (real ~1.9)
+_NECK_X = -0.65  # the neck leans forward ...
+_HEAD_X = 0.70  # ... and the head tips back over it, so the face looks ahead
+_FOOT_PITCH = -0.25  # ankle-to-ball bone slopes down to the floor ...
+_TOE_X = 0.30  # ... and the toes bend back up, flat on the floor
 
 #: Neutral values of the pose parameters (radians). Per side, "l_"/"r_" prefixes.
 NEUTRAL: dict[str, float] = {
-    "trunk_flex": 0.0, "trunk_side": 0.0, "trunk_twist": 0.0,
-    "neck_flex": 0.0, "head_turn": 0.0, "head_tilt": 0.0,
+    "trunk_flex": 0.0,
+    "trunk_side": 0.0,
+    "trunk_twist": 0.0,
+    "neck_flex": 0.0,
+    "head_turn": 0.0,
+    "head_tilt": 0.0,
 }
 for _s in ("l_", "r_"):
-    NEUTRAL.update({
-        _s + "shrug": 0.0, _s + "protract": 0.0,
-        _s + "arm_flex": 0.05, _s + "arm_abd": 0.25, _s + "arm_twist": -0.4, _s + "elbow": 0.3,
-        _s + "wrist_flex": 0.0, _s + "wrist_dev": 0.2,
-        _s + "hip_flex": 0.02, _s + "hip_abd": 0.03, _s + "hip_rot": 0.08, _s + "knee": 0.04,
-        _s + "ankle": 0.0, _s + "toe": 0.0,
-    })
+    NEUTRAL.update(
+        {
+            _s + "shrug": 0.0,
+            _s + "protract": 0.0,
+            _s + "arm_flex": 0.05,
+            _s + "arm_abd": 0.25,
+            _s + "arm_twist": -0.4,
+            _s + "elbow": 0.3,
+            _s + "wrist_flex": 0.0,
+            _s + "wrist_dev": 0.2,
+            _s + "hip_flex": 0.02,
+            _s + "hip_abd": 0.03,
+            _s + "hip_rot": 0.08,
+            _s + "knee": 0.04,
+            _s + "ankle": 0.0,
+            _s + "toe": 0.0,
+        }
+    )
 del _s
 
 _SIGN = {"l_": 1.0, "r_": -1.0}  # +1 for the subject's left (data +x), -1 for the right

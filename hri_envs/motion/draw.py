@@ -70,8 +70,16 @@ def bone_colors(color="k") -> list:
     return [color] * len(BONES)
 
 
-def draw_skeleton(ax, joints: np.ndarray, color="k", lw: float = 2.0, alpha: float = 1.0,
-                  view: str = "front", offset: Sequence[float] = (0.0, 0.0), **line_kwargs) -> list:
+def draw_skeleton(
+    ax,
+    joints: np.ndarray,
+    color="k",
+    lw: float = 2.0,
+    alpha: float = 1.0,
+    view: str = "front",
+    offset: Sequence[float] = (0.0, 0.0),
+    **line_kwargs,
+) -> list:
     """Draw one pose (32, 3) on ``ax``; returns the Line2D (or 3-D line) artists, one per bone.
 
     Args:
@@ -147,9 +155,17 @@ def set_view_limits(ax, limits: np.ndarray, view: str = "front", axis_off: bool 
         ax.set_axis_off()
 
 
-def render_frames(joints, view: str | Sequence[str] = "front", title: str | None = None,
-                  stride: int = 1, fps: float = 25.0, size: float = 3.0, dpi: int = 80,
-                  color=None, lw: float = 2.5) -> list[np.ndarray]:
+def render_frames(
+    joints,
+    view: str | Sequence[str] = "front",
+    title: str | None = None,
+    stride: int = 1,
+    fps: float = 25.0,
+    size: float = 3.0,
+    dpi: int = 80,
+    color=None,
+    lw: float = 2.5,
+) -> list[np.ndarray]:
     """Render a clip (T, 32, 3) or a MotionClip to RGB images (H, W, 3) uint8, one per
     ``stride`` frames, with fixed axis limits. ``view`` may be a tuple of views, drawn side
     by side."""
@@ -195,8 +211,15 @@ def render_frames(joints, view: str | Sequence[str] = "front", title: str | None
     return images
 
 
-def save_clip_gif(joints, path: str | os.PathLike, fps: float = 25.0, title: str | None = None,
-                  view: str | Sequence[str] = "front", stride: int = 1, **render_kwargs) -> str:
+def save_clip_gif(
+    joints,
+    path: str | os.PathLike,
+    fps: float = 25.0,
+    title: str | None = None,
+    view: str | Sequence[str] = "front",
+    stride: int = 1,
+    **render_kwargs,
+) -> str:
     """Write an animated GIF of a clip; returns the path.
 
     Args:
@@ -216,14 +239,21 @@ def save_clip_gif(joints, path: str | os.PathLike, fps: float = 25.0, title: str
     images = render_frames(joints, view=view, title=title, stride=stride, fps=fps, **render_kwargs)
     path = os.fspath(path)
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    iio.imwrite(path, np.stack(images), extension=".gif", duration=1000.0 * max(1, int(stride)) / fps,
-                loop=0)
+    iio.imwrite(path, np.stack(images), extension=".gif", duration=1000.0 * max(1, int(stride)) / fps, loop=0)
     return path
 
 
-def figure_row(joints: np.ndarray, frames: Sequence[int], ax_row, colors="k", view: str = "front",
-               lw: float = 1.5, spacing: float | None = None, labels: Sequence[str] | None = None,
-               alpha: float = 1.0):
+def figure_row(
+    joints: np.ndarray,
+    frames: Sequence[int],
+    ax_row,
+    colors="k",
+    view: str = "front",
+    lw: float = 1.5,
+    spacing: float | None = None,
+    labels: Sequence[str] | None = None,
+    alpha: float = 1.0,
+):
     """A row of stick figures of ``joints`` (T, 32, 3) at ``frames``, e.g. one row of a
     "observed in black, predicted in colour" figure.
 
@@ -248,8 +278,9 @@ def figure_row(joints: np.ndarray, frames: Sequence[int], ax_row, colors="k", vi
     if not frames:
         raise ValueError("figure_row needs at least one frame")
     sel = joints[frames]
-    if isinstance(colors, (str, type(None))) or (isinstance(colors, tuple) and len(colors) in (3, 4)
-                                                and all(isinstance(c, (int, float)) for c in colors)):
+    if isinstance(colors, (str, type(None))) or (
+        isinstance(colors, tuple) and len(colors) in (3, 4) and all(isinstance(c, (int, float)) for c in colors)
+    ):
         colors = [colors] * len(frames)
     colors = list(colors)
     if len(colors) != len(frames):
@@ -262,8 +293,7 @@ def figure_row(joints: np.ndarray, frames: Sequence[int], ax_row, colors="k", vi
         step = width + 0.15 if spacing is None else float(spacing)
         centre = float(xy[..., 0].mean())
         for k, (pose, c) in enumerate(zip(sel, colors)):
-            draw_skeleton(ax_row, pose, color=c, lw=lw, alpha=alpha, view=view,
-                          offset=(k * step - centre, 0.0))
+            draw_skeleton(ax_row, pose, color=c, lw=lw, alpha=alpha, view=view, offset=(k * step - centre, 0.0))
         y0, y1 = xy[..., 1].min() - 0.05, xy[..., 1].max() + 0.05
         ax_row.set_xlim(-0.5 * step - 0.05, (len(frames) - 0.5) * step + 0.05)
         ax_row.set_ylim(y0 - (0.12 if labels else 0.0), y1)

@@ -26,8 +26,21 @@ from .clip import MotionClip
 
 #: The 15 actions in the protocol's order (the one-hot index is the position).
 ACTIONS: tuple[str, ...] = (
-    "walking", "eating", "smoking", "discussion", "directions", "greeting", "phoning", "posing",
-    "purchases", "sitting", "sittingdown", "takingphoto", "waiting", "walkingdog", "walkingtogether",
+    "walking",
+    "eating",
+    "smoking",
+    "discussion",
+    "directions",
+    "greeting",
+    "phoning",
+    "posing",
+    "purchases",
+    "sitting",
+    "sittingdown",
+    "takingphoto",
+    "waiting",
+    "walkingdog",
+    "walkingtogether",
 )
 ALL_SUBJECTS: tuple[int, ...] = (1, 5, 6, 7, 8, 9, 11)
 TRAIN_SUBJECTS: tuple[int, ...] = (1, 6, 7, 8, 9, 11)
@@ -105,13 +118,16 @@ def parse_recording(path: str | os.PathLike) -> np.ndarray:
         # Slow path only on failure: find the first bad line and say what is wrong with it.
         for number, row in enumerate(rows, start=1):
             if len(row) != 99:
-                raise MalformedRecordingError(f"{path}, line {number}: expected 99 comma-separated values, found {len(row)}")
+                raise MalformedRecordingError(
+                    f"{path}, line {number}: expected 99 comma-separated values, found {len(row)}"
+                )
             for col, value in enumerate(row):
                 try:
                     float(value)
                 except ValueError:
                     raise MalformedRecordingError(
-                        f"{path}, line {number}, column {col + 1}: {value.strip()!r} is not a number") from None
+                        f"{path}, line {number}, column {col + 1}: {value.strip()!r} is not a number"
+                    ) from None
         raise MalformedRecordingError(f"{path}: could not parse")  # pragma: no cover - unreachable
     if not np.isfinite(data).all():
         number = int(np.argwhere(~np.isfinite(data))[0, 0]) + 1
@@ -178,8 +194,12 @@ class NormalizationStats:
 
     @classmethod
     def from_dict(cls, d: dict) -> "NormalizationStats":
-        return cls(np.asarray(d["mean"], np.float64), np.asarray(d["std"], np.float64),
-                   np.asarray(d["used"], np.int64), np.asarray(d["ignored"], np.int64))
+        return cls(
+            np.asarray(d["mean"], np.float64),
+            np.asarray(d["std"], np.float64),
+            np.asarray(d["used"], np.int64),
+            np.asarray(d["ignored"], np.int64),
+        )
 
 
 def normalization_stats(arrays: Iterable[np.ndarray], std_threshold: float = 1e-4) -> NormalizationStats:
@@ -200,9 +220,15 @@ class H36MDataset:
     (warning once per absent recording) and parses a recording only when asked for.
     """
 
-    def __init__(self, data_dir: str | os.PathLike | None = None, subjects: Sequence[int] = TRAIN_SUBJECTS,
-                 actions: Sequence[str] | str = ACTIONS, subactions: Sequence[int] = SUBACTIONS,
-                 use_cache: bool = True, warn_missing: bool = True):
+    def __init__(
+        self,
+        data_dir: str | os.PathLike | None = None,
+        subjects: Sequence[int] = TRAIN_SUBJECTS,
+        actions: Sequence[str] | str = ACTIONS,
+        subactions: Sequence[int] = SUBACTIONS,
+        use_cache: bool = True,
+        warn_missing: bool = True,
+    ):
         self.subjects = parse_subjects(subjects)  # before the directory: a bad argument is named first
         self.root = resolve_data_dir(data_dir)
         self.actions = parse_actions(actions)
@@ -221,7 +247,9 @@ class H36MDataset:
         if warn_missing and self.missing:
             _warn_missing_once(self.root, self.missing)
         if not self.paths:
-            raise DataNotFoundError(f"no recordings for subjects {self.subjects} and actions {self.actions} in {self.root}")
+            raise DataNotFoundError(
+                f"no recordings for subjects {self.subjects} and actions {self.actions} in {self.root}"
+            )
 
     def keys(self) -> list[tuple[int, str, int]]:
         """(subject, action, subaction) of every present recording."""
@@ -239,8 +267,14 @@ class H36MDataset:
         if RECORDING_FPS % fps:
             raise ValueError(f"fps must divide {RECORDING_FPS}, got {fps}")
         path = self.paths[(subject, action, subaction)]
-        clip = MotionClip(self.array(subject, action, subaction), fps=RECORDING_FPS, action=action,
-                          subject=subject, subaction=subaction, source=f"h36m:{path}")
+        clip = MotionClip(
+            self.array(subject, action, subaction),
+            fps=RECORDING_FPS,
+            action=action,
+            subject=subject,
+            subaction=subaction,
+            source=f"h36m:{path}",
+        )
         return clip.downsample(RECORDING_FPS // fps) if fps != RECORDING_FPS else clip
 
     def clips(self, fps: int = 25) -> list[MotionClip]:
@@ -262,8 +296,11 @@ def _warn_missing_once(root: Path, missing: list[tuple[int, str, int]]) -> None:
         return
     seen.update(new)
     names = ", ".join(f"S{s}/{a}_{sub}" for s, a, sub in new[:6]) + (", ..." if len(new) > 6 else "")
-    warnings.warn(f"Human3.6M: {len(new)} recording(s) absent from {root} and skipped ({names})",
-                  MissingRecordingWarning, stacklevel=3)
+    warnings.warn(
+        f"Human3.6M: {len(new)} recording(s) absent from {root} and skipped ({names})",
+        MissingRecordingWarning,
+        stacklevel=3,
+    )
 
 
 def parse_subjects(subjects: Any) -> tuple[int, ...]:
@@ -271,8 +308,9 @@ def parse_subjects(subjects: Any) -> tuple[int, ...]:
     if isinstance(subjects, (int, np.integer)) and not isinstance(subjects, bool):
         subjects = (subjects,)
     if isinstance(subjects, (str, bytes)) or not hasattr(subjects, "__iter__"):
-        raise TypeError(f"subjects must be a subject number or a sequence of them, e.g. (11,) or [1, 6], "
-                        f"got {subjects!r}")
+        raise TypeError(
+            f"subjects must be a subject number or a sequence of them, e.g. (11,) or [1, 6], got {subjects!r}"
+        )
     out = []
     for s in subjects:
         if isinstance(s, bool) or not isinstance(s, (int, np.integer)) or int(s) not in ALL_SUBJECTS:
@@ -291,7 +329,7 @@ def _load_cached(path: str, use_cache: bool) -> np.ndarray:
 
 
 def parse_actions(actions: Sequence[str] | str) -> tuple[str, ...]:
-    """"all", a comma-separated string or a sequence of names -> validated action tuple."""
+    """ "all", a comma-separated string or a sequence of names -> validated action tuple."""
     if isinstance(actions, str):
         actions = ACTIONS if actions == "all" else [a.strip() for a in actions.split(",") if a.strip()]
     actions = tuple(actions)

@@ -100,9 +100,13 @@ def integrate_root(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return rot, (pos @ DATA_TO_SUITE.T) / 1000.0
 
 
-def forward_kinematics(angles: np.ndarray, root_rotation: np.ndarray | None = None,
-                       root_position: np.ndarray | None = None, return_rotations: bool = False,
-                       joints=None):
+def forward_kinematics(
+    angles: np.ndarray,
+    root_rotation: np.ndarray | None = None,
+    root_position: np.ndarray | None = None,
+    return_rotations: bool = False,
+    joints=None,
+):
     """Exp-map frames (..., 99) -> joint positions (..., 32, 3), metres, suite frame.
 
     Args:
@@ -148,13 +152,18 @@ def forward_kinematics(angles: np.ndarray, root_rotation: np.ndarray | None = No
         parent_glob = glob[:, :, parents]  # (3, 3, j, n)
         offsets = OFFSETS_MM_DATA[level][:, :, None]  # (j, 3, 1)
         for col in range(3):  # p_i = o_i . G_parent + p_parent (row vectors)
-            pos[col, level] = (offsets[:, 0] * parent_glob[0, col] + offsets[:, 1] * parent_glob[1, col]
-                               + offsets[:, 2] * parent_glob[2, col] + pos[col, parents])
+            pos[col, level] = (
+                offsets[:, 0] * parent_glob[0, col]
+                + offsets[:, 1] * parent_glob[1, col]
+                + offsets[:, 2] * parent_glob[2, col]
+                + pos[col, parents]
+            )
         rot = local[:, :, level]
         for i in range(3):  # G_i = R_i . G_parent
             for k in range(3):
-                glob[i, k, level] = rot[i, 0] * parent_glob[0, k] + rot[i, 1] * parent_glob[1, k] \
-                    + rot[i, 2] * parent_glob[2, k]
+                glob[i, k, level] = (
+                    rot[i, 0] * parent_glob[0, k] + rot[i, 1] * parent_glob[1, k] + rot[i, 2] * parent_glob[2, k]
+                )
     pos = np.transpose(pos[_SUITE_AXES], (2, 1, 0)) / 1000.0  # (n, J, 3)
     if root_position is not None:
         pos = pos + np.asarray(root_position, dtype=np.float64).reshape(n, 1, 3)

@@ -49,7 +49,9 @@ def euler_error(prediction: np.ndarray, target: np.ndarray, std_threshold: float
     """
     prediction, target = np.asarray(prediction), np.asarray(target)
     if prediction.shape != target.shape or prediction.shape[-1] != 99 or prediction.ndim < 2:
-        raise ValueError(f"euler_error: expected two equal (..., T, 99) arrays, got {prediction.shape} and {target.shape}")
+        raise ValueError(
+            f"euler_error: expected two equal (..., T, 99) arrays, got {prediction.shape} and {target.shape}"
+        )
     pred_e, gt_e = to_euler_columns(prediction), to_euler_columns(target)
     keep = gt_e.std(axis=-2, keepdims=True) > std_threshold
     return np.sqrt((((gt_e - pred_e) * keep) ** 2).sum(axis=-1))

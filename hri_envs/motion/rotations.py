@@ -55,17 +55,45 @@ def rotmat_to_quat(R: np.ndarray) -> np.ndarray:
     q = np.empty(R.shape[:-2] + (4,))
     # Each branch computes the quaternion from the biggest component to avoid cancellation.
     s0 = np.sqrt(np.maximum(1.0 + tr, 1e-300)) * 2.0
-    b0 = np.stack([0.25 * s0, (R[..., 2, 1] - R[..., 1, 2]) / s0,
-                   (R[..., 0, 2] - R[..., 2, 0]) / s0, (R[..., 1, 0] - R[..., 0, 1]) / s0], -1)
+    b0 = np.stack(
+        [
+            0.25 * s0,
+            (R[..., 2, 1] - R[..., 1, 2]) / s0,
+            (R[..., 0, 2] - R[..., 2, 0]) / s0,
+            (R[..., 1, 0] - R[..., 0, 1]) / s0,
+        ],
+        -1,
+    )
     s1 = np.sqrt(np.maximum(1.0 + m00 - m11 - m22, 1e-300)) * 2.0
-    b1 = np.stack([(R[..., 2, 1] - R[..., 1, 2]) / s1, 0.25 * s1,
-                   (R[..., 0, 1] + R[..., 1, 0]) / s1, (R[..., 0, 2] + R[..., 2, 0]) / s1], -1)
+    b1 = np.stack(
+        [
+            (R[..., 2, 1] - R[..., 1, 2]) / s1,
+            0.25 * s1,
+            (R[..., 0, 1] + R[..., 1, 0]) / s1,
+            (R[..., 0, 2] + R[..., 2, 0]) / s1,
+        ],
+        -1,
+    )
     s2 = np.sqrt(np.maximum(1.0 + m11 - m00 - m22, 1e-300)) * 2.0
-    b2 = np.stack([(R[..., 0, 2] - R[..., 2, 0]) / s2, (R[..., 0, 1] + R[..., 1, 0]) / s2,
-                   0.25 * s2, (R[..., 1, 2] + R[..., 2, 1]) / s2], -1)
+    b2 = np.stack(
+        [
+            (R[..., 0, 2] - R[..., 2, 0]) / s2,
+            (R[..., 0, 1] + R[..., 1, 0]) / s2,
+            0.25 * s2,
+            (R[..., 1, 2] + R[..., 2, 1]) / s2,
+        ],
+        -1,
+    )
     s3 = np.sqrt(np.maximum(1.0 + m22 - m00 - m11, 1e-300)) * 2.0
-    b3 = np.stack([(R[..., 1, 0] - R[..., 0, 1]) / s3, (R[..., 0, 2] + R[..., 2, 0]) / s3,
-                   (R[..., 1, 2] + R[..., 2, 1]) / s3, 0.25 * s3], -1)
+    b3 = np.stack(
+        [
+            (R[..., 1, 0] - R[..., 0, 1]) / s3,
+            (R[..., 0, 2] + R[..., 2, 0]) / s3,
+            (R[..., 1, 2] + R[..., 2, 1]) / s3,
+            0.25 * s3,
+        ],
+        -1,
+    )
     for i, b in enumerate((b0, b1, b2, b3)):
         sel = choice == i
         q[sel] = b[sel]
@@ -117,8 +145,7 @@ def _axis_rotation(angle: np.ndarray, axis: int) -> np.ndarray:
 def euler_to_rotmat(e: np.ndarray) -> np.ndarray:
     """Euler angles (..., 3) in the protocol's convention -> rotation matrices (..., 3, 3)."""
     e = np.asarray(e, dtype=np.float64)
-    return (_axis_rotation(-e[..., 0], 0) @ _axis_rotation(-e[..., 1], 1)
-            @ _axis_rotation(-e[..., 2], 2))
+    return _axis_rotation(-e[..., 0], 0) @ _axis_rotation(-e[..., 1], 1) @ _axis_rotation(-e[..., 2], 2)
 
 
 def expmap_to_euler(r: np.ndarray) -> np.ndarray:

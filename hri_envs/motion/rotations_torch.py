@@ -38,8 +38,9 @@ def rotmat_to_euler(R: torch.Tensor) -> torch.Tensor:
     e3 = torch.atan2(R[..., 0, 1] / c, R[..., 0, 0] / c)
     d = torch.atan2(R[..., 0, 1], R[..., 0, 2])
     e1 = torch.where(gimbal, d, e1)
-    e2 = torch.where(r02 == -1.0, torch.full_like(e2, torch.pi / 2),
-                     torch.where(r02 == 1.0, torch.full_like(e2, -torch.pi / 2), e2))
+    e2 = torch.where(
+        r02 == -1.0, torch.full_like(e2, torch.pi / 2), torch.where(r02 == 1.0, torch.full_like(e2, -torch.pi / 2), e2)
+    )
     e3 = torch.where(gimbal, torch.zeros_like(e3), e3)
     return torch.stack([e1, e2, e3], dim=-1)
 

@@ -13,7 +13,6 @@ import numpy as np
 from .clip import FPS, MotionClip
 
 
-
 @runtime_checkable
 class MotionSource(Protocol):
     """Anything with ``sample(rng, min_frames) -> MotionClip`` of at least ``min_frames`` frames
@@ -50,7 +49,7 @@ class H36MSource:
             clip = self.dataset.clip(*self.keys[int(rng.integers(len(self.keys)))], fps=int(FPS))
             if len(clip) >= min_frames:
                 start = int(rng.integers(len(clip) - min_frames + 1))
-                return clip[start:start + min_frames]
+                return clip[start : start + min_frames]
         raise ValueError(f"no Human3.6M recording in {self.dataset.root} is {min_frames} frames long")
 
 
@@ -65,13 +64,16 @@ def _takes_min_frames(sample) -> bool:
     return len(positional) >= 2 or any(p.kind == p.VAR_POSITIONAL for p in params)
 
 
-def make_motion_source(motion: str | MotionSource = "synthetic", data_dir=None, subjects=None,
-                       actions=None) -> MotionSource:
+def make_motion_source(
+    motion: str | MotionSource = "synthetic", data_dir=None, subjects=None, actions=None
+) -> MotionSource:
     """``"synthetic"`` (default, no download), ``"h36m"`` (with ``data_dir`` or ``$HRI_H36M_DIR``),
     or an object with ``sample(rng, min_frames)``."""
     if not isinstance(motion, str):
         if not isinstance(motion, MotionSource) or not _takes_min_frames(motion.sample):
-            raise TypeError(f"motion must be 'synthetic', 'h36m' or a source with sample(rng, min_frames); got {motion!r}")
+            raise TypeError(
+                f"motion must be 'synthetic', 'h36m' or a source with sample(rng, min_frames); got {motion!r}"
+            )
         return motion
     if motion == "synthetic":
         if subjects is not None:

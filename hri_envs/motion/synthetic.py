@@ -72,8 +72,16 @@ from .clip import MotionClip
 from .skeleton import JOINT_NAMES, NUM_COLUMNS
 
 __all__ = [
-    "SYNTHETIC_ACTIONS", "HUMAN_RANGES", "ROOT_RANGES", "MAX_COLUMN_RATE", "MAX_COLUMN_ACCEL", "human_range_arrays",
-    "NEUTRAL", "neutral_pose", "synthetic_clip", "SyntheticMotion",
+    "SYNTHETIC_ACTIONS",
+    "HUMAN_RANGES",
+    "ROOT_RANGES",
+    "MAX_COLUMN_RATE",
+    "MAX_COLUMN_ACCEL",
+    "human_range_arrays",
+    "NEUTRAL",
+    "neutral_pose",
+    "synthetic_clip",
+    "SyntheticMotion",
 ]
 
 SYNTHETIC_ACTIONS: tuple[str, ...] = ("walking", "waving", "pointing", "reaching", "dancing", "idle")
@@ -149,7 +157,7 @@ def human_range_arrays() -> tuple[np.ndarray, np.ndarray]:
     for j in range(1, len(JOINT_NAMES)):
         lim = HUMAN_RANGES[JOINT_NAMES[j]]
         if lim is not None:
-            lo[3 + 3 * j:6 + 3 * j], hi[3 + 3 * j:6 + 3 * j] = lim
+            lo[3 + 3 * j : 6 + 3 * j], hi[3 + 3 * j : 6 + 3 * j] = lim
     return lo, hi
 
 
@@ -157,8 +165,13 @@ assert set(_GENERATORS) == set(SYNTHETIC_ACTIONS)
 
 
 def _rng_for(action: str, seed: int, duration: float, fps: float) -> np.random.Generator:
-    words = [zlib.crc32(action.encode()), int(seed) % (1 << 32), int(seed) >> 32,
-             int(round(duration * 1e6)) % (1 << 32), int(round(fps * 1e6)) % (1 << 32)]
+    words = [
+        zlib.crc32(action.encode()),
+        int(seed) % (1 << 32),
+        int(seed) >> 32,
+        int(round(duration * 1e6)) % (1 << 32),
+        int(round(fps * 1e6)) % (1 << 32),
+    ]
     return np.random.default_rng(words)
 
 
@@ -181,9 +194,15 @@ def synthetic_clip(action: str, seed: int, duration: float = 8.0, fps: float = 2
     rng = _rng_for(action, seed, duration, fps)
     t = np.arange(n) / float(fps)
     angles = _frames(_GENERATORS[action](rng, t, float(duration)))
-    return MotionClip(angles=angles.astype(np.float32), fps=float(fps), action=action, subject=None,
-                      subaction=seed, source=f"synthetic:{action}:seed={seed}",
-                      meta={"synthetic": True, "duration": float(duration)})
+    return MotionClip(
+        angles=angles.astype(np.float32),
+        fps=float(fps),
+        action=action,
+        subject=None,
+        subaction=seed,
+        source=f"synthetic:{action}:seed={seed}",
+        meta={"synthetic": True, "duration": float(duration)},
+    )
 
 
 class SyntheticMotion:
@@ -193,8 +212,7 @@ class SyntheticMotion:
     from ``rng``, and returns :func:`synthetic_clip` of them.
     """
 
-    def __init__(self, actions: Sequence[str] | str = SYNTHETIC_ACTIONS, duration: float = 8.0,
-                 fps: float = 25.0):
+    def __init__(self, actions: Sequence[str] | str = SYNTHETIC_ACTIONS, duration: float = 8.0, fps: float = 25.0):
         actions = (actions,) if isinstance(actions, str) else tuple(actions)
         if not actions:
             raise ValueError("SyntheticMotion needs at least one action")
@@ -209,7 +227,7 @@ class SyntheticMotion:
         """A clip of one of the actions, ``duration`` seconds long, or ``min_frames`` frames
         when that is longer (the motion-source protocol)."""
         action = self.actions[int(rng.integers(len(self.actions)))]
-        seed = int(rng.integers(0, 2 ** 31 - 1))
+        seed = int(rng.integers(0, 2**31 - 1))
         duration = self.duration if min_frames is None else max(self.duration, int(min_frames) / self.fps)
         return synthetic_clip(action, seed, duration, self.fps)
 

@@ -24,19 +24,61 @@ from .conversion import NEUTRAL_FRAME, ConversionResult, ExpmapConverter, body25
 from .depth_registration import RGBDFrame, pepper_camera, register_depth, register_rgbd
 from .detector import SimulatedDetector
 from .draw import draw_keypoints
-from .keypoints import (BODY25_LIMBS, BODY25_NAMES, BODY25_TO_H36M, EVALUATED, EVALUATED_H36M, EVALUATED_NAMES,
-                        Keypoints2D, Keypoints3D, h36m_to_body25)
+from .keypoints import (
+    BODY25_LIMBS,
+    BODY25_NAMES,
+    BODY25_TO_H36M,
+    EVALUATED,
+    EVALUATED_H36M,
+    EVALUATED_NAMES,
+    Keypoints2D,
+    Keypoints3D,
+    h36m_to_body25,
+)
 from .lifting import SURFACE_TO_CENTRE_M, lift
 from .openpose_json import OpenPoseDirectory, OpenPoseFormatError, dumps_openpose, parse_openpose, read_openpose_json
-from .pipeline import (ACTOR_SURFACE_TO_CENTRE_M, PerceptionPipeline, PerceptionResult, SimulatedPerception,
-                       reconstruction_errors)
+from .pipeline import (
+    ACTOR_SURFACE_TO_CENTRE_M,
+    PerceptionPipeline,
+    PerceptionResult,
+    SimulatedPerception,
+    reconstruction_errors,
+)
 
 __all__ = [
-    "ACTOR_SURFACE_TO_CENTRE_M", "BODY25_LIMBS", "BODY25_NAMES", "BODY25_TO_H36M", "ConversionResult",
-    "EVALUATED", "EVALUATED_H36M", "EVALUATED_NAMES", "ExpmapConverter", "Keypoints2D", "Keypoints3D",
-    "NEUTRAL_FRAME", "OpenPoseDirectory", "OpenPoseFormatError", "PERCEPTION_CAMERA", "PERCEPTION_HEAD",
-    "PerceptionPipeline", "PerceptionResult", "PinholeCamera", "RGBDFrame", "SURFACE_TO_CENTRE_M",
-    "SimulatedDetector", "SimulatedPerception", "body25_to_h36m", "draw_keypoints", "dumps_openpose", "h36m_to_body25",
-    "lift", "parse_openpose", "pepper_camera", "read_openpose_json", "reconstruction_errors", "register_depth",
-    "register_rgbd", "render_rgbd",
+    "ACTOR_SURFACE_TO_CENTRE_M",
+    "BODY25_LIMBS",
+    "BODY25_NAMES",
+    "BODY25_TO_H36M",
+    "ConversionResult",
+    "EVALUATED",
+    "EVALUATED_H36M",
+    "EVALUATED_NAMES",
+    "ExpmapConverter",
+    "Keypoints2D",
+    "Keypoints3D",
+    "NEUTRAL_FRAME",
+    "OpenPoseDirectory",
+    "OpenPoseFormatError",
+    "PERCEPTION_CAMERA",
+    "PERCEPTION_HEAD",
+    "PerceptionPipeline",
+    "PerceptionResult",
+    "PinholeCamera",
+    "RGBDFrame",
+    "SURFACE_TO_CENTRE_M",
+    "SimulatedDetector",
+    "SimulatedPerception",
+    "body25_to_h36m",
+    "draw_keypoints",
+    "dumps_openpose",
+    "h36m_to_body25",
+    "lift",
+    "parse_openpose",
+    "pepper_camera",
+    "read_openpose_json",
+    "reconstruction_errors",
+    "register_depth",
+    "register_rgbd",
+    "render_rgbd",
 ]

@@ -82,10 +82,16 @@ class PinholeCamera:
 
     # ----------------------------------------------------------------- construction
     @classmethod
-    def from_pepper(cls, camera: str = PERCEPTION_CAMERA, width: int = DEFAULT_SIZE[0],
-                    height: int = DEFAULT_SIZE[1], head_yaw: float = PERCEPTION_HEAD[0],
-                    head_pitch: float = PERCEPTION_HEAD[1], base_position=(0.0, 0.0, 0.0),
-                    base_yaw: float = 0.0) -> "PinholeCamera":
+    def from_pepper(
+        cls,
+        camera: str = PERCEPTION_CAMERA,
+        width: int = DEFAULT_SIZE[0],
+        height: int = DEFAULT_SIZE[1],
+        head_yaw: float = PERCEPTION_HEAD[0],
+        head_pitch: float = PERCEPTION_HEAD[1],
+        base_position=(0.0, 0.0, 0.0),
+        base_yaw: float = 0.0,
+    ) -> "PinholeCamera":
         """Pepper's ``camera`` (a key of ``pepper_model.CAMERAS``) at the given head angles, the
         legs at zero and the base at ``base_position``/``base_yaw`` (the scene's robot
         stands at the origin facing +x), from the URDF's kinematics (no pybullet)."""
@@ -100,20 +106,45 @@ class PinholeCamera:
         position = np.asarray(base_position, dtype=np.float64) + R_base @ (p_torso + R_torso @ p_cam)
         rotation = R_base @ R_torso @ R_cam
         fx, fy, cx, cy = pm.camera_intrinsics(camera, width, height)
-        return cls(fx, fy, cx, cy, int(width), int(height), position, rotation, name=camera,
-                   near=spec["near"], far=spec["far"], valid_range=_range(spec["valid_range"]))
+        return cls(
+            fx,
+            fy,
+            cx,
+            cy,
+            int(width),
+            int(height),
+            position,
+            rotation,
+            name=camera,
+            near=spec["near"],
+            far=spec["far"],
+            valid_range=_range(spec["valid_range"]),
+        )
 
     @classmethod
-    def from_robot(cls, robot, camera: str = PERCEPTION_CAMERA, width: int = DEFAULT_SIZE[0],
-                   height: int = DEFAULT_SIZE[1]) -> "PinholeCamera":
+    def from_robot(
+        cls, robot, camera: str = PERCEPTION_CAMERA, width: int = DEFAULT_SIZE[0], height: int = DEFAULT_SIZE[1]
+    ) -> "PinholeCamera":
         """The camera where a :class:`~hri_envs.robots.pepper_sim.PyBulletPepper`'s head is now."""
         from ..robots.pepper_model import CAMERAS
 
         spec = CAMERAS[camera]
         position, rotation = robot.camera_pose(camera)
         fx, fy, cx, cy = robot.camera_intrinsics(camera, width, height)
-        return cls(fx, fy, cx, cy, int(width), int(height), position, rotation, name=camera,
-                   near=spec["near"], far=spec["far"], valid_range=_range(spec["valid_range"]))
+        return cls(
+            fx,
+            fy,
+            cx,
+            cy,
+            int(width),
+            int(height),
+            position,
+            rotation,
+            name=camera,
+            near=spec["near"],
+            far=spec["far"],
+            valid_range=_range(spec["valid_range"]),
+        )
 
     # ----------------------------------------------------------------- geometry
     @property
@@ -142,8 +173,9 @@ class PinholeCamera:
     def rays(self, uv: np.ndarray) -> np.ndarray:
         """Pixels (..., 2) -> optical-frame ray directions (..., 3) with z = 1."""
         uv = np.asarray(uv, dtype=np.float64)
-        return np.stack([(uv[..., 0] - self.cx) / self.fx, (uv[..., 1] - self.cy) / self.fy,
-                         np.ones(uv.shape[:-1])], axis=-1)
+        return np.stack(
+            [(uv[..., 0] - self.cx) / self.fx, (uv[..., 1] - self.cy) / self.fy, np.ones(uv.shape[:-1])], axis=-1
+        )
 
     def back_project(self, uv: np.ndarray, depth: np.ndarray) -> np.ndarray:
         """Pixels (..., 2) and planar depths (...,) -> world points (..., 3)."""
@@ -154,8 +186,12 @@ class PinholeCamera:
         """(...,) bool: pixel inside the image (centres 0..W-1, 0..H-1), ``margin`` px in."""
         uv = np.asarray(uv, dtype=np.float64)
         with np.errstate(invalid="ignore"):
-            return ((uv[..., 0] >= margin) & (uv[..., 0] <= self.width - 1 - margin)
-                    & (uv[..., 1] >= margin) & (uv[..., 1] <= self.height - 1 - margin))
+            return (
+                (uv[..., 0] >= margin)
+                & (uv[..., 0] <= self.width - 1 - margin)
+                & (uv[..., 1] >= margin)
+                & (uv[..., 1] <= self.height - 1 - margin)
+            )
 
     def view_matrix(self) -> list:
         """The OpenGL view matrix (column-major 16-list) that pybullet renders this camera with."""
@@ -183,8 +219,9 @@ def _sub_projection(full: list, camera: PinholeCamera, roi: tuple[int, int, int,
     return m
 
 
-def render_rgbd(client: int, camera: PinholeCamera, segmentation: bool = False,
-                roi: tuple[int, int, int, int] | None = None):
+def render_rgbd(
+    client: int, camera: PinholeCamera, segmentation: bool = False, roi: tuple[int, int, int, int] | None = None
+):
     """Render ``camera`` (a Pepper camera by name, at any pose) in a pybullet client.
 
     The images are the ones
@@ -226,18 +263,27 @@ def render_rgbd(client: int, camera: PinholeCamera, segmentation: bool = False,
     else:
         c0, r0, w, h = 0, 0, W, H
     flags = 0 if segmentation else p.ER_NO_SEGMENTATION_MASK
-    out = p.getCameraImage(w, h, camera.view_matrix(), proj, renderer=p.ER_TINY_RENDERER,
-                           flags=flags, shadow=0, lightDirection=[1.0, 0.5, 2.0], physicsClientId=client)
+    out = p.getCameraImage(
+        w,
+        h,
+        camera.view_matrix(),
+        proj,
+        renderer=p.ER_TINY_RENDERER,
+        flags=flags,
+        shadow=0,
+        lightDirection=[1.0, 0.5, 2.0],
+        physicsClientId=client,
+    )
     zbuf = np.asarray(out[3], dtype=np.float32).reshape(h, w)
     d = (f * n / (f - (f - n) * zbuf)).astype(np.float32)
     c = np.asarray(out[2], dtype=np.uint8).reshape(h, w, 4)[..., :3]
     sg = np.asarray(out[4], dtype=np.int32).reshape(h, w) if segmentation else None
     if roi is None:
         return (c, d, sg) if segmentation else (c, d)
-    rgb[r0:r0 + h, c0:c0 + w], depth[r0:r0 + h, c0:c0 + w] = c, d
+    rgb[r0 : r0 + h, c0 : c0 + w], depth[r0 : r0 + h, c0 : c0 + w] = c, d
     if segmentation:
         assert sg is not None  # rendered with the mask
-        seg[r0:r0 + h, c0:c0 + w] = sg
+        seg[r0 : r0 + h, c0 : c0 + w] = sg
         return rgb, depth, seg
     return rgb, depth
 

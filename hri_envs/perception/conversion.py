@@ -58,7 +58,7 @@ import numpy as np
 
 from ..motion import skeleton as sk
 from ..motion.rotations import axis_angle_rotmat, expmap_to_rotmat, rotation_between, rotmat_to_expmap
-from .keypoints import (BODY25_TO_H36M, L_SHOULDER, MID_HIP, NECK, NUM_KEYPOINTS, R_SHOULDER, Keypoints3D)
+from .keypoints import BODY25_TO_H36M, L_SHOULDER, MID_HIP, NECK, NUM_KEYPOINTS, R_SHOULDER, Keypoints3D
 
 _P = sk.DATA_TO_SUITE
 _UNIT_OFFSETS = sk.OFFSETS_M / np.maximum(sk.BONE_LENGTHS_M[:, None], 1e-12)
@@ -70,22 +70,51 @@ HYPEREXTENSION_DEG = 20.0
 #: A standing pose (data convention exp-maps, joints 1..31): the per-component medians over
 #: every 5th frame of the standing actions (waiting, directions, discussion, greeting,
 #: phoning) of training subjects 1, 6, 7, 8, 9, rounded to 0.01 rad.
-_NEUTRAL_JOINTS = np.array([
-    [0.16, -0.09, -0.10], [-0.29, 0.0, 0.0], [-0.10, 0.17, -0.19], [0.32, 0.0, 0.0], [0.0, 0.0, 0.0],
-    [0.16, -0.05, -0.06], [-0.27, 0.0, 0.0], [-0.01, -0.14, 0.06], [0.22, 0.0, 0.0], [0.0, 0.0, 0.0],
-    [0.21, -0.01, -0.07], [-0.25, 0.0, 0.02], [-0.75, 0.01, -0.14], [1.15, -0.06, 0.03], [0.0, 0.0, 0.0],
-    [-0.05, -0.07, 1.89], [-0.40, -0.23, 0.58], [-1.32, 0.0, 0.0], [0.15, -0.04, -0.37], [0.0, 0.0, 0.0],
-    [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [-0.04, 0.09, -1.92], [-0.47, -0.07, -0.55],
-    [-1.52, 0.0, 0.0], [0.01, -0.05, 0.35], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0],
-])
+_NEUTRAL_JOINTS = np.array(
+    [
+        [0.16, -0.09, -0.10],
+        [-0.29, 0.0, 0.0],
+        [-0.10, 0.17, -0.19],
+        [0.32, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.16, -0.05, -0.06],
+        [-0.27, 0.0, 0.0],
+        [-0.01, -0.14, 0.06],
+        [0.22, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.21, -0.01, -0.07],
+        [-0.25, 0.0, 0.02],
+        [-0.75, 0.01, -0.14],
+        [1.15, -0.06, 0.03],
+        [0.0, 0.0, 0.0],
+        [-0.05, -0.07, 1.89],
+        [-0.40, -0.23, 0.58],
+        [-1.32, 0.0, 0.0],
+        [0.15, -0.04, -0.37],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [-0.04, 0.09, -1.92],
+        [-0.47, -0.07, -0.55],
+        [-1.52, 0.0, 0.0],
+        [0.01, -0.05, 0.35],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+    ]
+)
 NEUTRAL_FRAME = np.zeros(99)
 NEUTRAL_FRAME[6:] = _NEUTRAL_JOINTS.reshape(-1)
 
 #: (upper joint, lower joint, the three Human3.6M joints of the limb) of the four hinged limbs.
-HINGED_LIMBS = ((sk.R_HIP, sk.R_KNEE, (sk.R_HIP, sk.R_KNEE, sk.R_ANKLE)),
-                (sk.L_HIP, sk.L_KNEE, (sk.L_HIP, sk.L_KNEE, sk.L_ANKLE)),
-                (sk.L_SHOULDER, sk.L_ELBOW, (sk.L_SHOULDER, sk.L_ELBOW, sk.L_WRIST)),
-                (sk.R_SHOULDER, sk.R_ELBOW, (sk.R_SHOULDER, sk.R_ELBOW, sk.R_WRIST)))
+HINGED_LIMBS = (
+    (sk.R_HIP, sk.R_KNEE, (sk.R_HIP, sk.R_KNEE, sk.R_ANKLE)),
+    (sk.L_HIP, sk.L_KNEE, (sk.L_HIP, sk.L_KNEE, sk.L_ANKLE)),
+    (sk.L_SHOULDER, sk.L_ELBOW, (sk.L_SHOULDER, sk.L_ELBOW, sk.L_WRIST)),
+    (sk.R_SHOULDER, sk.R_ELBOW, (sk.R_SHOULDER, sk.R_ELBOW, sk.R_WRIST)),
+)
 CLAVICLES = ((16, sk.L_SHOULDER), (24, sk.R_SHOULDER))
 SPINE, SPINE1 = 11, 12
 #: Joints whose local rotation the keypoints can determine.
@@ -125,8 +154,9 @@ def _unit(v):
 BODY25_TO_H36M_INV = {joint: kp for kp, joint in BODY25_TO_H36M.items()}
 
 
-def body25_to_h36m(points: np.ndarray, confidence: np.ndarray | None = None,
-                   min_confidence: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def body25_to_h36m(
+    points: np.ndarray, confidence: np.ndarray | None = None, min_confidence: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
     """BODY_25 3D keypoints (25, 3) -> Human3.6M joint targets (32, 3) (NaN where unknown)
     and the (32,) mask of joints set (see the module doc for the pelvis and thorax)."""
     pts = np.asarray(points, dtype=np.float64).reshape(NUM_KEYPOINTS, 3)
@@ -139,10 +169,12 @@ def body25_to_h36m(points: np.ndarray, confidence: np.ndarray | None = None,
             X[joint] = pts[kp]
     if not ok[MID_HIP] and ok[BODY25_TO_H36M_INV[sk.R_HIP]] and ok[BODY25_TO_H36M_INV[sk.L_HIP]]:
         X[sk.PELVIS] = 0.5 * (X[sk.R_HIP] + X[sk.L_HIP])
-    X[sk.THORAX] = thorax_from_neck(pts[NECK] if ok[NECK] else None,
-                                    pts[L_SHOULDER] if ok[L_SHOULDER] else None,
-                                    pts[R_SHOULDER] if ok[R_SHOULDER] else None,
-                                    X[sk.PELVIS] if np.all(np.isfinite(X[sk.PELVIS])) else None)
+    X[sk.THORAX] = thorax_from_neck(
+        pts[NECK] if ok[NECK] else None,
+        pts[L_SHOULDER] if ok[L_SHOULDER] else None,
+        pts[R_SHOULDER] if ok[R_SHOULDER] else None,
+        X[sk.PELVIS] if np.all(np.isfinite(X[sk.PELVIS])) else None,
+    )
     return X, np.all(np.isfinite(X), axis=1)
 
 
@@ -160,7 +192,7 @@ def thorax_from_neck(neck, l_shoulder=None, r_shoulder=None, pelvis=None) -> np.
         a = _unit(across)
         if a is not None:
             up = up - np.dot(up, a) * a
-        lift = np.sqrt(max(CLAVICLE_M ** 2 - half ** 2, 0.0))
+        lift = np.sqrt(max(CLAVICLE_M**2 - half**2, 0.0))
     else:
         lift = NECK_TO_THORAX_M
     u = _unit(up)
@@ -174,8 +206,9 @@ def _swing(Q_parent: np.ndarray, L_ref: np.ndarray, rest: np.ndarray, u: np.ndar
     return rotation_between(Q_ref @ rest, u) @ Q_ref
 
 
-def _hinge(Q_parent: np.ndarray, rest: np.ndarray, u: np.ndarray, f: np.ndarray,
-           L_ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _hinge(
+    Q_parent: np.ndarray, rest: np.ndarray, u: np.ndarray, f: np.ndarray, L_ref: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Locals (L_upper, L_lower) of a hinged limb with unit upper/lower directions ``u``,
     ``f`` (world) under a parent of global rotation ``Q_parent``; ``rest`` = +-z; the
     reference twist (for a nearly straight limb) is that of ``L_ref`` swung onto ``u``."""
@@ -268,12 +301,12 @@ def solve_rotations(X: np.ndarray, observed: np.ndarray, fallback: np.ndarray):
 
 @dataclass
 class ConversionResult:
-    frame: np.ndarray           # (99,) exp-map frame, data format
-    targets: np.ndarray         # (32, 3) Human3.6M joint targets from the keypoints (NaN: unknown)
-    observed: np.ndarray        # (32,) bool: joints with a target
-    solved: np.ndarray          # (32,) bool: local rotations determined by this frame's keypoints
-    root_rotation: np.ndarray   # (3, 3) estimated pelvis frame (suite, column convention)
-    root_position: np.ndarray   # (3,) estimated pelvis position (world)
+    frame: np.ndarray  # (99,) exp-map frame, data format
+    targets: np.ndarray  # (32, 3) Human3.6M joint targets from the keypoints (NaN: unknown)
+    observed: np.ndarray  # (32,) bool: joints with a target
+    solved: np.ndarray  # (32,) bool: local rotations determined by this frame's keypoints
+    root_rotation: np.ndarray  # (3, 3) estimated pelvis frame (suite, column convention)
+    root_position: np.ndarray  # (3,) estimated pelvis position (world)
 
 
 class ExpmapConverter:
@@ -292,7 +325,7 @@ class ExpmapConverter:
     def reset(self) -> None:
         self._held = _NEUTRAL_LOCAL.copy()
         self._held_r = NEUTRAL_FRAME[3:].reshape(32, 3).copy()  # the same, as exp-maps (exact)
-        self._age = np.full(sk.NUM_JOINTS, 10 ** 9)
+        self._age = np.full(sk.NUM_JOINTS, 10**9)
         self._root_R = np.eye(3)
         self._root_p = np.zeros(3)
         self._have_root = False

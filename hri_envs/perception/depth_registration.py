@@ -55,8 +55,7 @@ class RGBDFrame:
     head: tuple[float, float]
 
 
-def pepper_camera(name: str, width: int, height: int, head_yaw: float, head_pitch: float,
-                  fov=None) -> PinholeCamera:
+def pepper_camera(name: str, width: int, height: int, head_yaw: float, head_pitch: float, fov=None) -> PinholeCamera:
     """The pinhole model of one of Pepper's head cameras at the given head angles.
 
     Args:
@@ -79,8 +78,7 @@ def pepper_camera(name: str, width: int, height: int, head_yaw: float, head_pitc
     return cam
 
 
-def register_depth(depth: np.ndarray, source: PinholeCamera, target: PinholeCamera,
-                   splat: bool = True) -> np.ndarray:
+def register_depth(depth: np.ndarray, source: PinholeCamera, target: PinholeCamera, splat: bool = True) -> np.ndarray:
     """Re-project a planar metric depth image of camera ``source`` into camera ``target``.
 
     Every valid depth pixel (finite, inside ``source.valid_range``) is back-projected to the
@@ -136,8 +134,9 @@ def register_depth(depth: np.ndarray, source: PinholeCamera, target: PinholeCame
     return out.reshape(target.height, target.width).astype(np.float32)
 
 
-def register_rgbd(rgb, depth, head, rgb_camera: str = "CameraTop", depth_camera: str = "CameraDepth",
-                  splat: bool = True) -> RGBDFrame:
+def register_rgbd(
+    rgb, depth, head, rgb_camera: str = "CameraTop", depth_camera: str = "CameraDepth", splat: bool = True
+) -> RGBDFrame:
     """Register one depth image into the top camera's pixels (see the module doc).
 
     Args:

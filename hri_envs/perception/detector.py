@@ -39,8 +39,14 @@ class SimulatedDetector:
         """No noise, no dropouts (occlusion still judged): the detector's upper bound."""
         return cls(noise_px=0.0, confidence=0.9, confidence_jitter=0.0, dropout=0.0)
 
-    def detect(self, joints_world: np.ndarray, camera: PinholeCamera, depth: np.ndarray | None = None,
-               rng: np.random.Generator | None = None, name: str = "") -> Keypoints2D:
+    def detect(
+        self,
+        joints_world: np.ndarray,
+        camera: PinholeCamera,
+        depth: np.ndarray | None = None,
+        rng: np.random.Generator | None = None,
+        name: str = "",
+    ) -> Keypoints2D:
         """Keypoints of the person whose 32 joints are ``joints_world`` (32, 3), world frame."""
         rng = np.random.default_rng() if rng is None else rng
         source = h36m_to_body25(joints_world)

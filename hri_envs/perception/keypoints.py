@@ -28,9 +28,31 @@ import numpy as np
 from ..motion import skeleton as sk
 
 BODY25_NAMES: tuple[str, ...] = (
-    "Nose", "Neck", "RShoulder", "RElbow", "RWrist", "LShoulder", "LElbow", "LWrist", "MidHip", "RHip",
-    "RKnee", "RAnkle", "LHip", "LKnee", "LAnkle", "REye", "LEye", "REar", "LEar", "LBigToe",
-    "LSmallToe", "LHeel", "RBigToe", "RSmallToe", "RHeel",
+    "Nose",
+    "Neck",
+    "RShoulder",
+    "RElbow",
+    "RWrist",
+    "LShoulder",
+    "LElbow",
+    "LWrist",
+    "MidHip",
+    "RHip",
+    "RKnee",
+    "RAnkle",
+    "LHip",
+    "LKnee",
+    "LAnkle",
+    "REye",
+    "LEye",
+    "REar",
+    "LEar",
+    "LBigToe",
+    "LSmallToe",
+    "LHeel",
+    "RBigToe",
+    "RSmallToe",
+    "RHeel",
 )
 NUM_KEYPOINTS = 25
 #: name -> BODY_25 index.
@@ -40,26 +62,76 @@ MID_HIP, R_HIP, R_KNEE, R_ANKLE, L_HIP, L_KNEE, L_ANKLE = range(8, 15)
 
 #: The 24 limbs OpenPose draws, in its order (POSE_BODY_25_PAIRS_RENDER_GPU).
 BODY25_LIMBS: tuple[tuple[int, int], ...] = (
-    (1, 8), (1, 2), (1, 5), (2, 3), (3, 4), (5, 6), (6, 7), (8, 9), (9, 10), (10, 11), (8, 12), (12, 13),
-    (13, 14), (1, 0), (0, 15), (15, 17), (0, 16), (16, 18), (14, 19), (19, 20), (14, 21), (11, 22), (22, 23),
+    (1, 8),
+    (1, 2),
+    (1, 5),
+    (2, 3),
+    (3, 4),
+    (5, 6),
+    (6, 7),
+    (8, 9),
+    (9, 10),
+    (10, 11),
+    (8, 12),
+    (12, 13),
+    (13, 14),
+    (1, 0),
+    (0, 15),
+    (15, 17),
+    (0, 16),
+    (16, 18),
+    (14, 19),
+    (19, 20),
+    (14, 21),
+    (11, 22),
+    (22, 23),
     (11, 24),
 )
 #: OpenPose's render colour of each keypoint (a limb takes its second keypoint's colour).
 BODY25_COLOURS: tuple[tuple[int, int, int], ...] = (
-    (255, 0, 85), (255, 0, 0), (255, 85, 0), (255, 170, 0), (255, 255, 0), (170, 255, 0), (85, 255, 0),
-    (0, 255, 0), (255, 0, 0), (0, 255, 85), (0, 255, 170), (0, 255, 255), (0, 170, 255), (0, 85, 255),
-    (0, 0, 255), (255, 0, 170), (170, 0, 255), (255, 0, 255), (85, 0, 255), (0, 0, 255), (0, 0, 255),
-    (0, 0, 255), (0, 255, 255), (0, 255, 255), (0, 255, 255),
+    (255, 0, 85),
+    (255, 0, 0),
+    (255, 85, 0),
+    (255, 170, 0),
+    (255, 255, 0),
+    (170, 255, 0),
+    (85, 255, 0),
+    (0, 255, 0),
+    (255, 0, 0),
+    (0, 255, 85),
+    (0, 255, 170),
+    (0, 255, 255),
+    (0, 170, 255),
+    (0, 85, 255),
+    (0, 0, 255),
+    (255, 0, 170),
+    (170, 0, 255),
+    (255, 0, 255),
+    (85, 0, 255),
+    (0, 0, 255),
+    (0, 0, 255),
+    (0, 0, 255),
+    (0, 255, 255),
+    (0, 255, 255),
+    (0, 255, 255),
 )
 
 #: BODY_25 keypoint -> Human3.6M joint, for the 14 keypoints both skeletons have. THE table.
 BODY25_TO_H36M: dict[int, int] = {
-    MID_HIP: sk.PELVIS,                                   # 8 MidHip    -> 0 Hips
-    R_HIP: sk.R_HIP, R_KNEE: sk.R_KNEE, R_ANKLE: sk.R_ANKLE,  # 9-11       -> 1 RightUpLeg, 2 RightLeg, 3 RightFoot
-    L_HIP: sk.L_HIP, L_KNEE: sk.L_KNEE, L_ANKLE: sk.L_ANKLE,  # 12-14      -> 6 LeftUpLeg, 7 LeftLeg, 8 LeftFoot
-    NECK: sk.THORAX,                                      # 1 Neck      -> 13 Neck (thorax), see the module doc
-    R_SHOULDER: sk.R_SHOULDER, R_ELBOW: sk.R_ELBOW, R_WRIST: sk.R_WRIST,  # 2-4 -> 25 RightArm, 26 RightForeArm, 27 RightHand
-    L_SHOULDER: sk.L_SHOULDER, L_ELBOW: sk.L_ELBOW, L_WRIST: sk.L_WRIST,  # 5-7 -> 17 LeftArm, 18 LeftForeArm, 19 LeftHand
+    MID_HIP: sk.PELVIS,  # 8 MidHip    -> 0 Hips
+    R_HIP: sk.R_HIP,
+    R_KNEE: sk.R_KNEE,
+    R_ANKLE: sk.R_ANKLE,  # 9-11       -> 1 RightUpLeg, 2 RightLeg, 3 RightFoot
+    L_HIP: sk.L_HIP,
+    L_KNEE: sk.L_KNEE,
+    L_ANKLE: sk.L_ANKLE,  # 12-14      -> 6 LeftUpLeg, 7 LeftLeg, 8 LeftFoot
+    NECK: sk.THORAX,  # 1 Neck      -> 13 Neck (thorax), see the module doc
+    R_SHOULDER: sk.R_SHOULDER,
+    R_ELBOW: sk.R_ELBOW,
+    R_WRIST: sk.R_WRIST,  # 2-4 -> 25 RightArm, 26 RightForeArm, 27 RightHand
+    L_SHOULDER: sk.L_SHOULDER,
+    L_ELBOW: sk.L_ELBOW,
+    L_WRIST: sk.L_WRIST,  # 5-7 -> 17 LeftArm, 18 LeftForeArm, 19 LeftHand
 }
 #: The evaluated keypoints (BODY_25 indices) and the Human3.6M joints they stand for.
 EVALUATED: tuple[int, ...] = tuple(BODY25_TO_H36M)

@@ -45,17 +45,44 @@ import numpy as np
 
 from ..motion.skeleton import BONE_LENGTHS_M
 from .camera import PinholeCamera
-from .keypoints import (BODY25_TO_H36M, KP, L_ANKLE, L_ELBOW, L_HIP, L_KNEE, L_SHOULDER, L_WRIST, MID_HIP, NECK,
-                        NUM_KEYPOINTS, R_ANKLE, R_ELBOW, R_HIP, R_KNEE, R_SHOULDER, R_WRIST, Keypoints2D, Keypoints3D)
+from .keypoints import (
+    BODY25_TO_H36M,
+    KP,
+    L_ANKLE,
+    L_ELBOW,
+    L_HIP,
+    L_KNEE,
+    L_SHOULDER,
+    L_WRIST,
+    MID_HIP,
+    NECK,
+    NUM_KEYPOINTS,
+    R_ANKLE,
+    R_ELBOW,
+    R_HIP,
+    R_KNEE,
+    R_SHOULDER,
+    R_WRIST,
+    Keypoints2D,
+    Keypoints3D,
+)
 
 #: Approximate depth of an adult's joint centre behind the skin facing the camera (m), per
 #: BODY_25 keypoint (frontal view): half the limb's thickness at the joint.
 SURFACE_TO_CENTRE_M = np.zeros(NUM_KEYPOINTS)
-for _names, _r in ((("MidHip",), 0.10), (("Neck",), 0.07), (("RHip", "LHip"), 0.09),
-                   (("RShoulder", "LShoulder"), 0.05), (("RElbow", "LElbow"), 0.035),
-                   (("RWrist", "LWrist"), 0.025), (("RKnee", "LKnee"), 0.05), (("RAnkle", "LAnkle"), 0.035),
-                   (("Nose",), 0.0), (("REye", "LEye", "REar", "LEar"), 0.0),
-                   (("LBigToe", "LSmallToe", "LHeel", "RBigToe", "RSmallToe", "RHeel"), 0.02)):
+for _names, _r in (
+    (("MidHip",), 0.10),
+    (("Neck",), 0.07),
+    (("RHip", "LHip"), 0.09),
+    (("RShoulder", "LShoulder"), 0.05),
+    (("RElbow", "LElbow"), 0.035),
+    (("RWrist", "LWrist"), 0.025),
+    (("RKnee", "LKnee"), 0.05),
+    (("RAnkle", "LAnkle"), 0.035),
+    (("Nose",), 0.0),
+    (("REye", "LEye", "REar", "LEar"), 0.0),
+    (("LBigToe", "LSmallToe", "LHeel", "RBigToe", "RSmallToe", "RHeel"), 0.02),
+):
     for _n in _names:
         SURFACE_TO_CENTRE_M[KP[_n]] = _r
 
@@ -68,16 +95,25 @@ TRUNK = (NECK, R_SHOULDER, L_SHOULDER, MID_HIP, R_HIP, L_HIP)
 TRUNK_DEPTH_SPREAD = 0.4
 #: How far in front of the trunk keypoints' median depth the trunk's surface may be (m).
 TRUNK_SURFACE_M = 0.2
-LIMBS = ((R_SHOULDER, R_ELBOW, R_WRIST), (L_SHOULDER, L_ELBOW, L_WRIST), (R_HIP, R_KNEE, R_ANKLE),
-         (L_HIP, L_KNEE, L_ANKLE))
+LIMBS = (
+    (R_SHOULDER, R_ELBOW, R_WRIST),
+    (L_SHOULDER, L_ELBOW, L_WRIST),
+    (R_HIP, R_KNEE, R_ANKLE),
+    (L_HIP, L_KNEE, L_ANKLE),
+)
 BONE_TOLERANCE = 0.3
 #: Human3.6M length (m) of the bone ending at each limb keypoint.
 LIMB_BONE_M = {kp: float(BONE_LENGTHS_M[BODY25_TO_H36M[kp]]) for chain in LIMBS for kp in chain[1:]}
 COMPLETED_CONFIDENCE_SCALE = 0.5
 
 
-def sample_depth(depth: np.ndarray, uv: np.ndarray, valid_range: tuple[float, float], window: int = DEFAULT_WINDOW,
-                 band: float = DEFAULT_BAND) -> tuple[np.ndarray, np.ndarray]:
+def sample_depth(
+    depth: np.ndarray,
+    uv: np.ndarray,
+    valid_range: tuple[float, float],
+    window: int = DEFAULT_WINDOW,
+    band: float = DEFAULT_BAND,
+) -> tuple[np.ndarray, np.ndarray]:
     """Robust surface depth at pixels ``uv`` (N, 2): (N,) depths (NaN where none) and the
     (N,) share of the patch that supported each (see the module doc)."""
     uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
@@ -96,20 +132,27 @@ def sample_depth(depth: np.ndarray, uv: np.ndarray, valid_range: tuple[float, fl
     out = np.full(len(uv), np.nan)
     support = np.zeros(len(uv))
     for i in np.nonzero(n)[0]:
-        v = vals[i, :n[i]]
+        v = vals[i, : n[i]]
         # clusters: runs of the sorted depths without a gap wider than ``band``
         starts = np.r_[0, np.nonzero(np.diff(v) > band)[0] + 1]
         sizes = np.diff(np.r_[starts, len(v)])
         sizes = np.where(v[starts] <= v[0] + BACKGROUND_GAP, sizes, 0)  # not the background
         k = int(np.argmax(sizes))  # the largest; on a tie, the nearest
-        c = v[starts[k]:starts[k] + sizes[k]]
+        c = v[starts[k] : starts[k] + sizes[k]]
         out[i] = c[len(c) // 2] if len(c) % 2 else 0.5 * (c[len(c) // 2 - 1] + c[len(c) // 2])
         support[i] = len(c) / vals.shape[1]
     return out, support
 
 
-def _on_ray_at(camera: PinholeCamera, uv: np.ndarray, anchor: np.ndarray, length: float,
-              measured: float = np.nan, hidden: bool = False, behind_trunk: bool = False) -> np.ndarray:
+def _on_ray_at(
+    camera: PinholeCamera,
+    uv: np.ndarray,
+    anchor: np.ndarray,
+    length: float,
+    measured: float = np.nan,
+    hidden: bool = False,
+    behind_trunk: bool = False,
+) -> np.ndarray:
     """The point on the viewing ray of pixel ``uv`` at ``length`` from ``anchor`` (the ray's
     closest point to ``anchor`` when it passes further away). Of the two such points: for a
     ``hidden`` keypoint, the far one if it is ``behind_trunk``, else the nearest one not in
@@ -131,8 +174,14 @@ def _on_ray_at(camera: PinholeCamera, uv: np.ndarray, anchor: np.ndarray, length
     return camera.position + max(t, camera.near) * d
 
 
-def check_plausibility(points: np.ndarray, conf: np.ndarray, keypoints: Keypoints2D, camera: PinholeCamera,
-                       measured: np.ndarray, hidden: np.ndarray) -> None:
+def check_plausibility(
+    points: np.ndarray,
+    conf: np.ndarray,
+    keypoints: Keypoints2D,
+    camera: PinholeCamera,
+    measured: np.ndarray,
+    hidden: np.ndarray,
+) -> None:
     """Step 4 of the module doc, in place on ``points`` (25, 3) and ``conf`` (25,);
     ``measured`` (25,): the range along each keypoint's ray of the surface its depth patch
     saw (NaN: none), ``hidden`` (25,): seen in 2D but under the confidence threshold."""
@@ -155,21 +204,32 @@ def check_plausibility(points: np.ndarray, conf: np.ndarray, keypoints: Keypoint
                 ray = np.linalg.norm(camera.rays(keypoints.xy[kp]))
                 # hidden by the trunk itself (its surface is what the patch saw): behind it
                 behind = bool(hidden[kp] and measured[kp] / ray > trunk_z - TRUNK_SURFACE_M)
-                points[kp] = _on_ray_at(camera, keypoints.xy[kp], points[parent], length, measured[kp], hidden[kp],
-                                        behind)
+                points[kp] = _on_ray_at(
+                    camera, keypoints.xy[kp], points[parent], length, measured[kp], hidden[kp], behind
+                )
                 conf[kp] = COMPLETED_CONFIDENCE_SCALE * keypoints.confidence[kp]
             else:
                 points[kp], conf[kp] = np.nan, 0.0
 
 
-def lift(keypoints: Keypoints2D, depth: np.ndarray, camera: PinholeCamera, surface_offset=None,
-         window: int = DEFAULT_WINDOW, band: float = DEFAULT_BAND,
-         min_confidence: float = DEFAULT_MIN_CONFIDENCE, check: bool = True) -> Keypoints3D:
+def lift(
+    keypoints: Keypoints2D,
+    depth: np.ndarray,
+    camera: PinholeCamera,
+    surface_offset=None,
+    window: int = DEFAULT_WINDOW,
+    band: float = DEFAULT_BAND,
+    min_confidence: float = DEFAULT_MIN_CONFIDENCE,
+    check: bool = True,
+) -> Keypoints3D:
     """BODY_25 image keypoints + a planar metric depth image (H, W) of ``camera`` -> 3D
     keypoints in the world frame (see the module doc). ``surface_offset``: None (the
     adult table :data:`SURFACE_TO_CENTRE_M`), a scalar, or (25,) metres."""
-    offset = SURFACE_TO_CENTRE_M if surface_offset is None else np.broadcast_to(
-        np.asarray(surface_offset, dtype=np.float64), (NUM_KEYPOINTS,))
+    offset = (
+        SURFACE_TO_CENTRE_M
+        if surface_offset is None
+        else np.broadcast_to(np.asarray(surface_offset, dtype=np.float64), (NUM_KEYPOINTS,))
+    )
     found = keypoints.confidence > 0
     use = keypoints.confidence >= min_confidence
     points = np.full((NUM_KEYPOINTS, 3), np.nan)

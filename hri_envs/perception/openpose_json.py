@@ -58,9 +58,11 @@ def _person_keypoints(person, where: str) -> tuple[np.ndarray, np.ndarray]:
     except (TypeError, ValueError):
         raise OpenPoseFormatError(f"{where}: 'pose_keypoints_2d' holds non-numbers") from None
     if a.shape != (3 * NUM_KEYPOINTS,):
-        raise OpenPoseFormatError(f"{where}: 'pose_keypoints_2d' has {a.size} numbers, expected "
-                                  f"{3 * NUM_KEYPOINTS} (BODY_25: 25 keypoints x (x, y, c)); "
-                                  "was OpenPose run with --model_pose BODY_25?")
+        raise OpenPoseFormatError(
+            f"{where}: 'pose_keypoints_2d' has {a.size} numbers, expected "
+            f"{3 * NUM_KEYPOINTS} (BODY_25: 25 keypoints x (x, y, c)); "
+            "was OpenPose run with --model_pose BODY_25?"
+        )
     if not np.all(np.isfinite(a)):
         raise OpenPoseFormatError(f"{where}: 'pose_keypoints_2d' holds NaN or inf")
     a = a.reshape(NUM_KEYPOINTS, 3)
@@ -70,6 +72,7 @@ def _person_keypoints(person, where: str) -> tuple[np.ndarray, np.ndarray]:
 def main_person(people: list[tuple[np.ndarray, np.ndarray]]) -> int:
     """Index of the main person: the most total confidence over the 14 evaluated keypoints
     (the most complete, surest body); ties go to the taller figure in the image."""
+
     def score(xy_c):
         xy, c = xy_c
         found = c > 0
@@ -95,9 +98,11 @@ def parse_openpose(data, where: str = "<json>") -> Keypoints2D:
     xy, c = parsed[k]
     seen = xy[c > 0]
     if len(seen) >= 3 and np.all((seen >= 0.0) & (seen <= 1.0)):
-        raise OpenPoseFormatError(f"{where}: every detected keypoint lies in [0, 1]: normalised coordinates "
-                                  f"(OpenPose's --keypoint_scale 3 or 4); write pixel coordinates "
-                                  f"(--keypoint_scale 0, the default)")
+        raise OpenPoseFormatError(
+            f"{where}: every detected keypoint lies in [0, 1]: normalised coordinates "
+            f"(OpenPose's --keypoint_scale 3 or 4); write pixel coordinates "
+            f"(--keypoint_scale 0, the default)"
+        )
     xy = np.where(c[:, None] > 0, xy, 0.0)
     return Keypoints2D(xy, c, person=True, name=name, meta={"people": len(people), "person_index": k})
 
@@ -105,6 +110,7 @@ def parse_openpose(data, where: str = "<json>") -> Keypoints2D:
 def dumps_openpose(people: list[Keypoints2D]) -> str:
     """OpenPose 1.3 JSON text (compact, as ``--write_json`` writes it) for these people
     (keypoints not found are written ``0,0,0``; "no person" frames are left out)."""
+
     def num(v: float) -> str:
         return "0" if v == 0 else f"{v:.6g}"
 
@@ -113,11 +119,13 @@ def dumps_openpose(people: list[Keypoints2D]) -> str:
         if not kp.person:
             continue
         flat = np.column_stack([np.where(kp.confidence[:, None] > 0, kp.xy, 0.0), kp.confidence]).reshape(-1)
-        persons.append('{"person_id":[-1],"pose_keypoints_2d":[' + ",".join(num(v) for v in flat) + '],'
-                       '"face_keypoints_2d":[],"hand_left_keypoints_2d":[],"hand_right_keypoints_2d":[],'
-                       '"pose_keypoints_3d":[],"face_keypoints_3d":[],"hand_left_keypoints_3d":[],'
-                       '"hand_right_keypoints_3d":[]}')
-    return '{"version":1.3,"people":[' + ",".join(persons) + ']}'
+        persons.append(
+            '{"person_id":[-1],"pose_keypoints_2d":[' + ",".join(num(v) for v in flat) + "],"
+            '"face_keypoints_2d":[],"hand_left_keypoints_2d":[],"hand_right_keypoints_2d":[],'
+            '"pose_keypoints_3d":[],"face_keypoints_3d":[],"hand_left_keypoints_3d":[],'
+            '"hand_right_keypoints_3d":[]}'
+        )
+    return '{"version":1.3,"people":[' + ",".join(persons) + "]}"
 
 
 def read_openpose_json(path: str | os.PathLike) -> Keypoints2D:
@@ -133,8 +141,9 @@ def read_openpose_json(path: str | os.PathLike) -> Keypoints2D:
     try:
         data = json.loads(text)
     except json.JSONDecodeError as e:
-        raise OpenPoseFormatError(f"{path}: malformed or truncated JSON ({e.msg} at line {e.lineno}, "
-                                  f"column {e.colno})") from None
+        raise OpenPoseFormatError(
+            f"{path}: malformed or truncated JSON ({e.msg} at line {e.lineno}, column {e.colno})"
+        ) from None
     return parse_openpose(data, str(path))
 
 

@@ -68,9 +68,16 @@ class PerceptionPipeline:
             was missing restarts its average).
     """
 
-    def __init__(self, camera: PinholeCamera, surface_offset=None, window: int = DEFAULT_WINDOW,
-                 band: float = DEFAULT_BAND, min_confidence: float = DEFAULT_MIN_CONFIDENCE, max_hold: int = 25,
-                 smoothing: float = 0.0):
+    def __init__(
+        self,
+        camera: PinholeCamera,
+        surface_offset=None,
+        window: int = DEFAULT_WINDOW,
+        band: float = DEFAULT_BAND,
+        min_confidence: float = DEFAULT_MIN_CONFIDENCE,
+        max_hold: int = 25,
+        smoothing: float = 0.0,
+    ):
         if not 0.0 <= smoothing < 1.0:
             raise ValueError(f"smoothing must be in [0, 1), got {smoothing}")
         self.camera = camera
@@ -101,13 +108,15 @@ class PerceptionPipeline:
 
     def process(self, keypoints: Keypoints2D, depth: np.ndarray) -> PerceptionResult:
         t0 = time.perf_counter()
-        k3 = self._smooth(lift(keypoints, depth, self.camera, self.surface_offset, self.window, self.band,
-                               self.min_confidence))
+        k3 = self._smooth(
+            lift(keypoints, depth, self.camera, self.surface_offset, self.window, self.band, self.min_confidence)
+        )
         t1 = time.perf_counter()
         conv = self.converter(k3)
         t2 = time.perf_counter()
-        self.last = PerceptionResult(conv.frame, keypoints, k3, conv,
-                                     {"lift": 1e3 * (t1 - t0), "convert": 1e3 * (t2 - t1)})
+        self.last = PerceptionResult(
+            conv.frame, keypoints, k3, conv, {"lift": 1e3 * (t1 - t0), "convert": 1e3 * (t2 - t1)}
+        )
         return self.last
 
 
@@ -119,8 +128,23 @@ class PerceptionPipeline:
 #: inside the joint), and the foot and thumb capsules stand in front of ankles and wrists.
 #: Keypoints with no Human3.6M source keep 0.
 ACTOR_SURFACE_TO_CENTRE_M = np.zeros(NUM_KEYPOINTS)
-ACTOR_SURFACE_TO_CENTRE_M[:15] = (0.0, 0.060, 0.034, 0.044, 0.086, 0.033, 0.044, 0.092, 0.035, 0.031, 0.031,
-                                  0.065, 0.030, 0.031, 0.065)
+ACTOR_SURFACE_TO_CENTRE_M[:15] = (
+    0.0,
+    0.060,
+    0.034,
+    0.044,
+    0.086,
+    0.033,
+    0.044,
+    0.092,
+    0.035,
+    0.031,
+    0.031,
+    0.065,
+    0.030,
+    0.031,
+    0.065,
+)
 
 
 def measure_surface_offsets(perception: "SimulatedPerception", frames_actor) -> np.ndarray:
@@ -137,8 +161,7 @@ def measure_surface_offsets(perception: "SimulatedPerception", frames_actor) -> 
         ok = np.all(np.isfinite(src), axis=1)
         uv, z = cam.project(np.where(ok[:, None], src, 0.0))
         ok &= cam.in_image(uv)
-        d, _ = sample_depth(depth, np.where(ok[:, None], uv, 0.0), cam.valid_range, perception.window,
-                            perception.band)
+        d, _ = sample_depth(depth, np.where(ok[:, None], uv, 0.0), cam.valid_range, perception.window, perception.band)
         # the lifting adds r / |ray| to the planar depth: report r
         ray = np.linalg.norm(cam.rays(np.where(ok[:, None], uv, 0.0)), axis=-1)
         samples.append(np.where(ok, (z - d) * ray, np.nan))
@@ -176,9 +199,19 @@ class SimulatedPerception(PerceptionPipeline):
             :data:`ACTOR_SURFACE_TO_CENTRE_M`).
     """
 
-    def __init__(self, scene, camera: str = PERCEPTION_CAMERA, width: int = DEFAULT_SIZE[0],
-                 height: int = DEFAULT_SIZE[1], head=PERCEPTION_HEAD, detector: SimulatedDetector | None = None,
-                 seed: int | None = None, keep_images: bool = True, roi_margin: int | None = ROI_MARGIN, **kwargs):
+    def __init__(
+        self,
+        scene,
+        camera: str = PERCEPTION_CAMERA,
+        width: int = DEFAULT_SIZE[0],
+        height: int = DEFAULT_SIZE[1],
+        head=PERCEPTION_HEAD,
+        detector: SimulatedDetector | None = None,
+        seed: int | None = None,
+        keep_images: bool = True,
+        roi_margin: int | None = ROI_MARGIN,
+        **kwargs,
+    ):
         cam = PinholeCamera.from_pepper(camera, width, height, head_yaw=head[0], head_pitch=head[1])
         kwargs.setdefault("surface_offset", ACTOR_SURFACE_TO_CENTRE_M)
         super().__init__(cam, **kwargs)
@@ -227,5 +260,12 @@ def reconstruction_errors(result: PerceptionResult) -> np.ndarray:
     return np.linalg.norm(result.conversion.targets[idx] - result.truth_world[idx], axis=1)
 
 
-__all__ = ["PerceptionPipeline", "PerceptionResult", "SimulatedPerception", "ACTOR_SURFACE_TO_CENTRE_M", "measure_surface_offsets",
-           "reconstruction_errors", "h36m_to_body25"]
+__all__ = [
+    "PerceptionPipeline",
+    "PerceptionResult",
+    "SimulatedPerception",
+    "ACTOR_SURFACE_TO_CENTRE_M",
+    "measure_surface_offsets",
+    "reconstruction_errors",
+    "h36m_to_body25",
+]

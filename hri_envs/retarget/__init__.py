@@ -42,7 +42,16 @@ from .solver_constants import THRESHOLDS, ArmConstants, SolverThresholds
 
 __all__ = [
     "RETARGET_JOINTS",
-    "CONTROLLED_JOINTS", "retarget", "retarget_from_directions", "human_limb_directions",
-    "human_torso_frame", "head_angles", "solve_arm", "mirror_angles", "joint_limits",
-    "SolverThresholds", "THRESHOLDS", "ArmConstants",
+    "CONTROLLED_JOINTS",
+    "retarget",
+    "retarget_from_directions",
+    "human_limb_directions",
+    "human_torso_frame",
+    "head_angles",
+    "solve_arm",
+    "mirror_angles",
+    "joint_limits",
+    "SolverThresholds",
+    "THRESHOLDS",
+    "ArmConstants",
 ]

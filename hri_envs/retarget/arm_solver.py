@@ -149,8 +149,7 @@ def _in_elbow_frame(vecs, pitch, cos_roll, sin_roll, k: ArmConstants):
     pitched_z = sin_pitch * vx + cos_pitch * vz
     rolled_x = cos_roll * pitched_x + sin_roll * vy
     rolled_y = cos_roll * vy - sin_roll * pitched_x
-    upper_cos = (k.bicep_x * rolled_x[_UPPER_ARM] + k.bicep_y * rolled_y[_UPPER_ARM]
-                 + k.bicep_z * pitched_z[_UPPER_ARM])
+    upper_cos = k.bicep_x * rolled_x[_UPPER_ARM] + k.bicep_y * rolled_y[_UPPER_ARM] + k.bicep_z * pitched_z[_UPPER_ARM]
     rot = k.elbow_rot
     if k.elbow_rot_about_y:
         e0_x = rot[0][0] * rolled_x + rot[2][0] * pitched_z
@@ -218,8 +217,9 @@ def solve(sides: str, pack: np.ndarray) -> np.ndarray:
     pack[:, :, 1] = pack[:, :, 0]  # both ShoulderRoll branches start from the same vectors
     vecs = _unit_rows(pack.reshape(n_rows, 3, 2 * n_arms * n))
     pitch_ref, upper_singular, upper_regular = _pitch_reference(vecs, k)
-    pitch, roll, cos_roll, sin_roll, pitch_out = _shoulder(vecs[_UPPER_ARM, 1], pitch_ref, upper_singular,
-                                                           upper_regular, k)
+    pitch, roll, cos_roll, sin_roll, pitch_out = _shoulder(
+        vecs[_UPPER_ARM, 1], pitch_ref, upper_singular, upper_regular, k
+    )
     upper_cos, e0_x, e0_y, e0_z = _in_elbow_frame(vecs, pitch, cos_roll, sin_roll, k)
     fore_x, fore_y, fore_z = e0_x[_FOREARM], e0_y[_FOREARM], e0_z[_FOREARM]
 

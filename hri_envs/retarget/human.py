@@ -49,22 +49,53 @@ from __future__ import annotations
 import numpy as np
 
 from ..motion.skeleton import (
-    HEAD, HEAD_TOP, L_ELBOW, L_HIP, L_SHOULDER, L_THUMB, L_THUMB_TIP, L_WRIST, NUM_JOINTS, PELVIS,
-    R_ELBOW, R_HIP, R_SHOULDER, R_THUMB, R_THUMB_TIP, R_WRIST, THORAX,
+    HEAD,
+    HEAD_TOP,
+    L_ELBOW,
+    L_HIP,
+    L_SHOULDER,
+    L_THUMB,
+    L_THUMB_TIP,
+    L_WRIST,
+    NUM_JOINTS,
+    PELVIS,
+    R_ELBOW,
+    R_HIP,
+    R_SHOULDER,
+    R_THUMB,
+    R_THUMB_TIP,
+    R_WRIST,
+    THORAX,
 )
 from ._ops import EX, EY, EZ, SMALL, TINY, cross0, norm0
 
 # Rows of HumanVectors.vectors (joint differences head - tail): the first _N_LOCAL are
 # also expressed in the torso frame, the last three define it.
-_LIMBS = slice(0, 4)        # robot-L upper arm, forearm, robot-R upper arm, forearm
-_THUMB_TIPS = slice(4, 6)   # wrist -> thumb tip, robot-L, robot-R
+_LIMBS = slice(0, 4)  # robot-L upper arm, forearm, robot-R upper arm, forearm
+_THUMB_TIPS = slice(4, 6)  # wrist -> thumb tip, robot-L, robot-R
 _THUMB_BASES = slice(6, 8)  # wrist -> thumb base, robot-L, robot-R
 _NECK, _SPINE, _HIPS, _SHOULDERS = 8, 9, 10, 11
 _N_LOCAL = 9
 #: The human joints retargeting reads (positions; plus the head joint's rotation when given): a
 #: caller that only retargets may compute just these (``forward_kinematics(..., joints=...)``).
-RETARGET_JOINTS = (PELVIS, L_HIP, R_HIP, THORAX, HEAD, HEAD_TOP, L_SHOULDER, L_ELBOW, L_WRIST, L_THUMB, L_THUMB_TIP,
-                   R_SHOULDER, R_ELBOW, R_WRIST, R_THUMB, R_THUMB_TIP)
+RETARGET_JOINTS = (
+    PELVIS,
+    L_HIP,
+    R_HIP,
+    THORAX,
+    HEAD,
+    HEAD_TOP,
+    L_SHOULDER,
+    L_ELBOW,
+    L_WRIST,
+    L_THUMB,
+    L_THUMB_TIP,
+    R_SHOULDER,
+    R_ELBOW,
+    R_WRIST,
+    R_THUMB,
+    R_THUMB_TIP,
+)
 
 
 def _vector_pairs(mirror: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -77,8 +108,7 @@ def _vector_pairs(mirror: bool) -> tuple[np.ndarray, np.ndarray]:
         limbs, tips, bases = right + left, tips[::-1], bases[::-1]
     else:
         limbs = left + right
-    pairs = limbs + tips + bases + [(THORAX, HEAD_TOP), (PELVIS, THORAX), (R_HIP, L_HIP),
-                                    (R_SHOULDER, L_SHOULDER)]
+    pairs = limbs + tips + bases + [(THORAX, HEAD_TOP), (PELVIS, THORAX), (R_HIP, L_HIP), (R_SHOULDER, L_SHOULDER)]
     return np.array([head for _, head in pairs]), np.array([tail for tail, _ in pairs])
 
 
@@ -110,7 +140,7 @@ def torso_axes(vectors: np.ndarray) -> np.ndarray:
     # y candidates in order of preference: hips, shoulders, suite y (all made orthogonal
     # to z), then z x (suite -x made orthogonal to z)
     candidates = np.empty((3,) + spine.shape)
-    candidates[:2] = vectors[_HIPS:_SHOULDERS + 1]
+    candidates[:2] = vectors[_HIPS : _SHOULDERS + 1]
     candidates[2] = EY[:, None]
     candidates -= np.add.reduce(candidates * z, axis=1)[:, None] * z
     candidate_norm = np.sqrt(np.add.reduce(candidates * candidates, axis=1))

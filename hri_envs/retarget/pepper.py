@@ -58,8 +58,9 @@ def _finish(angles: np.ndarray) -> np.ndarray:
     return clip(angles, lo, hi)
 
 
-def retarget_from_directions(limb_dirs: np.ndarray, thumb_dirs: np.ndarray | None = None,
-                             head: np.ndarray | None = None) -> np.ndarray:
+def retarget_from_directions(
+    limb_dirs: np.ndarray, thumb_dirs: np.ndarray | None = None, head: np.ndarray | None = None
+) -> np.ndarray:
     """Core solver: Pepper angles from target limb directions.
 
     Args:
@@ -85,8 +86,11 @@ def retarget_from_directions(limb_dirs: np.ndarray, thumb_dirs: np.ndarray | Non
     n = out.size // 12
     out[..., :2] = 0.0 if head is None else head
     out = out.reshape(n, 12)
-    fill_arm_angles(out, limbs.reshape(n, 4, 3).transpose(2, 1, 0),
-                    None if thumbs is None else thumbs.reshape(n, 2, 3).transpose(2, 1, 0))
+    fill_arm_angles(
+        out,
+        limbs.reshape(n, 4, 3).transpose(2, 1, 0),
+        None if thumbs is None else thumbs.reshape(n, 2, 3).transpose(2, 1, 0),
+    )
     return _finish(out).reshape(shape + (12,))
 
 

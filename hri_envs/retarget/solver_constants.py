@@ -18,6 +18,7 @@ import numpy as np
 
 from ..robots import pepper_model as _pm
 
+
 @dataclass(frozen=True)
 class SolverThresholds:
     """Where the singular-pose blends and the branch choice set in (see :mod:`.arm_solver`)."""
@@ -113,25 +114,36 @@ def _build_constants(sides: str, n: int, th: SolverThresholds) -> ArmConstants:
         return out
 
     return ArmConstants(
-        n_arms=len(geoms), n_frames=n,
+        n_arms=len(geoms),
+        n_frames=n,
         symmetric_elbow_yaw=bool(np.array_equal(lo[:, 2], -yaw_limit)),
         # only the x-z block of a rotation about y enters; otherwise the full 3x3 product
         elbow_rot_about_y=bool(np.all(rot[:, [0, 1, 1, 2], [1, 0, 2, 1]] == 0.0) and np.all(rot[:, 1, 1] == 1.0)),
-        bicep_x=tile(bicep[:, 0]), bicep_y=tile(bicep[:, 1]), bicep_z=tile(bicep[:, 2]),
+        bicep_x=tile(bicep[:, 0]),
+        bicep_y=tile(bicep[:, 1]),
+        bicep_z=tile(bicep[:, 2]),
         minus_bicep_z=tile(-bicep[:, 2]),
         bicep_xy_norm=tile(np.array([np.hypot(v[0], v[1]) for v in bicep])),
         bicep_xy_angle=tile(np.array([np.arctan2(v[1], v[0]) for v in bicep])),
         flexion_sign=tile(np.array([-float(g.side) for g in geoms])),
-        elbow_yaw_limit=tile(yaw_limit), minus_elbow_yaw_limit=tile(-yaw_limit),
+        elbow_yaw_limit=tile(yaw_limit),
+        minus_elbow_yaw_limit=tile(-yaw_limit),
         wedge_slope=tile(1.0 + yaw_limit / (np.pi - yaw_limit)),
-        thumb_y=tile(thumb[:, 1]), thumb_z=tile(thumb[:, 2]),
-        shoulder_pitch_lo=tile(lo[:, 0]), shoulder_pitch_hi=tile(hi[:, 0]),
-        shoulder_roll_lo=tile(lo[:, 1]), shoulder_roll_hi=tile(hi[:, 1]),
-        elbow_yaw_lo=tile(lo[:, 2]), elbow_yaw_hi=tile(hi[:, 2]),
-        elbow_roll_lo=tile(lo[:, 3]), elbow_roll_hi=tile(hi[:, 3]),
-        wrist_yaw_lo=tile(lo[:, 4]), wrist_yaw_hi=tile(hi[:, 4]),
+        thumb_y=tile(thumb[:, 1]),
+        thumb_z=tile(thumb[:, 2]),
+        shoulder_pitch_lo=tile(lo[:, 0]),
+        shoulder_pitch_hi=tile(hi[:, 0]),
+        shoulder_roll_lo=tile(lo[:, 1]),
+        shoulder_roll_hi=tile(hi[:, 1]),
+        elbow_yaw_lo=tile(lo[:, 2]),
+        elbow_yaw_hi=tile(hi[:, 2]),
+        elbow_roll_lo=tile(lo[:, 3]),
+        elbow_roll_hi=tile(hi[:, 3]),
+        wrist_yaw_lo=tile(lo[:, 4]),
+        wrist_yaw_hi=tile(hi[:, 4]),
         elbow_rot=tuple(tuple(tile(rot[:, i, j]) for j in range(3)) for i in range(3)),
-        roll_sign=per_branch(1.0, -1.0), roll_offset=per_branch(0.0, np.pi),
+        roll_sign=per_branch(1.0, -1.0),
+        roll_offset=per_branch(0.0, np.pi),
         pole_pitch_offset=per_branch(0.0, -np.pi),
         pitch_ramp_widths=per_row(th.shoulder_singular, th.forearm_pitch_singular),
         elbow_singular=np.array(th.elbow_singular),

@@ -46,15 +46,17 @@ from .naoqi_camera import K_BGR as _BGR, K_DEPTH as _DEPTH, K_RAW_DEPTH as _RAW_
 
 #: Horizontal / vertical fields of view (rad) reported in the container's angles, per camera
 #: index: the model's, so that the fake's images and the camera models agree.
-_FOV = {index: (math.radians(pm.CAMERAS[name]["hfov_deg"]), math.radians(pm.CAMERAS[name]["vfov_deg"]))
-        for index, name in enumerate(("CameraTop", "CameraBottom", "CameraDepth"))}
+_FOV = {
+    index: (math.radians(pm.CAMERAS[name]["hfov_deg"]), math.radians(pm.CAMERAS[name]["vfov_deg"]))
+    for index, name in enumerate(("CameraTop", "CameraBottom", "CameraDepth"))
+}
 #: The image container's signature: 6 ints, the raw buffer, the camera index, 4 angles.
 IMAGE_SIGNATURE = "(iiiiiiriffff)"
 
 
 @dataclass(frozen=True)
 class Call:
-    time: float           # the fake's clock when the call arrived
+    time: float  # the fake's clock when the call arrived
     service: str
     method: str
     args: tuple
@@ -84,8 +86,9 @@ class FakeMotion:
         lo, hi, vmax = pm.limits()
         self._index = {n: i for i, n in enumerate(CONTROLLED_JOINTS)}
         self._lo, self._hi, self._vmax = lo, hi, vmax
-        self._rest_pose = np.clip(np.array([0.0, -0.7, 1.56, 0.12, -1.2, -0.52, 0.0,
-                                            1.56, -0.12, 1.2, 0.52, 0.0]), lo, hi)
+        self._rest_pose = np.clip(
+            np.array([0.0, -0.7, 1.56, 0.12, -1.2, -0.52, 0.0, 1.56, -0.12, 1.2, 0.52, 0.0]), lo, hi
+        )
         self._q = (np.clip(pm.STAND_INIT, lo, hi) if awake else self._rest_pose).copy()
         self._target = self._q.copy()
         self._fraction = 0.0
@@ -220,8 +223,20 @@ class FakeVideoDevice:
         layers = 2 if colorspace in (_DEPTH, _RAW_DEPTH) else 3
         now = time.time()
         hfov, vfov = _FOV[camera]
-        return (width, height, layers, colorspace, int(now), int((now % 1) * 1e6), raw, camera,
-                -hfov / 2, -vfov / 2, hfov / 2, vfov / 2)
+        return (
+            width,
+            height,
+            layers,
+            colorspace,
+            int(now),
+            int((now % 1) * 1e6),
+            raw,
+            camera,
+            -hfov / 2,
+            -vfov / 2,
+            hfov / 2,
+            vfov / 2,
+        )
 
     # Return the container typed, so its bytes travel as a raw buffer (what NAOqi sends).
     # libqi reads these attributes off the function; Python's typing knows no such fields.
@@ -247,15 +262,16 @@ def colour_pattern(width: int, height: int) -> np.ndarray:
     """A deterministic RGB test image (H, W, 3) uint8: red ramps along x, green along y, blue bars."""
     x = np.arange(width)[None, :].repeat(height, 0)
     y = np.arange(height)[:, None].repeat(width, 1)
-    return np.stack([(255 * x // max(width - 1, 1)), (255 * y // max(height - 1, 1)),
-                     ((x // 16) % 2) * 200], axis=-1).astype(np.uint8)
+    return np.stack(
+        [(255 * x // max(width - 1, 1)), (255 * y // max(height - 1, 1)), ((x // 16) % 2) * 200], axis=-1
+    ).astype(np.uint8)
 
 
 def wall_and_box(width: int, height: int) -> np.ndarray:
     """A depth image (H, W) uint16 mm: a wall at 2.5 m, a box at 1.5 m in the middle, 0 (no
     reading) in the top-left corner."""
     d = np.full((height, width), 2500, dtype=np.uint16)
-    d[height // 3: 2 * height // 3, width // 3: 2 * width // 3] = 1500
+    d[height // 3 : 2 * height // 3, width // 3 : 2 * width // 3] = 1500
     d[: height // 10, : width // 10] = 0
     return d
 
@@ -269,8 +285,14 @@ class FakePepper:
     the joint motion (``time.monotonic`` by default).
     """
 
-    def __init__(self, host: str = "127.0.0.1", port: int = 0, awake: bool = False, awareness: bool = True,
-                 clock: Callable[[], float] | None = None):
+    def __init__(
+        self,
+        host: str = "127.0.0.1",
+        port: int = 0,
+        awake: bool = False,
+        awareness: bool = True,
+        clock: Callable[[], float] | None = None,
+    ):
         from .naoqi import import_qi
 
         qi = import_qi()
@@ -280,8 +302,10 @@ class FakePepper:
         self.video = FakeVideoDevice(self.log, self.images)
         self.session = qi.Session()
         self.session.listenStandalone(f"tcp://{host}:{int(port)}")
-        self._service_ids = [self.session.registerService("ALMotion", self.motion),
-                             self.session.registerService("ALVideoDevice", self.video)]
+        self._service_ids = [
+            self.session.registerService("ALMotion", self.motion),
+            self.session.registerService("ALVideoDevice", self.video),
+        ]
         if awareness:
             self._service_ids.append(self.session.registerService("ALBasicAwareness", FakeBasicAwareness(self.log)))
         endpoints = [e for e in self.session.endpoints() if e.startswith("tcp://")]
@@ -347,7 +371,8 @@ class FakePepper:
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(
-        description="Serve a fake Pepper (ALMotion, ALVideoDevice) with libqi until Ctrl-C.")
+        description="Serve a fake Pepper (ALMotion, ALVideoDevice) with libqi until Ctrl-C."
+    )
     parser.add_argument("--host", default="127.0.0.1")
     parser.add_argument("--port", type=int, default=9559)
     parser.add_argument("--awake", action="store_true", help="start awake (the bridge wakes it up anyway)")
@@ -360,8 +385,11 @@ def main(argv=None) -> None:
     try:
         fake = FakePepper(args.host, args.port, awake=args.awake)
     except RuntimeError as exc:  # libqi: the address is taken or cannot be bound
-        parser.exit(2, f"fake_naoqi: error: cannot listen on tcp://{args.host}:{args.port} "
-                       f"({' '.join(str(exc).split())[:200]}); is another fake or NAOqi running? try --port 0\n")
+        parser.exit(
+            2,
+            f"fake_naoqi: error: cannot listen on tcp://{args.host}:{args.port} "
+            f"({' '.join(str(exc).split())[:200]}); is another fake or NAOqi running? try --port 0\n",
+        )
     print(f"fake Pepper listening on {fake.url} (Ctrl-C to stop)", flush=True)
     try:
         while True:

@@ -90,8 +90,9 @@ POSTURE_TIMEOUT = 30.0
 #: own error (a drop can fail the call in flight a moment before the session notices).
 LINK_GRACE = 0.5
 
-INSTALL_HINT = ("the NAOqi bridge needs libqi's Python bindings: pip install 'hri-envs[robot]' "
-                "(or pip install qi==3.1.5)")
+INSTALL_HINT = (
+    "the NAOqi bridge needs libqi's Python bindings: pip install 'hri-envs[robot]' (or pip install qi==3.1.5)"
+)
 
 
 class NaoqiError(RuntimeError):
@@ -131,11 +132,11 @@ class MonotonicClock:
 class Command:
     """One command as the bridge issued it (sent, or only logged in a dry run)."""
 
-    time: float                      # clock time it was issued
+    time: float  # clock time it was issued
     names: tuple[str, ...]
-    angles: tuple[float, ...]        # clamped, radians
+    angles: tuple[float, ...]  # clamped, radians
     speed_fraction: float
-    sent: bool                       # False in a dry run
+    sent: bool  # False in a dry run
 
 
 _QI_QUIET = False
@@ -225,7 +226,8 @@ def connect_session(url: str, timeout: float = 5.0):
         raise RobotUnreachableError(
             f"cannot reach NAOqi at {url} within {timeout:g} s ({reason}). Is the robot on and on this "
             f"network (press its chest button once: it says its IP address), and is {url} that address "
-            f"and port (NAOqi listens on {DEFAULT_PORT})?") from None
+            f"and port (NAOqi listens on {DEFAULT_PORT})?"
+        ) from None
     if not session.isConnected():  # pragma: no cover - defensive
         raise RobotUnreachableError(f"cannot reach NAOqi at {url}: the session did not connect")
     return session
@@ -256,11 +258,23 @@ class NaoqiPepper(Robot):
 
     joint_names = CONTROLLED_JOINTS
 
-    def __init__(self, url: str | None = "tcp://127.0.0.1:9559", *, speed_fraction: float = DEFAULT_SPEED_FRACTION,
-                 rate_hz: float | None = CONTROL_HZ, connect_timeout: float = 5.0, call_timeout: float = 2.0,
-                 dry_run: bool = False, wake_up: bool = True, rest_on_close: bool = True,
-                 pause_awareness: bool = True, check_awake: bool = True, clock: Clock | None = None,
-                 session: Any = None, history: int = 10000):
+    def __init__(
+        self,
+        url: str | None = "tcp://127.0.0.1:9559",
+        *,
+        speed_fraction: float = DEFAULT_SPEED_FRACTION,
+        rate_hz: float | None = CONTROL_HZ,
+        connect_timeout: float = 5.0,
+        call_timeout: float = 2.0,
+        dry_run: bool = False,
+        wake_up: bool = True,
+        rest_on_close: bool = True,
+        pause_awareness: bool = True,
+        check_awake: bool = True,
+        clock: Clock | None = None,
+        session: Any = None,
+        history: int = 10000,
+    ):
         lo, hi, vmax = pm.limits()
         self.lower, self.upper, self.velocity_limits = lo, hi, vmax
         self.speed_fraction = speed_fraction  # validated by the property
@@ -342,8 +356,10 @@ class NaoqiPepper(Robot):
             self._lost = f"the session reported a disconnection ({reason or 'no reason given'})"
 
     def _lost_error(self) -> ConnectionLostError:
-        return ConnectionLostError(f"lost the connection to Pepper at {self.url}: {self._lost}; "
-                                   "no further command is sent (make a new NaoqiPepper to reconnect)")
+        return ConnectionLostError(
+            f"lost the connection to Pepper at {self.url}: {self._lost}; "
+            "no further command is sent (make a new NaoqiPepper to reconnect)"
+        )
 
     def _service(self, name: str):
         session = self._session
@@ -419,7 +435,9 @@ class NaoqiPepper(Robot):
         if not self.is_awake():
             raise RobotNotAwakeError(
                 f"Pepper at {self.url} is not awake (ALMotion.robotIsWakeUp() is false"
-                + ("" if wake_up else ", and wake_up=False") + "): refusing to move it")
+                + ("" if wake_up else ", and wake_up=False")
+                + "): refusing to move it"
+            )
         if pause_awareness:
             self._pause_awareness()
 
@@ -479,9 +497,12 @@ class NaoqiPepper(Robot):
                         except NaoqiError as e:
                             log.error("could not put Pepper to rest: %s", e)
                 elif self._lost is not None and not self.dry_run:
-                    log.error("the connection to %s is lost: the robot could not be put to rest from here (it "
-                              "keeps its last posture: rest it from its own controls, or use the emergency stop "
-                              "behind its neck)", self.url)
+                    log.error(
+                        "the connection to %s is lost: the robot could not be put to rest from here (it "
+                        "keeps its last posture: rest it from its own controls, or use the emergency stop "
+                        "behind its neck)",
+                        self.url,
+                    )
             finally:
                 self._closed = True
                 self._shutdown_session()
@@ -557,8 +578,10 @@ class NaoqiPepper(Robot):
             self._last_target = targets.copy()
             return
         if self.check_awake and not self.is_awake():
-            raise RobotNotAwakeError(f"Pepper at {self.url} is no longer awake (ALMotion.robotIsWakeUp() is "
-                                     "false): refusing to move it; wake it up and start again")
+            raise RobotNotAwakeError(
+                f"Pepper at {self.url} is no longer awake (ALMotion.robotIsWakeUp() is "
+                "false): refusing to move it; wake it up and start again"
+            )
         self._motion_call("setAngles", list(self._names), angles, fraction)
         self.commands.append(Command(now, tuple(self._names), tuple(angles), fraction, True))
         self._last_target = targets.copy()

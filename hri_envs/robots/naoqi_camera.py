@@ -87,9 +87,10 @@ def _buffer(raw) -> memoryview:
         return memoryview(raw).cast("B")
     if isinstance(raw, np.ndarray):
         return np.ascontiguousarray(raw).view(np.uint8).reshape(-1).data
-    raise TypeError(f"image container entry 6 (the pixels) must be bytes-like, got {type(raw).__name__}"
-                    + (" (libqi turned the buffer into text: the server did not send a raw buffer)"
-                       if isinstance(raw, str) else ""))
+    raise TypeError(
+        f"image container entry 6 (the pixels) must be bytes-like, got {type(raw).__name__}"
+        + (" (libqi turned the buffer into text: the server did not send a raw buffer)" if isinstance(raw, str) else "")
+    )
 
 
 def decode_image(container, invalid_depth: float = float("nan")) -> CameraImage:
@@ -110,20 +111,26 @@ def decode_image(container, invalid_depth: float = float("nan")) -> CameraImage:
     if container is None:
         raise ValueError("no image (ALVideoDevice returned nothing: is the camera subscribed and running?)")
     if not isinstance(container, (list, tuple)) or len(container) < 7:
-        raise ValueError(f"not a NAOqi image container: expected [width, height, layers, colour space, "
-                         f"seconds, microseconds, bytes, ...], got {type(container).__name__}"
-                         + (f" of length {len(container)}" if isinstance(container, (list, tuple)) else ""))
+        raise ValueError(
+            f"not a NAOqi image container: expected [width, height, layers, colour space, "
+            f"seconds, microseconds, bytes, ...], got {type(container).__name__}"
+            + (f" of length {len(container)}" if isinstance(container, (list, tuple)) else "")
+        )
     width, height, layers, colorspace = (int(v) for v in container[:4])
     timestamp = float(container[4]) + 1e-6 * float(container[5])
     buf = _buffer(container[6])
     if width <= 0 or height <= 0 or layers <= 0:
         raise ValueError(f"bad image size {width} x {height} x {layers}")
     if len(buf) != width * height * layers:
-        raise ValueError(f"image buffer has {len(buf)} bytes, expected {width} x {height} x {layers} = "
-                         f"{width * height * layers}")
+        raise ValueError(
+            f"image buffer has {len(buf)} bytes, expected {width} x {height} x {layers} = {width * height * layers}"
+        )
     camera = int(container[7]) if len(container) > 7 else None
-    angles = (cast("tuple[float, float, float, float]", tuple(float(a) for a in container[8:12]))
-              if len(container) >= 12 else None)
+    angles = (
+        cast("tuple[float, float, float, float]", tuple(float(a) for a in container[8:12]))
+        if len(container) >= 12
+        else None
+    )
     data: np.ndarray
     if colorspace in (K_RGB, K_BGR):
         if layers != 3:
@@ -137,13 +144,16 @@ def decode_image(container, invalid_depth: float = float("nan")) -> CameraImage:
         data = mm.astype(np.float32) / np.float32(1000.0)
         data[mm == 0] = np.float32(invalid_depth)
     else:
-        raise ValueError(f"unsupported colour space {colorspace} (supported: kRGB {K_RGB}, kBGR {K_BGR}, "
-                         f"kDepth {K_DEPTH}, kRawDepth {K_RAW_DEPTH})")
+        raise ValueError(
+            f"unsupported colour space {colorspace} (supported: kRGB {K_RGB}, kBGR {K_BGR}, "
+            f"kDepth {K_DEPTH}, kRawDepth {K_RAW_DEPTH})"
+        )
     return CameraImage(data=data, timestamp=timestamp, colorspace=colorspace, camera=camera, angles=angles)
 
 
-def encode_image(data: np.ndarray, colorspace: int | None = None, timestamp: float = 0.0,
-                 camera: int | None = None) -> list:
+def encode_image(
+    data: np.ndarray, colorspace: int | None = None, timestamp: float = 0.0, camera: int | None = None
+) -> list:
     """The inverse of :func:`decode_image`, for fakes and tests.
 
     Args:
@@ -166,8 +176,15 @@ def encode_image(data: np.ndarray, colorspace: int | None = None, timestamp: flo
         pix = mm.astype("<u2")
         layers = 2
     h, w = a.shape[:2]
-    return [w, h, layers, cs, int(timestamp), int(round((timestamp % 1) * 1e6)),
-            np.ascontiguousarray(pix).tobytes()] + ([camera] if camera is not None else [])
+    return [
+        w,
+        h,
+        layers,
+        cs,
+        int(timestamp),
+        int(round((timestamp % 1) * 1e6)),
+        np.ascontiguousarray(pix).tobytes(),
+    ] + ([camera] if camera is not None else [])
 
 
 class NaoqiCamera:
@@ -185,8 +202,17 @@ class NaoqiCamera:
         timeout: seconds to wait for the connection when ``robot`` is a URL.
     """
 
-    def __init__(self, robot, resolution: int = K_QVGA, fps: int = 15, rgb: bool = True, depth: bool = True,
-                 name: str = "hri_envs", invalid_depth: float = float("nan"), timeout: float = 5.0):
+    def __init__(
+        self,
+        robot,
+        resolution: int = K_QVGA,
+        fps: int = 15,
+        rgb: bool = True,
+        depth: bool = True,
+        name: str = "hri_envs",
+        invalid_depth: float = float("nan"),
+        timeout: float = 5.0,
+    ):
         if resolution not in RESOLUTIONS:
             raise ValueError(f"resolution must be one of {sorted(RESOLUTIONS)}, got {resolution!r}")
         self.resolution, self.fps, self.invalid_depth = int(resolution), int(fps), float(invalid_depth)
@@ -213,11 +239,13 @@ class NaoqiCamera:
         tag = f"{name}_{os.getpid()}"
         try:
             if rgb:
-                self._handles["rgb"] = self._call("subscribeCamera", f"{tag}_rgb", TOP_CAMERA, self.resolution,
-                                                  K_RGB, self.fps)
+                self._handles["rgb"] = self._call(
+                    "subscribeCamera", f"{tag}_rgb", TOP_CAMERA, self.resolution, K_RGB, self.fps
+                )
             if depth:
-                self._handles["depth"] = self._call("subscribeCamera", f"{tag}_depth", DEPTH_CAMERA, self.resolution,
-                                                    K_DEPTH, self.fps)
+                self._handles["depth"] = self._call(
+                    "subscribeCamera", f"{tag}_depth", DEPTH_CAMERA, self.resolution, K_DEPTH, self.fps
+                )
         except BaseException:
             self.close()
             raise
@@ -235,8 +263,9 @@ class NaoqiCamera:
         container = self._call("getImageRemote", self._handles[stream])
         image = decode_image(container, invalid_depth=self.invalid_depth)
         if (image.width, image.height) != self.size:
-            raise ValueError(f"the robot sent a {image.width} x {image.height} image, subscribed to "
-                             f"{self.size[0]} x {self.size[1]}")
+            raise ValueError(
+                f"the robot sent a {image.width} x {image.height} image, subscribed to {self.size[0]} x {self.size[1]}"
+            )
         return image
 
     def rgb(self) -> CameraImage:
@@ -249,8 +278,10 @@ class NaoqiCamera:
 
     def read(self) -> tuple[np.ndarray | None, np.ndarray | None]:
         """(rgb array or None, depth array or None) for the subscribed streams."""
-        return (self.rgb().data if "rgb" in self._handles else None,
-                self.depth().data if "depth" in self._handles else None)
+        return (
+            self.rgb().data if "rgb" in self._handles else None,
+            self.depth().data if "depth" in self._handles else None,
+        )
 
     def close(self) -> None:
         """Unsubscribe (best effort) and close the session if the camera opened it."""
@@ -307,8 +338,15 @@ class CameraGrabber:
             :meth:`latest` returns (default: the grab itself).
     """
 
-    def __init__(self, robot, fps: float = 15.0, resolution: int = K_QVGA, rgb: bool = True, depth: bool = True,
-                 process: Callable[[CameraGrab], Any] | None = None):
+    def __init__(
+        self,
+        robot,
+        fps: float = 15.0,
+        resolution: int = K_QVGA,
+        rgb: bool = True,
+        depth: bool = True,
+        process: Callable[[CameraGrab], Any] | None = None,
+    ):
         self.robot = robot
         self.period = 1.0 / float(fps)
         self.process = process

@@ -41,28 +41,65 @@ from .base import CONTROLLED_JOINTS
 from .pepper_urdf import URDF_PATH, JointSpec, PepperModel, _FKProgram, axis_angle_matrix, rpy_matrix
 
 __all__ = [
-    "URDF_PATH", "STAND_INIT", "STAND_INIT_LEGS", "LEG_JOINTS", "KEYPOINT_LINKS", "CAMERAS", "CameraSpec",
-    "camera_intrinsics", "JointSpec", "PepperModel", "rpy_matrix", "axis_angle_matrix", "load_model", "limits",
-    "efforts", "link_poses", "arm_keypoints", "limb_directions", "head_rotation", "head_direction",
-    "torso_in_floor", "ArmGeometry", "arm_geometry",
+    "URDF_PATH",
+    "STAND_INIT",
+    "STAND_INIT_LEGS",
+    "LEG_JOINTS",
+    "KEYPOINT_LINKS",
+    "CAMERAS",
+    "CameraSpec",
+    "camera_intrinsics",
+    "JointSpec",
+    "PepperModel",
+    "rpy_matrix",
+    "axis_angle_matrix",
+    "load_model",
+    "limits",
+    "efforts",
+    "link_poses",
+    "arm_keypoints",
+    "limb_directions",
+    "head_rotation",
+    "head_direction",
+    "torso_in_floor",
+    "ArmGeometry",
+    "arm_geometry",
 ]
 
 #: StandInit posture (qibullet / NAOqi, robot read-back values) in CONTROLLED_JOINTS order.
-STAND_INIT = np.array([
-    -0.0077, -0.2117,                           # HeadYaw, HeadPitch
-    1.58, 0.1166, -1.218, -0.5185, -0.0307,     # LShoulderPitch..LWristYaw
-    1.58, -0.115, 1.2257, 0.5185, 0.0276,       # RShoulderPitch..RWristYaw
-])
+STAND_INIT = np.array(
+    [
+        -0.0077,
+        -0.2117,  # HeadYaw, HeadPitch
+        1.58,
+        0.1166,
+        -1.218,
+        -0.5185,
+        -0.0307,  # LShoulderPitch..LWristYaw
+        1.58,
+        -0.115,
+        1.2257,
+        0.5185,
+        0.0276,  # RShoulderPitch..RWristYaw
+    ]
+)
 #: StandInit leg angles (HipRoll, HipPitch, KneePitch).
 STAND_INIT_LEGS = np.array([-0.0046, -0.0261, 0.0])
 LEG_JOINTS: tuple[str, ...] = ("HipRoll", "HipPitch", "KneePitch")
 
 KEYPOINT_LINKS = {
-    "LShoulder": "LShoulder", "LElbow": "LElbow", "LWrist": "l_wrist", "LHand": "l_gripper",
+    "LShoulder": "LShoulder",
+    "LElbow": "LElbow",
+    "LWrist": "l_wrist",
+    "LHand": "l_gripper",
     "LThumb": "LThumb1_link",
-    "RShoulder": "RShoulder", "RElbow": "RElbow", "RWrist": "r_wrist", "RHand": "r_gripper",
+    "RShoulder": "RShoulder",
+    "RElbow": "RElbow",
+    "RWrist": "r_wrist",
+    "RHand": "r_gripper",
     "RThumb": "RThumb1_link",
-    "Neck": "Neck", "HeadTop": "HeadTouchMiddle_frame",
+    "Neck": "Neck",
+    "HeadTop": "HeadTouchMiddle_frame",
 }
 
 
@@ -91,17 +128,21 @@ class CameraSpec(TypedDict):
 #: convention one (x = optical axis, y left, z up); images are rendered looking along +x
 #: with +z up.
 CAMERAS: dict[str, CameraSpec] = {
-    "CameraTop": CameraSpec(link="CameraTop_frame", hfov_deg=56.3, vfov_deg=43.7, near=0.1, far=8.0,
-                            valid_range=(0.1, 8.0)),
-    "CameraBottom": CameraSpec(link="CameraBottom_frame", hfov_deg=56.3, vfov_deg=43.7, near=0.1, far=8.0,
-                               valid_range=(0.1, 8.0)),
-    "CameraDepth": CameraSpec(link="CameraDepth_frame", hfov_deg=58.0, vfov_deg=45.0, near=0.1, far=8.0,
-                              valid_range=(0.4, 8.0)),
+    "CameraTop": CameraSpec(
+        link="CameraTop_frame", hfov_deg=56.3, vfov_deg=43.7, near=0.1, far=8.0, valid_range=(0.1, 8.0)
+    ),
+    "CameraBottom": CameraSpec(
+        link="CameraBottom_frame", hfov_deg=56.3, vfov_deg=43.7, near=0.1, far=8.0, valid_range=(0.1, 8.0)
+    ),
+    "CameraDepth": CameraSpec(
+        link="CameraDepth_frame", hfov_deg=58.0, vfov_deg=45.0, near=0.1, far=8.0, valid_range=(0.4, 8.0)
+    ),
 }
 
 
-def camera_intrinsics(camera: str = "CameraTop", width: int = 320,
-                      height: int = 240) -> tuple[float, float, float, float]:
+def camera_intrinsics(
+    camera: str = "CameraTop", width: int = 320, height: int = 240
+) -> tuple[float, float, float, float]:
     """Pinhole intrinsics of a ``width`` x ``height`` image of a head camera.
 
     Pixel centres are at integer coordinates (OpenCV convention: pixel (0, 0) is centred
@@ -230,14 +271,15 @@ def torso_in_floor(leg_angles=(0.0, 0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
 @dataclass(frozen=True)
 class ArmGeometry:
     """Constants of one arm used by the analytic retargeting."""
-    side: int                  # +1 left, -1 right
-    shoulder: np.ndarray       # shoulder point in Torso
-    upper_arm: np.ndarray      # shoulder -> elbow vector in the LBicep frame (zero roll)
-    elbow_rot: np.ndarray      # ElbowYaw origin rotation (the -9 deg pitch)
-    forearm: np.ndarray        # elbow -> wrist vector in the LForeArm frame
-    thumb: np.ndarray          # wrist -> thumb base in the l_wrist frame
-    hand: np.ndarray           # wrist -> hand actuator frame
-    lower: np.ndarray          # (5,) SP, SR, EY, ER, WY
+
+    side: int  # +1 left, -1 right
+    shoulder: np.ndarray  # shoulder point in Torso
+    upper_arm: np.ndarray  # shoulder -> elbow vector in the LBicep frame (zero roll)
+    elbow_rot: np.ndarray  # ElbowYaw origin rotation (the -9 deg pitch)
+    forearm: np.ndarray  # elbow -> wrist vector in the LForeArm frame
+    thumb: np.ndarray  # wrist -> thumb base in the l_wrist frame
+    hand: np.ndarray  # wrist -> hand actuator frame
+    lower: np.ndarray  # (5,) SP, SR, EY, ER, WY
     upper: np.ndarray
 
 
@@ -256,5 +298,6 @@ def arm_geometry(side: str) -> ArmGeometry:
         forearm=m.joints[f"{s}WristYaw"].xyz.copy(),
         thumb=m.joints[f"{s}Thumb1_fixedjoint"].xyz.copy(),
         hand=m.joints[f"{s}Hand"].xyz.copy(),
-        lower=lo, upper=hi,
+        lower=lo,
+        upper=hi,
     )

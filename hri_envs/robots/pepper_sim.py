@@ -39,6 +39,7 @@ import pybullet as p
 
 from . import pepper_model as pm
 from .base import CONTROLLED_JOINTS, Robot
+
 # The camera table lives in the numpy-only model so the real robot's path needs no pybullet;
 # re-exported here for the simulator's users.
 from .pepper_model import CAMERAS
@@ -54,12 +55,13 @@ FORCE_SCALE = 3.0
 #: Fraction of the velocity limit used when choosing the position gains.
 VELOCITY_MARGIN = 0.95
 
-def setup_physics(client_id: int, gravity: float = -9.81, dt: float = PHYSICS_DT,
-                  solver_iterations: int = SOLVER_ITERATIONS) -> None:
+
+def setup_physics(
+    client_id: int, gravity: float = -9.81, dt: float = PHYSICS_DT, solver_iterations: int = SOLVER_ITERATIONS
+) -> None:
     """Optional helper: the suite's recommended physics settings for a client."""
     p.setGravity(0.0, 0.0, gravity, physicsClientId=client_id)
-    p.setPhysicsEngineParameter(fixedTimeStep=dt, numSolverIterations=int(solver_iterations),
-                                physicsClientId=client_id)
+    p.setPhysicsEngineParameter(fixedTimeStep=dt, numSolverIterations=int(solver_iterations), physicsClientId=client_id)
 
 
 def _rot_from_quat(q) -> np.ndarray:
@@ -81,15 +83,28 @@ class PyBulletPepper(Robot):
 
     joint_names = CONTROLLED_JOINTS
 
-    def __init__(self, client_id: int, base_position=(0.0, 0.0, 0.0), base_yaw: float = 0.0,
-                 initial_pose=None, urdf_path: str | Path | None = None, position_gain: float = 0.3,
-                 force_scale: float = FORCE_SCALE):
+    def __init__(
+        self,
+        client_id: int,
+        base_position=(0.0, 0.0, 0.0),
+        base_yaw: float = 0.0,
+        initial_pose=None,
+        urdf_path: str | Path | None = None,
+        position_gain: float = 0.3,
+        force_scale: float = FORCE_SCALE,
+    ):
         self.client = int(client_id)
         self.urdf_path = Path(urdf_path) if urdf_path is not None else pm.URDF_PATH
         self.position_gain = float(position_gain)
         quat = p.getQuaternionFromEuler((0.0, 0.0, float(base_yaw)))
-        self.body = p.loadURDF(str(self.urdf_path), list(base_position), quat, useFixedBase=True,
-                               flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=self.client)
+        self.body = p.loadURDF(
+            str(self.urdf_path),
+            list(base_position),
+            quat,
+            useFixedBase=True,
+            flags=p.URDF_USE_INERTIA_FROM_FILE,
+            physicsClientId=self.client,
+        )
         self._joint_index: dict[str, int] = {}
         self._link_index: dict[str, int] = {p.getBodyInfo(self.body, physicsClientId=self.client)[0].decode(): -1}
         lo, hi, vmax, eff = [], [], [], []
@@ -136,17 +151,29 @@ class PyBulletPepper(Robot):
         kp = np.minimum(self.position_gain, VELOCITY_MARGIN * self.velocity_limits * dt / np.maximum(err, 1e-12))
         n = len(self.joint_indices)
         p.setJointMotorControlArray(
-            self.body, self.joint_indices, p.POSITION_CONTROL,
-            targetPositions=targets.tolist(), targetVelocities=[0.0] * n,
-            forces=self.motor_forces.tolist(), positionGains=kp.tolist(), velocityGains=[1.0] * n,
-            physicsClientId=self.client)
+            self.body,
+            self.joint_indices,
+            p.POSITION_CONTROL,
+            targetPositions=targets.tolist(),
+            targetVelocities=[0.0] * n,
+            forces=self.motor_forces.tolist(),
+            positionGains=kp.tolist(),
+            velocityGains=[1.0] * n,
+            physicsClientId=self.client,
+        )
 
     def _hold_legs(self) -> None:
         p.setJointMotorControlArray(
-            self.body, self.leg_indices, p.POSITION_CONTROL,
-            targetPositions=self._leg_targets.tolist(), targetVelocities=[0.0] * 3,
-            forces=self.leg_forces.tolist(), positionGains=[self.position_gain] * 3, velocityGains=[1.0] * 3,
-            physicsClientId=self.client)
+            self.body,
+            self.leg_indices,
+            p.POSITION_CONTROL,
+            targetPositions=self._leg_targets.tolist(),
+            targetVelocities=[0.0] * 3,
+            forces=self.leg_forces.tolist(),
+            positionGains=[self.position_gain] * 3,
+            velocityGains=[1.0] * 3,
+            physicsClientId=self.client,
+        )
 
     def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
         st = p.getJointStates(self.body, self.joint_indices, physicsClientId=self.client)
@@ -211,8 +238,14 @@ class PyBulletPepper(Robot):
         return self.link_pose(CAMERAS[camera]["link"])
 
     @staticmethod
-    def projection_matrix(camera: str, width: int, height: int, near: float | None = None,
-                          far: float | None = None, tiny_renderer_fix: bool = True) -> list:
+    def projection_matrix(
+        camera: str,
+        width: int,
+        height: int,
+        near: float | None = None,
+        far: float | None = None,
+        tiny_renderer_fix: bool = True,
+    ) -> list:
         """OpenGL projection (column-major 16-list) with separate horizontal/vertical FOV.
 
         PyBullet's TinyRenderer samples pixels at integer window coordinates (pixel
@@ -227,14 +260,35 @@ class PyBulletPepper(Robot):
         sx = 1.0 / math.tan(math.radians(c["hfov_deg"]) / 2.0)
         sy = 1.0 / math.tan(math.radians(c["vfov_deg"]) / 2.0)
         ox, oy = (1.0 / width, 1.0 / height) if tiny_renderer_fix else (0.0, 0.0)
-        return [sx, 0.0, 0.0, 0.0,
-                0.0, sy, 0.0, 0.0,
-                ox, oy, -(f + n) / (f - n), -1.0,
-                0.0, 0.0, -2.0 * f * n / (f - n), 0.0]
+        return [
+            sx,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            sy,
+            0.0,
+            0.0,
+            ox,
+            oy,
+            -(f + n) / (f - n),
+            -1.0,
+            0.0,
+            0.0,
+            -2.0 * f * n / (f - n),
+            0.0,
+        ]
 
-    def camera_image(self, camera: str = "CameraTop", width: int = 320, height: int = 240,
-                     renderer: int | None = None, segmentation: bool = False, near: float | None = None,
-                     far: float | None = None):
+    def camera_image(
+        self,
+        camera: str = "CameraTop",
+        width: int = 320,
+        height: int = 240,
+        renderer: int | None = None,
+        segmentation: bool = False,
+        near: float | None = None,
+        far: float | None = None,
+    ):
         """Render from a head camera.
 
         Depth is metric planar depth along the optical axis, linearised from the z-buffer
@@ -248,16 +302,23 @@ class PyBulletPepper(Robot):
         n = c["near"] if near is None else near
         f = c["far"] if far is None else far
         pos, R = self.camera_pose(camera)
-        view = p.computeViewMatrix(pos.tolist(), (pos + R[:, 0]).tolist(), R[:, 2].tolist(),
-                                   physicsClientId=self.client)
+        view = p.computeViewMatrix(
+            pos.tolist(), (pos + R[:, 0]).tolist(), R[:, 2].tolist(), physicsClientId=self.client
+        )
         renderer = p.ER_TINY_RENDERER if renderer is None else renderer
-        proj = self.projection_matrix(camera, width, height, n, f,
-                                      tiny_renderer_fix=(renderer == p.ER_TINY_RENDERER))
+        proj = self.projection_matrix(camera, width, height, n, f, tiny_renderer_fix=(renderer == p.ER_TINY_RENDERER))
         flags = 0 if segmentation else p.ER_NO_SEGMENTATION_MASK
-        out = p.getCameraImage(int(width), int(height), view, proj,
-                               renderer=renderer,
-                               flags=flags, shadow=0, lightDirection=[1.0, 0.5, 2.0],
-                               physicsClientId=self.client)
+        out = p.getCameraImage(
+            int(width),
+            int(height),
+            view,
+            proj,
+            renderer=renderer,
+            flags=flags,
+            shadow=0,
+            lightDirection=[1.0, 0.5, 2.0],
+            physicsClientId=self.client,
+        )
         w, h = out[0], out[1]
         rgb = np.asarray(out[2], dtype=np.uint8).reshape(h, w, 4)[..., :3].copy()
         zbuf = np.asarray(out[3], dtype=np.float64).reshape(h, w)

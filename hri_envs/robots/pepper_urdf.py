@@ -26,6 +26,7 @@ URDF_PATH = Path(__file__).resolve().parents[1] / "assets" / "pepper.urdf"
 #: ``...`` for the whole previous level in order, a slice for a contiguous run, else indices.
 _Gather = EllipsisType | slice | np.ndarray | None
 
+
 @dataclass(frozen=True)
 class JointSpec:
     """One joint of the URDF.
@@ -59,11 +60,13 @@ def rpy_matrix(rpy) -> np.ndarray:
     """URDF rpy -> rotation matrix R = Rz(yaw) Ry(pitch) Rx(roll)."""
     r, p, y = (float(v) for v in rpy)
     cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    return np.array([
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ])
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
 
 
 def axis_angle_matrix(axis: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -90,14 +93,19 @@ class PepperModel:
             axis = axis / np.linalg.norm(axis)
             lim = j.find("limit")
             name, jtype, parent, child = j.get("name"), j.get("type"), j.find("parent"), j.find("child")
-            assert name is not None and jtype is not None and parent is not None and child is not None, \
+            assert name is not None and jtype is not None and parent is not None and child is not None, (
                 "a URDF <joint> without name, type, <parent> or <child>"
+            )
             parent_link, child_link = parent.get("link"), child.get("link")
             assert parent_link is not None and child_link is not None, "a URDF <parent>/<child> without link"
             spec = JointSpec(
-                name=name, type=jtype,
-                parent=parent_link, child=child_link,
-                xyz=xyz, rot=rpy_matrix(rpy), axis=axis,
+                name=name,
+                type=jtype,
+                parent=parent_link,
+                child=child_link,
+                xyz=xyz,
+                rot=rpy_matrix(rpy),
+                axis=axis,
                 lower=float(lim.get("lower", "nan")) if lim is not None else float("nan"),
                 upper=float(lim.get("upper", "nan")) if lim is not None else float("nan"),
                 velocity=float(lim.get("velocity", "nan")) if lim is not None else float("nan"),
@@ -123,8 +131,12 @@ class PepperModel:
     def limits(self, names=CONTROLLED_JOINTS):
         """(lower, upper, velocity, effort) float64 arrays for ``names``."""
         js = [self.joints[n] for n in names]
-        return (np.array([j.lower for j in js]), np.array([j.upper for j in js]),
-                np.array([j.velocity for j in js]), np.array([j.effort for j in js]))
+        return (
+            np.array([j.lower for j in js]),
+            np.array([j.upper for j in js]),
+            np.array([j.velocity for j in js]),
+            np.array([j.effort for j in js]),
+        )
 
     def fk(self, angles: dict, links, base: str = "torso"):
         """Poses of ``links`` relative to ``base``.
@@ -142,7 +154,8 @@ class PepperModel:
         """
         shape = np.broadcast_shapes(*[np.shape(a) for a in angles.values()]) if angles else ()
         cache: dict[str, tuple[np.ndarray, np.ndarray]] = {
-            base: (np.broadcast_to(np.eye(3), shape + (3, 3)), np.zeros(shape + (3,)))}
+            base: (np.broadcast_to(np.eye(3), shape + (3, 3)), np.zeros(shape + (3,)))
+        }
 
         def pose(link):
             if link in cache:
@@ -178,8 +191,9 @@ class _FKProgram:
     generic reference), equal to it up to rounding; no per-call dict or tree walk.
     """
 
-    def __init__(self, model: "PepperModel", links, base: str = "torso", names=CONTROLLED_JOINTS,
-                 rotations: bool = True):
+    def __init__(
+        self, model: "PepperModel", links, base: str = "torso", names=CONTROLLED_JOINTS, rotations: bool = True
+    ):
         index = {n: i for i, n in enumerate(names)}
         self.links, self.base = tuple(links), base
         by_level: list[list[JointSpec]] = []
@@ -216,8 +230,9 @@ class _FKProgram:
             start = len(joints)
             joints.extend(level)
             xyz = np.array([j.xyz for j in level])  # (n, 3)
-            self.levels.append((slice(start, len(joints)), gather, xyz,
-                                None if not xyz.any() else xyz[:, :, None]))  # (n, 3, 1); None: at the parent
+            self.levels.append(
+                (slice(start, len(joints)), gather, xyz, None if not xyz.any() else xyz[:, :, None])
+            )  # (n, 3, 1); None: at the parent
         wanted = {slot[l][0] for l in self.links if l != base} if rotations else set()
         self.need_rot = [(d + 1 < len(self.levels)) or (d in wanted) for d in range(len(self.levels))]
         self.slot = {l: slot[l] for l in self.links}

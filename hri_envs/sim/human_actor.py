@@ -43,16 +43,29 @@ class HumanActor:
             rgba = (colour[:3] + (alpha,)) if colour else _COLOURS[side][:3] + (alpha,)
             radius = thickness * (_RADIUS[side] if child not in (sk.HEAD_TOP,) else 0.05)
             length = max(float(sk.BONE_LENGTHS_M[child]) - radius, 0.01)
-            vis = p.createVisualShape(p.GEOM_CAPSULE, radius=radius, length=length, rgbaColor=rgba,
-                                      physicsClientId=client)
-            self.body_ids.append(p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=-1,
-                                                   baseVisualShapeIndex=vis, basePosition=[0, 0, -10],
-                                                   physicsClientId=client))
+            vis = p.createVisualShape(
+                p.GEOM_CAPSULE, radius=radius, length=length, rgbaColor=rgba, physicsClientId=client
+            )
+            self.body_ids.append(
+                p.createMultiBody(
+                    baseMass=0.0,
+                    baseCollisionShapeIndex=-1,
+                    baseVisualShapeIndex=vis,
+                    basePosition=[0, 0, -10],
+                    physicsClientId=client,
+                )
+            )
         head_rgba = (colour[:3] + (alpha,)) if colour else _COLOURS["centre"][:3] + (alpha,)
-        head_vis = p.createVisualShape(p.GEOM_SPHERE, radius=0.1 * thickness, rgbaColor=head_rgba,
-                                       physicsClientId=client)
-        self.head_id = p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=head_vis,
-                                         basePosition=[0, 0, -10], physicsClientId=client)
+        head_vis = p.createVisualShape(
+            p.GEOM_SPHERE, radius=0.1 * thickness, rgbaColor=head_rgba, physicsClientId=client
+        )
+        self.head_id = p.createMultiBody(
+            baseMass=0.0,
+            baseCollisionShapeIndex=-1,
+            baseVisualShapeIndex=head_vis,
+            basePosition=[0, 0, -10],
+            physicsClientId=client,
+        )
 
     def set_pose(self, joints_world: np.ndarray) -> None:
         """Place the capsules along the bones of a (32, 3) pose in world coordinates."""

@@ -24,13 +24,15 @@ class Scene:
         self.client = p.connect(p.GUI if gui else p.DIRECT)
         self.distance = float(distance)
         setup_physics(self.client)
-        floor_vis = p.createVisualShape(p.GEOM_BOX, halfExtents=[4, 4, 0.01], rgbaColor=[0.82, 0.82, 0.78, 1],
-                                        physicsClientId=self.client)
+        floor_vis = p.createVisualShape(
+            p.GEOM_BOX, halfExtents=[4, 4, 0.01], rgbaColor=[0.82, 0.82, 0.78, 1], physicsClientId=self.client
+        )
         # Visual only: the base is fixed and the actor kinematic, so nothing needs to touch it.
         self.floor = p.createMultiBody(0, -1, floor_vis, basePosition=[0, 0, -0.01], physicsClientId=self.client)
         # Backdrops behind each body, so a white robot stands out in renders (visual only).
-        wall = p.createVisualShape(p.GEOM_BOX, halfExtents=[0.02, 4, 1.5], rgbaColor=[0.55, 0.63, 0.72, 1],
-                                   physicsClientId=self.client)
+        wall = p.createVisualShape(
+            p.GEOM_BOX, halfExtents=[0.02, 4, 1.5], rgbaColor=[0.55, 0.63, 0.72, 1], physicsClientId=self.client
+        )
         for x in (-2.0, self.distance + 2.0):
             p.createMultiBody(0, -1, wall, basePosition=[x, 0, 1.5], physicsClientId=self.client)
         self.robot = PyBulletPepper(self.client)
@@ -56,12 +58,15 @@ class Scene:
             p.stepSimulation(physicsClientId=self.client)
 
     def _camera(self, eye, target, fov, width, height) -> tuple[np.ndarray, np.ndarray]:
-        view = p.computeViewMatrix(cameraEyePosition=eye, cameraTargetPosition=target, cameraUpVector=[0, 0, 1],
-                                   physicsClientId=self.client)
-        proj = p.computeProjectionMatrixFOV(fov=fov, aspect=width / height, nearVal=0.05, farVal=20.0,
-                                            physicsClientId=self.client)
-        _, _, rgba, _, seg = p.getCameraImage(width, height, view, proj, renderer=p.ER_TINY_RENDERER,
-                                              physicsClientId=self.client)
+        view = p.computeViewMatrix(
+            cameraEyePosition=eye, cameraTargetPosition=target, cameraUpVector=[0, 0, 1], physicsClientId=self.client
+        )
+        proj = p.computeProjectionMatrixFOV(
+            fov=fov, aspect=width / height, nearVal=0.05, farVal=20.0, physicsClientId=self.client
+        )
+        _, _, rgba, _, seg = p.getCameraImage(
+            width, height, view, proj, renderer=p.ER_TINY_RENDERER, physicsClientId=self.client
+        )
         rgb = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3]
         return rgb, np.asarray(seg, dtype=np.int64).reshape(height, width) & ((1 << 24) - 1)
 
@@ -83,7 +88,7 @@ class Scene:
         # Over the robot's head, so the robot never blocks the view of the person.
         (person_view, person_seg) = self._camera([-0.5, 0.0, 1.75], [d, 0.0, 0.95], 54.0, width - half, height)
         frame = np.concatenate([robot_view, person_view], axis=1)
-        frame[:, half - 1: half + 1] = 40  # a divider between the two views
+        frame[:, half - 1 : half + 1] = 40  # a divider between the two views
         if not segmentation:
             return frame
         seg = np.concatenate([robot_seg, person_seg], axis=1)

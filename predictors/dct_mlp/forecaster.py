@@ -44,8 +44,10 @@ class DCTMLPForecaster(_Trained):
 
     def __repr__(self) -> str:
         cfg = self.config
-        return (f"{type(self).__name__}(blocks={cfg.blocks}, input_len={cfg.input_len}, "
-                f"output_len={cfg.output_len}, attention={cfg.attention})")
+        return (
+            f"{type(self).__name__}(blocks={cfg.blocks}, input_len={cfg.input_len}, "
+            f"output_len={cfg.output_len}, attention={cfg.attention})"
+        )
 
 
 DCTMLP = DCTMLPForecaster

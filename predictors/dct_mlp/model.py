@@ -92,28 +92,37 @@ class DCTMLPConfig(ConfigDict):
     clip: float = 5.0
     batch_size: int = 128
 
-
-
     def architecture(self) -> dict[str, Any]:
         """The fields that fix the network's weights' shapes and meaning."""
-        return {"input_len": self.input_len, "output_len": self.output_len, "blocks": self.blocks,
-                "attention": self.attention, "key_len": self.key_len, "attention_dim": self.attention_dim}
-
+        return {
+            "input_len": self.input_len,
+            "output_len": self.output_len,
+            "blocks": self.blocks,
+            "attention": self.attention,
+            "key_len": self.key_len,
+            "attention_dim": self.attention_dim,
+        }
 
     def __post_init__(self) -> None:
         if not 1 <= self.output_len <= self.input_len:
             raise ValueError(f"output_len must be in [1, input_len={self.input_len}], got {self.output_len}")
         if not 25 <= self.target_len <= 100:
-            raise ValueError(f"target_len must be in [25, 100] (future frames of a training window, "
-                             f"at most 4 s), got {self.target_len}")
+            raise ValueError(
+                f"target_len must be in [25, 100] (future frames of a training window, "
+                f"at most 4 s), got {self.target_len}"
+            )
         if not 1 <= self.adv_horizon <= self.target_len:
-            raise ValueError(f"adv_horizon must be in [1, target_len={self.target_len}] (the discriminator "
-                             f"judges frames the training window holds), got {self.adv_horizon}")
+            raise ValueError(
+                f"adv_horizon must be in [1, target_len={self.target_len}] (the discriminator "
+                f"judges frames the training window holds), got {self.adv_horizon}"
+            )
         if not 1 <= self.adv_stride <= self.adv_horizon:
             raise ValueError(f"adv_stride must be in [1, adv_horizon={self.adv_horizon}], got {self.adv_stride}")
         if self.attention and self.key_len + self.output_len >= self.input_len:
-            raise ValueError(f"motion attention needs key_len + output_len < input_len "
-                             f"({self.key_len} + {self.output_len} >= {self.input_len})")
+            raise ValueError(
+                f"motion attention needs key_len + output_len < input_len "
+                f"({self.key_len} + {self.output_len} >= {self.input_len})"
+            )
 
 
 CONFIGS: dict[str, DCTMLPConfig] = {
@@ -159,10 +168,12 @@ class MotionAttention(nn.Module):
     def __init__(self, dim: int, key_len: int, output_len: int, attention_dim: int):
         super().__init__()
         self.key_len, self.output_len = int(key_len), int(output_len)
-        self.query = nn.Sequential(nn.Linear(key_len * dim, attention_dim), nn.ReLU(),
-                                   nn.Linear(attention_dim, attention_dim))
-        self.key = nn.Sequential(nn.Linear(key_len * dim, attention_dim), nn.ReLU(),
-                                 nn.Linear(attention_dim, attention_dim))
+        self.query = nn.Sequential(
+            nn.Linear(key_len * dim, attention_dim), nn.ReLU(), nn.Linear(attention_dim, attention_dim)
+        )
+        self.key = nn.Sequential(
+            nn.Linear(key_len * dim, attention_dim), nn.ReLU(), nn.Linear(attention_dim, attention_dim)
+        )
         self.scale = 1.0 / math.sqrt(attention_dim)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -172,7 +183,7 @@ class MotionAttention(nn.Module):
         starts = t - m - n + 1
         win = x.unfold(1, m + n, 1)[:, :starts]  # (B, S, D, m + n)
         keys = win[..., :m].transpose(2, 3).reshape(b, starts, m * d)
-        cont = win[..., m:] - win[..., m - 1:m]  # (B, S, D, n): displacement from the key's last frame
+        cont = win[..., m:] - win[..., m - 1 : m]  # (B, S, D, n): displacement from the key's last frame
         q = self.query(x[:, -m:].reshape(b, m * d))  # (B, A)
         k = self.key(keys)  # (B, S, A)
         w = torch.softmax(torch.einsum("ba,bsa->bs", q, k) * self.scale, dim=1)
@@ -192,7 +203,9 @@ class DCTMLP(nn.Module):
         # blocks cost the same with and without it
         channels_in = self.dim * (2 if cfg.attention else 1)
         self.register_buffer("dct", dct_matrix(cfg.input_len), persistent=False)
-        self.attention = MotionAttention(self.dim, cfg.key_len, cfg.output_len, cfg.attention_dim) if cfg.attention else None
+        self.attention = (
+            MotionAttention(self.dim, cfg.key_len, cfg.output_len, cfg.attention_dim) if cfg.attention else None
+        )
         self.fc_in = nn.Linear(channels_in, self.dim)
         self.blocks = nn.Sequential(*[TemporalBlock(cfg.input_len, self.dim) for _ in range(cfg.blocks)])
         self.fc_out = nn.Linear(self.dim, self.dim)
@@ -202,7 +215,7 @@ class DCTMLP(nn.Module):
     def _fit_length(self, x: torch.Tensor) -> torch.Tensor:
         t = x.shape[1]
         if t >= self.input_len:
-            return x[:, t - self.input_len:]
+            return x[:, t - self.input_len :]
         return torch.cat([x[:, :1].expand(-1, self.input_len - t, -1), x], dim=1)
 
     def step(self, frames: torch.Tensor) -> torch.Tensor:
@@ -224,10 +237,15 @@ class DCTMLP(nn.Module):
         h = self.blocks(self.fc_in(coeff))  # (T, B, D)
         out = torch.mm(self.dct.t(), self.fc_out(h).reshape(t, -1)).view(t, b, self.dim)
         out = out.transpose(0, 1)  # (B, T, D) frames
-        return out[:, :self.output_len] + last
+        return out[:, : self.output_len] + last
 
-    def forward(self, encoder_frames: torch.Tensor, decoder_input: torch.Tensor, labels: torch.Tensor | None = None,
-                horizon: int = 25) -> torch.Tensor:
+    def forward(
+        self,
+        encoder_frames: torch.Tensor,
+        decoder_input: torch.Tensor,
+        labels: torch.Tensor | None = None,
+        horizon: int = 25,
+    ) -> torch.Tensor:
         """The shared generator signature: encoder_frames (B, n-1, D), decoder_input (B, D) (the
         latest frame), labels ignored -> (B, horizon, D). Beyond ``output_len`` the forecast is
         fed back in chunks of ``output_len`` frames."""
@@ -240,15 +258,15 @@ class DCTMLP(nn.Module):
         core = self.core if core is None else core
         x = self._fit_length(frames)
         if int(horizon) <= self.output_len:  # one pass (what the envs ask for every step)
-            return core(x)[:, :int(horizon)]
+            return core(x)[:, : int(horizon)]
         out = []
         made = 0
         while made < int(horizon):
             y = core(x)
             out.append(y)
             made += y.shape[1]
-            x = torch.cat([x, y], dim=1)[:, -self.input_len:]
-        return torch.cat(out, dim=1)[:, :int(horizon)]
+            x = torch.cat([x, y], dim=1)[:, -self.input_len :]
+        return torch.cat(out, dim=1)[:, : int(horizon)]
 
     def traced_core(self) -> Any:
         """A frozen TorchScript trace of :meth:`core` for inference (batch size free), written
@@ -271,10 +289,11 @@ class DCTMLP(nn.Module):
                 last = x[:, -1:]
                 h = F.linear(torch.matmul(net.dct, x), net.fc_in.weight, net.fc_in.bias)
                 for blk in net.blocks:
-                    h = h + F.layer_norm(torch.matmul(blk.weight, h), (net.dim,), blk.norm.weight, blk.norm.bias,
-                                         blk.norm.eps)
+                    h = h + F.layer_norm(
+                        torch.matmul(blk.weight, h), (net.dim,), blk.norm.weight, blk.norm.bias, blk.norm.eps
+                    )
                 out = torch.matmul(net.dct.t(), F.linear(h, net.fc_out.weight, net.fc_out.bias))
-                return out[:, :net.output_len] + last
+                return out[:, : net.output_len] + last
 
         example = torch.zeros(2, self.input_len, self.dim, device=self.dct.device)
         try:

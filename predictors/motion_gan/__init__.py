@@ -11,5 +11,14 @@ Importing this package imports torch.
 from .forecaster import GeneratorForecaster, MotionGAN, ResidualSup, load_generator
 from .model import CONFIGS, Discriminator, Generator, ModelConfig, get_config
 
-__all__ = ["CONFIGS", "Discriminator", "Generator", "GeneratorForecaster", "ModelConfig", "MotionGAN",
-           "ResidualSup", "get_config", "load_generator"]
+__all__ = [
+    "CONFIGS",
+    "Discriminator",
+    "Generator",
+    "GeneratorForecaster",
+    "ModelConfig",
+    "MotionGAN",
+    "ResidualSup",
+    "get_config",
+    "load_generator",
+]

@@ -36,8 +36,9 @@ def default_weights(model: str) -> Path:
     return WEIGHTS_DIR / f"{model}.pt"
 
 
-def load_generator(path: str | os.PathLike, expect_model: str | None = None,
-                   map_location: str | torch.device = "cpu") -> tuple[torch.nn.Module, Any, NormalizationStats, dict]:
+def load_generator(
+    path: str | os.PathLike, expect_model: str | None = None, map_location: str | torch.device = "cpu"
+) -> tuple[torch.nn.Module, Any, NormalizationStats, dict]:
     """(generator, config, stats, raw dict) from a training checkpoint or an exported weights file.
 
     Raises :class:`CheckpointError` for a missing/corrupted file, a file holding another model
@@ -60,8 +61,10 @@ def load_generator(path: str | os.PathLike, expect_model: str | None = None,
     try:
         gen.load_state_dict(data["generator"])
     except RuntimeError as exc:
-        raise CheckpointError(f"checkpoint {str(path)!r}: the generator weights do not match its config "
-                              f"{cfg.name!r} ({cfg.architecture()}): {' '.join(str(exc).split())[:300]}") from exc
+        raise CheckpointError(
+            f"checkpoint {str(path)!r}: the generator weights do not match its config "
+            f"{cfg.name!r} ({cfg.architecture()}): {' '.join(str(exc).split())[:300]}"
+        ) from exc
     gen.eval()
     return gen, cfg, stats, data
 
@@ -79,9 +82,18 @@ class GeneratorForecaster(Forecaster):
 
     model_name = "generator"
 
-    def __init__(self, generator: torch.nn.Module, stats: NormalizationStats, *, config: Any = None,
-                 device: str | torch.device = "cpu", streaming: str = "carried", use_labels: bool = True,
-                 name: str | None = None, history_length: int = 50):
+    def __init__(
+        self,
+        generator: torch.nn.Module,
+        stats: NormalizationStats,
+        *,
+        config: Any = None,
+        device: str | torch.device = "cpu",
+        streaming: str = "carried",
+        use_labels: bool = True,
+        name: str | None = None,
+        history_length: int = 50,
+    ):
         super().__init__(history_length=history_length)
         if streaming not in STREAMING_MODES:
             raise ValueError(f"streaming must be one of {STREAMING_MODES}, got {streaming!r}")
@@ -125,8 +137,10 @@ class GeneratorForecaster(Forecaster):
         if history.ndim != 3 or history.shape[-1] != NUM_COLUMNS:
             raise ValueError(f"history must be (B, n, 99) exp-map frames, got shape {history.shape}")
         if history.shape[0] < 1 or history.shape[1] < 2:
-            raise ValueError(f"history must hold at least 1 sequence of at least 2 frames (the protocol uses 50), "
-                             f"got shape {history.shape}")
+            raise ValueError(
+                f"history must hold at least 1 sequence of at least 2 frames (the protocol uses 50), "
+                f"got shape {history.shape}"
+            )
         if isinstance(horizon, bool) or int(horizon) != horizon or horizon < 1:
             raise ValueError(f"horizon must be a positive integer, got {horizon!r}")
         self._check_frames(history, "history")
@@ -198,17 +212,33 @@ class GeneratorForecaster(Forecaster):
 
 
 class _Trained(GeneratorForecaster):
-    def __init__(self, checkpoint: str | os.PathLike | None = None, *, device: str | torch.device = "cpu",
-                 streaming: str = "carried", use_labels: bool = True):
+    def __init__(
+        self,
+        checkpoint: str | os.PathLike | None = None,
+        *,
+        device: str | torch.device = "cpu",
+        streaming: str = "carried",
+        use_labels: bool = True,
+    ):
         path = Path(checkpoint) if checkpoint is not None else default_weights(self.model_name)
         if checkpoint is None and not path.is_file():
-            raise CheckpointError(f"no shipped weights for {self.model_name!r} at {str(path)!r}; "
-                                  f"train with python -m predictors.train --model {self.model_name} and pass "
-                                  f"checkpoint=RUN_DIR/best.pt")
+            raise CheckpointError(
+                f"no shipped weights for {self.model_name!r} at {str(path)!r}; "
+                f"train with python -m predictors.train --model {self.model_name} and pass "
+                f"checkpoint=RUN_DIR/best.pt"
+            )
         gen, cfg, stats, _ = load_generator(path, expect_model=self.model_name, map_location=device)
         self.checkpoint = str(path)
-        super().__init__(gen, stats, config=cfg, device=device, streaming=streaming, use_labels=use_labels,
-                         name=self.model_name, history_length=getattr(cfg, "input_len", 50))
+        super().__init__(
+            gen,
+            stats,
+            config=cfg,
+            device=device,
+            streaming=streaming,
+            use_labels=use_labels,
+            name=self.model_name,
+            history_length=getattr(cfg, "input_len", 50),
+        )
 
 
 class MotionGAN(_Trained):
@@ -223,8 +253,14 @@ class ResidualSup(_Trained):
     model_name = "residual_sup"
 
 
-def evaluate_streaming(forecaster: GeneratorForecaster, data_dir=None, subject: int = 11, actions="all",
-                       warmup: int | None = None, use_labels: bool = True) -> dict[str, dict[int, float]]:
+def evaluate_streaming(
+    forecaster: GeneratorForecaster,
+    data_dir=None,
+    subject: int = 11,
+    actions="all",
+    warmup: int | None = None,
+    use_labels: bool = True,
+) -> dict[str, dict[int, float]]:
     """The evaluator's seeded windows scored with the carried-state streaming form.
 
     For each test window (start s in its 25-fps sub-action), the stream is reset at frame
@@ -250,10 +286,10 @@ def evaluate_streaming(forecaster: GeneratorForecaster, data_dir=None, subject: 
         preds = []
         for i, s in enumerate(starts):
             clip = clips[i % 2]
-            assert np.array_equal(clip[s:s + WINDOW_LEN], windows[i])
+            assert np.array_equal(clip[s : s + WINDOW_LEN], windows[i])
             first = 0 if warmup is None else max(0, s - int(warmup))
             forecaster.reset(1, actions=[action] if use_labels else None)
-            frames = clip[first:s + SOURCE_LEN]
+            frames = clip[first : s + SOURCE_LEN]
             for t in range(len(frames)):
                 forecaster.observe(frames[t][None])
             preds.append(forecaster.forecast(TARGET_LEN)[0])

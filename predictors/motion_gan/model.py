@@ -64,12 +64,9 @@ class ModelConfig(ConfigDict):
     clip: float = 5.0
     batch_size: int = 16
 
-
-
     def architecture(self) -> dict[str, Any]:
         """The fields that fix the generator's weights' shapes and meaning."""
         return {"hidden": self.hidden, "encoder_velocity": self.encoder_velocity}
-
 
 
 CONFIGS: dict[str, ModelConfig] = {
@@ -112,7 +109,9 @@ class Generator(nn.Module):
         self.readout = nn.Linear(self.hidden, self.dim)
 
     # -- pieces (shared by the batch and the streaming forms) ---------------------------------
-    def encoder_inputs(self, frames: torch.Tensor, labels: torch.Tensor, previous: torch.Tensor | None = None) -> torch.Tensor:
+    def encoder_inputs(
+        self, frames: torch.Tensor, labels: torch.Tensor, previous: torch.Tensor | None = None
+    ) -> torch.Tensor:
         """(B, T, D) normalised frames -> (B, T, D + 15) encoder inputs. ``previous`` (B, D):
         the frame before ``frames[:, 0]`` (None: the first frame has zero velocity)."""
         if self.encoder_velocity:
@@ -124,8 +123,13 @@ class Generator(nn.Module):
             x = frames
         return torch.cat([x, labels[:, None].expand(-1, x.shape[1], -1)], dim=-1)
 
-    def encode(self, frames: torch.Tensor, labels: torch.Tensor, state: torch.Tensor | None = None,
-               previous: torch.Tensor | None = None) -> torch.Tensor:
+    def encode(
+        self,
+        frames: torch.Tensor,
+        labels: torch.Tensor,
+        state: torch.Tensor | None = None,
+        previous: torch.Tensor | None = None,
+    ) -> torch.Tensor:
         """Run the encoder over (B, T, D) frames from ``state`` (B, H) (None: zeros); returns (B, H)."""
         if frames.shape[1] == 0:
             return state if state is not None else frames.new_zeros(frames.shape[0], self.hidden)
@@ -143,8 +147,9 @@ class Generator(nn.Module):
             outputs.append(y)
         return torch.stack(outputs, dim=1)
 
-    def forward(self, encoder_frames: torch.Tensor, decoder_input: torch.Tensor, labels: torch.Tensor,
-                horizon: int = 25) -> torch.Tensor:
+    def forward(
+        self, encoder_frames: torch.Tensor, decoder_input: torch.Tensor, labels: torch.Tensor, horizon: int = 25
+    ) -> torch.Tensor:
         """encoder_frames (B, n-1, D) (frames 0..n-2), decoder_input (B, D) (frame n-1), labels
         (B, 15) -> (B, horizon, D) predicted frames n..n+horizon-1 (normalised)."""
         return self.decode(self.encode(encoder_frames, labels), decoder_input, labels, horizon)
