@@ -16,15 +16,7 @@ import pytest
 
 from agents.camera_stream import CameraFeed, MJPEGStream, RGBDFrame
 
-try:
-    import qi  # noqa: F401
-
-    HAVE_QI = True
-except ImportError:
-    HAVE_QI = False
-needs_qi = pytest.mark.skipif(
-    not HAVE_QI, reason="libqi's Python bindings (pip install qi, the 'robot' extra) are not installed"
-)
+from markers import HAVE_QI, needs_qi  # noqa: E402,F401
 
 
 def _decode_jpeg(data: bytes) -> np.ndarray:

@@ -29,15 +29,8 @@ from hri_envs.robots.base import CONTROLLED_JOINTS
 from hri_envs.robots.naoqi_camera import K_BGR, K_DEPTH, K_RGB, decode_image, encode_image
 
 ROOT = Path(__file__).resolve().parents[1]
-try:
-    import qi  # noqa: F401
+from markers import HAVE_QI, needs_qi  # noqa: E402,F401
 
-    HAVE_QI = True
-except ImportError:
-    HAVE_QI = False
-needs_qi = pytest.mark.skipif(
-    not HAVE_QI, reason="libqi's Python bindings (pip install qi, the 'robot' extra) are not installed"
-)
 LOWER, UPPER, _ = pm.limits()
 
 

@@ -105,32 +105,24 @@ class PinholeCamera:
         R_base = _yaw(base_yaw)
         position = np.asarray(base_position, dtype=np.float64) + R_base @ (p_torso + R_torso @ p_cam)
         rotation = R_base @ R_torso @ R_cam
-        fx, fy, cx, cy = pm.camera_intrinsics(camera, width, height)
-        return cls(
-            fx,
-            fy,
-            cx,
-            cy,
-            int(width),
-            int(height),
-            position,
-            rotation,
-            name=camera,
-            near=spec["near"],
-            far=spec["far"],
-            valid_range=_range(spec["valid_range"]),
-        )
+        return cls._at(camera, width, height, position, rotation, pm.camera_intrinsics(camera, width, height))
 
     @classmethod
     def from_robot(
         cls, robot, camera: str = PERCEPTION_CAMERA, width: int = DEFAULT_SIZE[0], height: int = DEFAULT_SIZE[1]
     ) -> "PinholeCamera":
         """The camera where a :class:`~hri_envs.robots.pepper_sim.PyBulletPepper`'s head is now."""
+        position, rotation = robot.camera_pose(camera)
+        return cls._at(camera, width, height, position, rotation, robot.camera_intrinsics(camera, width, height))
+
+    @classmethod
+    def _at(cls, camera: str, width: int, height: int, position, rotation, intrinsics) -> "PinholeCamera":
+        """One of Pepper's head cameras (its clipping planes and valid depth range from the
+        camera table) at a pose, with the given (fx, fy, cx, cy)."""
         from ..robots.pepper_model import CAMERAS
 
         spec = CAMERAS[camera]
-        position, rotation = robot.camera_pose(camera)
-        fx, fy, cx, cy = robot.camera_intrinsics(camera, width, height)
+        fx, fy, cx, cy = intrinsics
         return cls(
             fx,
             fy,
