@@ -145,8 +145,8 @@ class TemporalBlock(nn.Module):
     temporal coefficients of every column, the norm is over the D columns at each t.
 
     The (T, B, D) layout makes the mixing one matrix product over all B * D columns (and the
-    norm a contiguous last-axis one), a third cheaper on CPU than a Linear over a transposed
-    (B, D, T) tensor."""
+    norm a contiguous last-axis one), cheaper on CPU than a Linear over a transposed (B, D, T)
+    tensor (measured in docs/results/measured_notes.md)."""
 
     def __init__(self, length: int, dim: int):
         super().__init__()
@@ -271,7 +271,7 @@ class DCTMLP(nn.Module):
     def traced_core(self) -> Any:
         """A frozen TorchScript trace of :meth:`core` for inference (batch size free), written
         for the fewest operations per block: one graph instead of 48 blocks of Python calls,
-        about half the cost at batch 1 on CPU. Without attention it also works on (B, T, D)
+        which matters most at batch 1 on CPU (``benchmarks/predictor_speed.py``). Without attention it also works on (B, T, D)
         directly and leaves out the blocks' temporal biases, which the layer norm over the
         columns cancels exactly (a bias per temporal coefficient shifts every column alike)."""
         import torch.nn.functional as F

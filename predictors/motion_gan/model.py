@@ -71,8 +71,8 @@ class ModelConfig(ConfigDict):
 
 CONFIGS: dict[str, ModelConfig] = {
     "paper": ModelConfig(name="paper", hidden=1024, disc_hidden=1024),
-    # Adam: at GRU 256 and <= 40k iterations, SGD 0.005 under-trains (measured: S11 mean
-    # 80-400 ms error after 800 iterations 0.907 with SGD 0.005 vs 0.698 with Adam 1e-3).
+    # Adam: at GRU 256 and <= 40k iterations, SGD 0.005 under-trains (the measurement is in
+    # docs/results/measured_notes.md).
     "small": ModelConfig(name="small", hidden=256, disc_hidden=256, optimizer="adam", lr=0.001),
 }
 
