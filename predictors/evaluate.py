@@ -1,6 +1,7 @@
 """The Human3.6M motion-prediction benchmark (Euler-angle error), library and CLI.
 
-Reproduces ``motion_prediction_protocol.md`` exactly: for each action, the 8 seeded test
+Reproduces the benchmark protocol exactly (the golden numbers are held by
+``tests/test_evaluate.py``): for each action, the 8 seeded test
 windows of the subject (:func:`predictors.windows.test_windows`), the predictor called with
 the 50 observed frames ``(8, 50, 99)`` float32, ``horizon=25`` and ``actions=[action] * 8``,
 its 25 un-normalised 99-column frames compared with the true frames 50..74 by
@@ -10,11 +11,13 @@ its 25 un-normalised 99-column frames compared with the true frames 50..74 by
 Library::
 
     from predictors.evaluate import evaluate
-    res = evaluate("zero_velocity", "/data/h3.6m", subject=11, actions="all")
+    res = evaluate("zero_velocity", "DIR", subject=11, actions="all")
     res.results["walking"][80]; res.missing; res.average; print(res.to_markdown())
     results, missing = res                     # it also unpacks as (results, missing)
 
 The training loop can call it every validation step: test windows are cached in memory.
+The module keeps the benchmark whole (its result type, the paired statistics between
+predictors and the command line that prints them), hence its length of about 460 lines.
 
 CLI::
 

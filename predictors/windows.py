@@ -1,6 +1,6 @@
 """Protocol windows: the one slicing module the evaluator and the training loops share.
 
-Everything follows ``motion_prediction_protocol.md`` sections 2-4: recordings downsampled to
+Everything follows the benchmark protocol (downsampling, windows, the seeded draw): recordings downsampled to
 25 fps, windows of ``WINDOW_LEN = 75`` frames, the first ``SOURCE_LEN = 50`` observed and the
 last ``TARGET_LEN = 25`` to predict. In the sequence-to-sequence form the encoder reads frames
 0..48, the decoder's first input is frame 49 and its 25 outputs are compared with 50..74.
