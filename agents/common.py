@@ -106,11 +106,17 @@ class EnvFactory:
 
 
 def make_vec_env(
-    env_id: str, n_envs: int = 1, seed: int | None = None, env_kwargs: dict | None = None, vec: str = "subproc"
+    env_id: str,
+    n_envs: int = 1,
+    seed: int | None = None,
+    env_kwargs: dict | None = None,
+    vec: str = "subproc",
+    workers: int = 1,
 ):
     """``n_envs`` copies (env ``i`` seeded ``seed + i``) in a SubprocVecEnv (``vec="subproc"``),
     a DummyVecEnv (``vec="dummy"``, or whenever ``n_envs == 1``), or ``n_envs`` episodes of one
-    native vector env in this process (``vec="native"``, :mod:`agents.vec_env`)."""
+    native vector env in this process (``vec="native"``, :mod:`agents.vec_env`), or in ``workers``
+    processes that each hold a native vector env of their share."""
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     if vec not in VEC_KINDS:
@@ -118,7 +124,7 @@ def make_vec_env(
     if vec == "native":
         from .vec_env import make_native_vec_env
 
-        return make_native_vec_env(env_id, n_envs, seed, env_kwargs)
+        return make_native_vec_env(env_id, n_envs, seed, env_kwargs, workers=workers)
     fns: list[Callable[[], Any]] = [
         EnvFactory(env_id, env_kwargs, None if seed is None else seed + i) for i in range(n_envs)
     ]

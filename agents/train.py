@@ -89,6 +89,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--n-envs", type=int, default=32)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="--vec native: processes the --n-envs episodes are split over (each a native vector env)",
+    )
+    p.add_argument(
         "--robot-model",
         choices=("kinematic", "pybullet"),
         default=None,
@@ -407,13 +413,15 @@ def train(args: argparse.Namespace) -> Path:
         raise SystemExit("--timesteps must be >= 1")
     if args.n_envs < 1:
         raise SystemExit("--n-envs must be >= 1")
+    if not 1 <= getattr(args, "workers", 1) <= args.n_envs or (args.workers > 1 and args.vec != "native"):
+        raise SystemExit(f"--workers must be in [1, --n-envs={args.n_envs}] and needs --vec native")
     args = _prepare_directory(args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     limit_threads(args.threads)
     config, env_kwargs, eval_env_kwargs, algo_kwargs, policy_kwargs = _run_config(args, out)
 
-    venv = make_vec_env(args.env, args.n_envs, args.seed, env_kwargs, vec=args.vec)
+    venv = make_vec_env(args.env, args.n_envs, args.seed, env_kwargs, vec=args.vec, workers=getattr(args, "workers", 1))
     eval_env = None
     try:
         if args.eval_freq > 0:

@@ -7,6 +7,11 @@ itself in the same step and wants the last observation of an episode in
 Gymnasium's same-step autoreset gives (``final_obs``) once the batched infos are split per env.
 Episode statistics for SB3's logger and evaluation (``infos[i]["episode"]``) come from
 ``VecMonitor``, which :func:`make_native_vec_env` adds.
+
+Many cores: :class:`SubprocNativeVecEnv` runs K worker processes, each holding a native vector
+env of its share of the N episodes (one batched forecaster call per worker and step), behind
+one SB3 ``VecEnv`` (``agents.train --vec native --workers K``). Episode ``i`` is seeded
+``seed + i`` whichever worker holds it, so K workers replay what one vector env of N replays.
 """
 
 from __future__ import annotations
@@ -85,6 +90,146 @@ class NativeVecEnv(VecEnv):
         return [indices] if isinstance(indices, int) else list(indices)
 
 
+def _worker(remote, parent_remote, env_id: str, n: int, env_kwargs: dict) -> None:
+    """A worker process: one native vector env of ``n`` episodes, driven over a pipe."""
+    import signal
+
+    import gymnasium as gym
+
+    parent_remote.close()
+    # Ctrl-C reaches the whole process group: the parent stops at the next step and closes the
+    # workers, so a worker must not die under it mid-step
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    from .common import _ensure_registered, limit_threads
+
+    _ensure_registered()
+    limit_threads(1)
+    venv = NativeVecEnv(
+        gym.make_vec(
+            env_id, num_envs=n, vectorization_mode="vector_entry_point", autoreset_mode="same_step", **env_kwargs
+        )
+    )
+    try:
+        while True:
+            command, data = remote.recv()
+            if command == "step":
+                venv.step_async(data)
+                remote.send(venv.step_wait())
+            elif command == "reset":
+                if data is not None:
+                    venv._seeds = list(data)
+                remote.send(venv.reset())
+            elif command == "get_attr":
+                remote.send(venv.get_attr(data))
+            elif command == "render":
+                remote.send(venv.get_images())
+            elif command == "close":
+                break
+    except EOFError:  # the parent is gone
+        pass
+    finally:
+        venv.close()
+        remote.close()
+
+
+class SubprocNativeVecEnv(VecEnv):
+    """K worker processes, each a native vector env of its share of ``n_envs`` episodes, as one
+    SB3 ``VecEnv`` (see the module docstring)."""
+
+    def __init__(self, env_id: str, n_envs: int, workers: int, env_kwargs: dict | None = None):
+        import multiprocessing as mp
+
+        import gymnasium as gym
+
+        if not 1 <= workers <= n_envs:
+            raise ValueError(f"workers must be in [1, n_envs={n_envs}], got {workers}")
+        sizes = [n_envs // workers + (1 if k < n_envs % workers else 0) for k in range(workers)]
+        self._bounds = np.cumsum([0] + sizes)
+        ctx = mp.get_context("forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn")
+        self._remotes, self._processes = [], []
+        for size in sizes:
+            remote, work_remote = ctx.Pipe()
+            proc = ctx.Process(
+                target=_worker, args=(work_remote, remote, env_id, size, dict(env_kwargs or {})), daemon=True
+            )
+            proc.start()
+            work_remote.close()
+            self._remotes.append(remote)
+            self._processes.append(proc)
+        probe = gym.make_vec(env_id, num_envs=1, vectorization_mode="vector_entry_point", **(env_kwargs or {}))
+        super().__init__(n_envs, probe.single_observation_space, probe.single_action_space)
+        probe.close()
+        self._seeds: list[int | None] = [None] * n_envs
+        self._closed = False
+
+    def _chunks(self, values):
+        return [values[a:b] for a, b in zip(self._bounds[:-1], self._bounds[1:])]
+
+    @staticmethod
+    def _join_obs(parts: list[dict]) -> dict:
+        return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+    def reset(self):
+        seeds = self._seeds if any(s is not None for s in self._seeds) else None
+        for remote, chunk in zip(self._remotes, self._chunks(seeds) if seeds else [None] * len(self._remotes)):
+            remote.send(("reset", chunk))
+        self._seeds = [None] * self.num_envs
+        return self._join_obs([remote.recv() for remote in self._remotes])
+
+    def step_async(self, actions: np.ndarray) -> None:
+        actions = np.asarray(actions, dtype=np.float32).reshape(self.num_envs, -1)
+        for remote, chunk in zip(self._remotes, self._chunks(actions)):
+            remote.send(("step", chunk))
+
+    def step_wait(self):
+        results = [remote.recv() for remote in self._remotes]
+        obs = self._join_obs([r[0] for r in results])
+        rewards = np.concatenate([r[1] for r in results])
+        dones = np.concatenate([r[2] for r in results])
+        infos = [info for r in results for info in r[3]]
+        return obs, rewards, dones, infos
+
+    def seed(self, seed: int | None = None) -> Sequence[None | int]:
+        if seed is None:
+            return [None] * self.num_envs
+        self._seeds = [int(seed) + i for i in range(self.num_envs)]
+        return list(self._seeds)
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        for remote in self._remotes:
+            try:
+                remote.send(("close", None))
+            except (BrokenPipeError, EOFError):
+                pass
+        for proc in self._processes:
+            proc.join(timeout=10)
+        self._closed = True
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        for remote in self._remotes:
+            remote.send(("render", None))
+        return [image for remote in self._remotes for image in remote.recv()]
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        self._remotes[0].send(("get_attr", attr_name))
+        value = self._remotes[0].recv()[0]
+        count = self.num_envs if indices is None else len([indices] if isinstance(indices, int) else list(indices))
+        return [value] * count
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        raise AttributeError("SubprocNativeVecEnv: the workers' settings are fixed when they start")
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
+        raise AttributeError("SubprocNativeVecEnv: no env methods across the workers")
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        count = self.num_envs if indices is None else len([indices] if isinstance(indices, int) else list(indices))
+        return [False] * count
+
+
 def _split_infos(infos: dict[str, Any], n: int) -> list[dict[str, Any]]:
     """Gymnasium's batched infos (``key`` arrays with ``_key`` masks) -> one dict per env."""
     out: list[dict[str, Any]] = [{} for _ in range(n)]
@@ -97,9 +242,10 @@ def _split_infos(infos: dict[str, Any], n: int) -> list[dict[str, Any]]:
     return out
 
 
-def make_native_vec_env(env_id: str, n_envs: int, seed: int | None, env_kwargs: dict | None = None):
-    """A Monitor-ed SB3 VecEnv of ``n_envs`` episodes of ``env_id`` in one native vector env
-    (episode ``i`` seeded ``seed + i`` on the first reset, as ``make_vec_env`` seeds its envs)."""
+def make_native_vec_env(env_id: str, n_envs: int, seed: int | None, env_kwargs: dict | None = None, workers: int = 1):
+    """A Monitor-ed SB3 VecEnv of ``n_envs`` episodes of ``env_id`` in one native vector env, or
+    split over ``workers`` processes (episode ``i`` seeded ``seed + i`` on the first reset, as
+    ``make_vec_env`` seeds its envs)."""
     import gymnasium as gym
     from stable_baselines3.common.vec_env import VecMonitor
 
@@ -107,14 +253,17 @@ def make_native_vec_env(env_id: str, n_envs: int, seed: int | None, env_kwargs: 
 
     check_env_id(env_id)
     limit_threads(1)
-    vector_env = gym.make_vec(
-        env_id,
-        num_envs=n_envs,
-        vectorization_mode="vector_entry_point",
-        autoreset_mode="same_step",
-        **(env_kwargs or {}),
-    )
-    venv = VecMonitor(NativeVecEnv(vector_env))
+    kwargs = dict(env_kwargs or {})
+    if workers > 1:
+        # one vector env made here first: a bad keyword is one line from this process
+        gym.make_vec(env_id, num_envs=1, vectorization_mode="vector_entry_point", **kwargs).close()
+        inner: VecEnv = SubprocNativeVecEnv(env_id, n_envs, workers, kwargs)
+    else:
+        vector_env = gym.make_vec(
+            env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", autoreset_mode="same_step", **kwargs
+        )
+        inner = NativeVecEnv(vector_env)
+    venv = VecMonitor(inner)
     if seed is not None:
         venv.seed(seed)
     return venv

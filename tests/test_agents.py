@@ -501,3 +501,33 @@ def test_native_vec_env_trains_ppo_and_matches_sb3s_vec_env_contract(tmp_path):
     config = json.loads((out / "config.json").read_text())
     assert config["status"] == "done" and config["timesteps_done"] >= 256 and config["args"]["vec"] == "native"
     assert len(np.load(out / "eval" / "evaluations.npz")["timesteps"]) >= 1
+
+
+def test_native_vector_envs_split_over_worker_processes_replay_the_same_episodes():
+    """Two worker processes of 2 episodes each step what one native vector env of 4 steps
+    (episode i seeded seed + i wherever it runs), terminal observations included."""
+    from agents.common import make_vec_env
+    from agents.vec_env import SubprocNativeVecEnv
+
+    kwargs = {"episode_steps": 4, "robot_model": "kinematic", "predictor": "constant_velocity"}
+    one = make_vec_env("hri_envs/PepperAnticipate-v0", 4, 3, kwargs, vec="native")
+    split = make_vec_env("hri_envs/PepperAnticipate-v0", 4, 3, kwargs, vec="native", workers=2)
+    try:
+        assert isinstance(split.venv, SubprocNativeVecEnv)
+        a, b = one.reset(), split.reset()
+        assert all(np.array_equal(a[k], b[k]) for k in a)
+        rng = np.random.default_rng(0)
+        for _ in range(6):  # across an autoreset
+            actions = rng.uniform(-1, 1, (4, 12)).astype(np.float32)
+            (oa, ra, da, ia), (ob, rb, db, ib) = one.step(actions), split.step(actions)
+            assert all(np.array_equal(oa[k], ob[k]) for k in oa)
+            assert np.array_equal(ra, rb) and np.array_equal(da, db)
+            for x, y in zip(ia, ib):
+                if "terminal_observation" in x:
+                    assert np.array_equal(x["terminal_observation"]["history"], y["terminal_observation"]["history"])
+        assert split.get_attr("horizon") == [10] * 4
+    finally:
+        one.close()
+        split.close()
+    with pytest.raises(ValueError, match="workers must be in"):
+        SubprocNativeVecEnv("hri_envs/PepperMimic-v0", 2, 3)
