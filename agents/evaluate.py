@@ -59,6 +59,17 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _write_gif(path: str, frames: list, every: int) -> str:
+    import imageio.v2 as imageio
+
+    from hri_envs.motion import FPS
+
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    imageio.mimsave(path, [np.asarray(f)[..., :3] for f in frames], duration=1000.0 * max(every, 1) / FPS, loop=0)
+    print(f"wrote {path} ({len(frames)} frames of the first episode)")
+    return path
+
+
 def evaluate(args: argparse.Namespace) -> dict:
     from stable_baselines3.common.evaluation import evaluate_policy
 
@@ -126,14 +137,7 @@ def evaluate(args: argparse.Namespace) -> dict:
         "wall_s": round(wall, 2),
     }
     if args.gif and frames:
-        import imageio.v2 as imageio
-
-        Path(args.gif).parent.mkdir(parents=True, exist_ok=True)
-        imageio.mimsave(
-            args.gif, [np.asarray(f)[..., :3] for f in frames], duration=1000.0 * max(args.gif_every, 1) / 25.0, loop=0
-        )
-        result["gif"] = args.gif
-        print(f"wrote {args.gif} ({len(frames)} frames of the first episode)")
+        result["gif"] = _write_gif(args.gif, frames, args.gif_every)
     if args.json:
         write_json(args.json, result)
     who = args.model or args.agent

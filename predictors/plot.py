@@ -80,6 +80,51 @@ def _ms(index: int) -> str:
     return f"{delta:+d} ms" if delta else "0 ms"
 
 
+def _draw_row(ax, joints, ghost, cols, offsets, view: str, color, sep: float, limits) -> None:
+    """One row of stick figures: the frames ``cols`` of ``joints`` side by side, the true pose
+    as a faint ghost under every predicted frame."""
+    from hri_envs.motion.draw import draw_skeleton
+
+    for k, c in enumerate(cols):
+        if ghost is not None and c >= SOURCE_LEN:
+            draw_skeleton(ax, ghost[c], color=GHOST_COLOR, lw=2.2, alpha=0.35, view=view, offset=(offsets[k], 0.0))
+        draw_skeleton(
+            ax,
+            joints[c],
+            color=OBSERVED_COLOR if c < SOURCE_LEN else color,
+            lw=1.6,
+            view=view,
+            offset=(offsets[k], 0.0),
+        )
+    x0, x1, y0, y1 = limits
+    ax.axvline(sep, color="0.8", lw=0.8, ls="--")
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_aspect("equal")
+    ax.set_axis_off()
+
+
+def _label_row(ax, label: str, error, color, limits, column_frames, offsets) -> None:
+    """The row's name (with its Euler error at 80 / 400 / 1000 ms for a predictor) and, on the
+    first row, each column's time."""
+    x0, x1, y0, y1 = limits
+    text = label
+    if error is not None:
+        text += "\n" + " / ".join(f"{error[f]:.2f}" for f in (HORIZON_FRAMES[0], HORIZON_FRAMES[3], HORIZON_FRAMES[5]))
+        text += "\n(80/400/1000 ms)"
+    ax.text(x0, 0.5 * (y0 + y1), text, ha="right", va="center", fontsize=8, color=color)
+    for k, c in enumerate(column_frames or ()):
+        ax.text(
+            offsets[k],
+            y1 + 0.03,
+            _ms(c),
+            ha="center",
+            va="bottom",
+            fontsize=7,
+            color=OBSERVED_COLOR if c < SOURCE_LEN else "0.25",
+        )
+
+
 def plot_window(
     predictions: dict[str, np.ndarray],
     window: np.ndarray,
@@ -103,7 +148,7 @@ def plot_window(
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from hri_envs.motion.draw import draw_skeleton, project
+    from hri_envs.motion.draw import project
 
     observed, predicted = _frames_to_show(every, len(window) - SOURCE_LEN)
     cols = observed + predicted
@@ -135,43 +180,19 @@ def plot_window(
     sep = offsets[len(observed) - 1] + 0.5 * (step + gap)
     for r, (label, joints, color, ghost) in enumerate(rows):
         ax = fig.add_axes((left, top - (r + 1) * height, right - left, height * 0.96))
-        for k, c in enumerate(cols):
-            if ghost is not None and c >= SOURCE_LEN:
-                draw_skeleton(ax, ghost[c], color=GHOST_COLOR, lw=2.2, alpha=0.35, view=view, offset=(offsets[k], 0.0))
-            draw_skeleton(
-                ax,
-                joints[c],
-                color=OBSERVED_COLOR if c < SOURCE_LEN else color,
-                lw=1.6,
-                view=view,
-                offset=(offsets[k], 0.0),
-            )
-        ax.axvline(sep, color="0.8", lw=0.8, ls="--")
-        ax.set_xlim(x0, x1)
-        ax.set_ylim(y0, y1)
-        ax.set_aspect("equal")
-        ax.set_axis_off()
-        text = label
+        error = None
         if ghost is not None:
-            err = euler_error(np.asarray(predictions[label], np.float32)[None], np.asarray(window[SOURCE_LEN:])[None])[
-                0
-            ]
-            text += "\n" + " / ".join(
-                f"{err[f]:.2f}" for f in (HORIZON_FRAMES[0], HORIZON_FRAMES[3], HORIZON_FRAMES[5])
-            )
-            text += "\n(80/400/1000 ms)"
-        ax.text(x0, 0.5 * (y0 + y1), text, ha="right", va="center", fontsize=8, color=color if r else "k")
-        if r == 0:
-            for k, c in enumerate(cols):
-                ax.text(
-                    offsets[k],
-                    y1 + 0.03,
-                    _ms(c),
-                    ha="center",
-                    va="bottom",
-                    fontsize=7,
-                    color=OBSERVED_COLOR if c < SOURCE_LEN else "0.25",
-                )
+            error = euler_error(np.asarray(predictions[label], np.float32)[None], np.asarray(window[SOURCE_LEN:])[None])
+        _draw_row(ax, joints, ghost, cols, offsets, view, color, sep, (x0, x1, y0, y1))
+        _label_row(
+            ax,
+            label,
+            None if error is None else error[0],
+            color if r else "k",
+            (x0, x1, y0, y1),
+            cols if r == 0 else None,
+            offsets,
+        )
     fig.suptitle(
         title + ("\n" if title else "") + "observed: black; predicted: colour; true pose: grey ghost",
         fontsize=9,

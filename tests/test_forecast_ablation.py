@@ -17,7 +17,7 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 SCRIPT = ROOT / "examples" / "forecast_ablation.py"
 ARMS = ("none", "zero_velocity")
-# PPO collects one full rollout (512 steps with one env) whatever --timesteps below that.
+# PPO collects one full rollout (n_steps = 64 steps with one env) whatever --timesteps below that.
 TINY = [
     "--motion",
     "synthetic",
@@ -79,7 +79,8 @@ def test_ablation_on_a_local_ray_cluster(tmp_path):
     for row in rows.values():
         assert math.isfinite(row["mean"]) and math.isfinite(row["std"]), row
     for arm in ARMS:
-        assert rows[arm]["seeds"] == [0] and rows[arm]["steps_per_run"] == 512
+        # one PPO rollout: agents.train's n_steps (64) for the one env
+        assert rows[arm]["seeds"] == [0] and rows[arm]["steps_per_run"] == 64
         assert (out / f"ppo_{arm}" / "seed0" / "eval_s11.json").is_file()
     assert (out / "results.md").is_file() and (out / "learning_curves.png").is_file()
 
