@@ -35,7 +35,7 @@ seconds the forecaster is fed what the robot sees; after it, its own first predi
 The last line printed is ``steps=<n> observed_reward=<r|nan> blind_reward=<r|nan> command_hz=<x>``.
 
 The person sources and robot backends are in :mod:`agents.demo_backends`; this module keeps the
-loop with the command line that configures it, whose real-robot checks guard it (about 460
+loop with the command line that configures it, whose real-robot checks guard it (about 600
 lines, most of them the CLI's options and refusals).
 """
 

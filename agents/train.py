@@ -36,6 +36,7 @@ import sys
 import time
 from pathlib import Path
 
+from .callbacks import StopOnSignal, eval_callback, progress_callback, restore_evaluations
 from .common import VEC_KINDS, env_kwargs_with_predictor, limit_threads, make_vec_env, parse_json, write_json
 
 ALGOS = ("ppo", "sac")
@@ -179,115 +180,6 @@ def _prepare_directory(args: argparse.Namespace) -> argparse.Namespace:
     return args
 
 
-class _StopOnSignal:
-    """Ctrl-C and SIGTERM set a flag instead of raising wherever the learner happens to be (in
-    the middle of writing best_model.zip, say); a callback reads it at the next env step and
-    ends ``learn`` there, so the checkpoint written after it is whole."""
-
-    def __init__(self):
-        self.signum: int | None = None
-        self.previous: dict = {}
-
-    def __enter__(self):
-        import signal
-
-        def handler(signum, frame):
-            self.signum = signum
-
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            try:
-                self.previous[sig] = signal.signal(sig, handler)
-            except ValueError:  # not the main thread: signals stay as they are
-                pass
-        return self
-
-    def __exit__(self, *exc):
-        import signal
-
-        for sig, handler in self.previous.items():
-            signal.signal(sig, handler)
-        return False
-
-    def callback(self):
-        from stable_baselines3.common.callbacks import BaseCallback
-
-        flag = self
-
-        class StopOnSignal(BaseCallback):
-            def _on_step(self) -> bool:
-                return flag.signum is None
-
-        return StopOnSignal()
-
-
-def _progress_callback(total: int):
-    """SB3's progress bar (needs ``tqdm`` and ``rich``), else a plain tqdm bar."""
-    try:
-        import rich  # noqa: F401
-        import tqdm  # noqa: F401
-
-        return None, True
-    except ImportError:
-        pass
-    from stable_baselines3.common.callbacks import BaseCallback
-    from tqdm import tqdm
-
-    class TqdmProgress(BaseCallback):
-        def _on_training_start(self):
-            self.bar = tqdm(total=total, unit="step", dynamic_ncols=True)
-
-        def _on_step(self):
-            self.bar.update(self.training_env.num_envs)
-            return True
-
-        def _on_training_end(self):
-            self.bar.close()
-
-    return TqdmProgress(), False
-
-
-def _eval_callback(eval_env, out: Path, eval_freq: int, n_envs: int, episodes: int, eval_seed: int):
-    import warnings
-
-    from stable_baselines3.common.callbacks import EvalCallback
-
-    warnings.filterwarnings("ignore", message="Training and eval env are not of the same type")
-
-    class SameEpisodesEvalCallback(EvalCallback):
-        """EvalCallback on the same episodes every time (the eval env is reseeded)."""
-
-        def _on_step(self) -> bool:
-            if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
-                self.eval_env.seed(eval_seed)
-            return super()._on_step()
-
-    return SameEpisodesEvalCallback(
-        eval_env,
-        n_eval_episodes=episodes,
-        eval_freq=max(eval_freq // n_envs, 1),
-        log_path=str(out / "eval"),
-        best_model_save_path=str(out),
-        deterministic=True,
-        verbose=0,
-    )
-
-
-def _restore_evaluations(callback, out: Path) -> None:
-    """Give a resumed run's EvalCallback the earlier evaluations, so evaluations.npz keeps
-    them and best_model.zip is only replaced by a better score."""
-    import numpy as np
-
-    path = out / "eval" / "evaluations.npz"
-    if not path.is_file():
-        return
-    data = np.load(path)
-    callback.evaluations_timesteps = list(data["timesteps"])
-    callback.evaluations_results = [list(r) for r in data["results"]]
-    callback.evaluations_length = [list(r) for r in data["ep_lengths"]]
-    if len(data["results"]):
-        callback.best_mean_reward = float(np.max(np.mean(data["results"], axis=1)))
-
-
 def _versions() -> dict:
     import gymnasium
     import numpy
@@ -360,7 +252,7 @@ def _callbacks(args: argparse.Namespace, out: Path, eval_env) -> tuple[list, boo
     callbacks = []
     if eval_env is not None:
         callbacks.append(
-            _eval_callback(eval_env, out, args.eval_freq, args.n_envs, args.eval_episodes, args.seed + EVAL_SEED_OFFSET)
+            eval_callback(eval_env, out, args.eval_freq, args.n_envs, args.eval_episodes, args.seed + EVAL_SEED_OFFSET)
         )
     if args.checkpoint_freq > 0:
         callbacks.append(
@@ -373,7 +265,7 @@ def _callbacks(args: argparse.Namespace, out: Path, eval_env) -> tuple[list, boo
         )
     progress = False
     if not args.no_progress_bar:
-        cb, progress = _progress_callback(args.timesteps)
+        cb, progress = progress_callback(args.timesteps)
         if cb is not None:
             callbacks.append(cb)
     return callbacks, progress
@@ -401,7 +293,7 @@ def _model(args: argparse.Namespace, out: Path, venv, callbacks: list, algo_kwar
     if args.algo == "sac" and buffer.is_file():
         model.load_replay_buffer(buffer)
     if args.eval_freq > 0:
-        _restore_evaluations(callbacks[0], out)
+        restore_evaluations(callbacks[0], out)
     print(f"resumed {ckpt} at {model.num_timesteps} steps", flush=True)
     return model
 
@@ -430,7 +322,7 @@ def train(args: argparse.Namespace) -> Path:
         model = _model(args, out, venv, callbacks, algo_kwargs, policy_kwargs)
         start = time.time()
         interrupted = False
-        stop = _StopOnSignal()
+        stop = StopOnSignal()
         try:
             with stop:
                 model.learn(

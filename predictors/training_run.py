@@ -1,7 +1,8 @@
 """One ``predictors.train`` run: the data, the :class:`~predictors.trainer.Trainer`, the run
 directory and the loop's callbacks (logging, validation with the shared evaluator, atomic
 checkpoints, ``best.pt``), stopped cleanly by Ctrl-C or SIGTERM. :mod:`predictors.train` is its
-command line.
+command line. One run's whole life (start, loop, callbacks, finish) stays in one class here,
+hence about 460 lines.
 """
 
 from __future__ import annotations
