@@ -370,6 +370,8 @@ def summarize(args) -> dict:
         "eval_seed": EVAL_SEED,
         "timesteps": args.timesteps,
         "n_envs": args.n_envs,
+        "vec": args.vec,
+        "robot_model": args.robot_model,
         "rows": rows,
         "updated": time.strftime("%Y-%m-%dT%H:%M:%S"),
         "command": getattr(args, "command", None),
@@ -405,7 +407,9 @@ def _write_table(path: Path, summary: dict) -> None:
         "",
         f"{episodes} (seed {summary['eval_seed']}, the "
         f"same episodes for every agent); score: episode tracking reward (sum over 200 steps of a reward in "
-        f"[0, 1]). PPO rows: mean ± std over seeds of each seed's mean; scripted rows: mean ± std over episodes.",
+        f"[0, 1]). PPO rows: mean ± std over seeds of each seed's mean; scripted rows: mean ± std over episodes. "
+        f"PPO trains on {summary.get('n_envs')} envs (`--vec {summary.get('vec', 'subproc')}`, "
+        f"{summary.get('robot_model', 'pybullet')} motors); every evaluation uses PyBullet's motors.",
         "",
         "| agent | n | S11 episode reward | per seed | steps/run | train wall/run (s) | train steps/s |",
         "|---|---|---|---|---|---|---|",
@@ -425,11 +429,20 @@ def _write_table(path: Path, summary: dict) -> None:
     lines += [
         "",
         f"Updated {summary['updated']}. Command (arms run independently and resumably): "
-        f"`{command}`; PPO defaults of `agents/train.py` (n_steps 512 x 2 envs, "
-        f"batch 256, 10 epochs, lr 3e-4, gamma 0.95, GAE 0.9, log_std_init -1, conv features extractor, "
-        f"pi/vf 128-128).",
+        f"`{command}`; PPO: `agents/train.py`'s defaults ({_ppo_defaults()}).",
     ]
     path.write_text("\n".join(lines) + "\n")
+
+
+def _ppo_defaults() -> str:
+    from agents.train import DEFAULT_ALGO_KWARGS, DEFAULT_POLICY_KWARGS
+
+    algo, policy = DEFAULT_ALGO_KWARGS["ppo"], DEFAULT_POLICY_KWARGS["ppo"]
+    return (
+        f"n_steps {algo['n_steps']} per env, batch {algo['batch_size']}, {algo['n_epochs']} epochs, "
+        f"lr {algo['learning_rate']:g}, gamma {algo['gamma']}, GAE {algo['gae_lambda']}, "
+        f"log_std_init {policy['log_std_init']}, conv features extractor, pi/vf 128-128"
+    )
 
 
 def _plot(path: Path, curves: dict, rows: list) -> None:
@@ -534,9 +547,11 @@ def main(argv=None) -> dict:
         args.data_dir = None  # the env refuses a data_dir with the generated motion
     import shlex
 
-    args.command = "python examples/forecast_ablation.py " + " ".join(
-        shlex.quote(a) for a in (sys.argv[1:] if argv is None else list(argv))
-    )
+    given = [a if a != args.data_dir else "DIR" for a in (sys.argv[1:] if argv is None else list(argv))]
+    args.command = "python examples/forecast_ablation.py " + " ".join(shlex.quote(a) for a in given)
+    previous = args.out / "results.json"
+    if args.summarize_only and previous.is_file():  # keep the command that produced the runs
+        args.command = json.loads(previous.read_text()).get("command") or args.command
     args.out = args.out.resolve()
     args.out.mkdir(parents=True, exist_ok=True)
     if args.summarize_only:
