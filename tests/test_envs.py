@@ -349,6 +349,7 @@ def test_episode_steps_above_the_default_is_the_episode_length(env_id, steps):
         (dict(episode_steps=True), ValueError, "episode_steps must be a positive integer"),
         (dict(render_size=(0, 10)), ValueError, "render_size must be"),
         (dict(predictor_kwargs=[1]), TypeError, "predictor_kwargs must be a dict"),
+        (dict(histroy_len=3), TypeError, "unknown keyword 'histroy_len'; did you mean 'history_len'?"),
     ],
 )
 def test_every_keyword_is_validated(kwargs, error, words):

@@ -22,6 +22,24 @@ OBSERVATION_SOURCES = ("mocap", "camera")
 ROBOT_MODELS = ("pybullet", "kinematic")
 
 
+def _refuse_unknown(unknown: dict[str, Any]) -> None:
+    import difflib
+    import inspect
+
+    known = [
+        n
+        for n in inspect.signature(EnvSettings.__init__).parameters
+        if n not in ("self", "unknown", "render_modes") and not n.startswith("default_")
+    ]
+    name = sorted(unknown)[0]
+    close = difflib.get_close_matches(name, known, n=1)
+    raise TypeError(
+        f"unknown keyword {name!r}"
+        + (f"; did you mean {close[0]!r}?" if close else "")
+        + f" (the envs take: {', '.join(known)})"
+    )
+
+
 def _check_choices(kw: dict[str, Any]) -> None:
     for name, allowed in (
         ("representation", REPRESENTATIONS),
@@ -112,7 +130,10 @@ class EnvSettings:
         observation_source: str = "mocap",
         robot_model: str = "pybullet",
         render_modes=("rgb_array", "human"),
+        **unknown: Any,
     ):
+        if unknown:
+            _refuse_unknown(unknown)
         keywords = dict(locals())
         _check_choices(keywords)
         _check_types(keywords)
