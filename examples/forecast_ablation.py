@@ -552,6 +552,8 @@ def main(argv=None) -> dict:
     previous = args.out / "results.json"
     if args.summarize_only and previous.is_file():  # keep the command that produced the runs
         args.command = json.loads(previous.read_text()).get("command") or args.command
+    if args.data_dir:  # results name the data as DIR, never by this machine's path
+        args.command = args.command.replace(str(args.data_dir), "DIR")
     args.out = args.out.resolve()
     args.out.mkdir(parents=True, exist_ok=True)
     if args.summarize_only:
