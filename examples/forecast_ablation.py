@@ -16,7 +16,7 @@ evaluation uses PyBullet's motors, the reference.
 
 ::
 
-    python examples/forecast_ablation.py [--timesteps 100000] [--seeds 0 1 2] \\
+    python examples/forecast_ablation.py [--timesteps 300000] [--seeds 0 1 2] \\
         [--arms none zero_velocity oracle motion_gan] [--out outputs/ablation] [--data-dir DIR]
     python examples/forecast_ablation.py --summarize-only      # table + plot from what is done
 
@@ -482,7 +482,7 @@ def _plot(path: Path, curves: dict, rows: list) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--timesteps", type=int, default=100_000, help="PPO env steps per arm and seed")
+    p.add_argument("--timesteps", type=int, default=300_000, help="PPO env steps per arm and seed")
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     p.add_argument("--arms", nargs="+", default=list(ARMS), choices=ARMS)
     p.add_argument(
