@@ -98,6 +98,16 @@ class ClipTruth:
         return cls(frames, targets, human_limb_directions(pos, mirror=mirror), actor, actor_rot, actor_pos, encoded)
 
 
+def _push(window: np.ndarray, rows: np.ndarray, active: np.ndarray) -> None:
+    """Append ``rows`` (N, D) to the (N, T, D) ``window`` of the active episodes, dropping their
+    oldest frame (in place: the every-step path of a single env stays cheap)."""
+    if active.all():
+        window[:, :-1] = window[:, 1:]
+        window[:, -1] = rows
+    else:
+        window[active] = np.concatenate([window[active, 1:], rows[active, None]], axis=1)
+
+
 def ghost_joints(forecast_frame: np.ndarray, actor_rot: np.ndarray, actor_pos: np.ndarray) -> np.ndarray:
     """(32, 3) joints of a forecast frame, placed where the person's in-place frame is now."""
     local = forward_kinematics(np.asarray(forecast_frame, np.float64)[None])[0]
@@ -256,7 +266,7 @@ class ForecastBelief:
                 new[r] = plan[self.t[r] - self._plan_t[r]]
             feed = ~use_truth & ~rollout  # feedback, or observed without a new frame
             new[feed] = forecast[feed, 0]
-        self.belief[act] = np.concatenate([self.belief[act, 1:], new[act, None]], axis=1)
+        _push(self.belief, new, act)
         row_repr = np.empty((n, self.history.shape[-1]), dtype=np.float32)
         known = use_truth & act if encoded is not None else np.zeros(n, dtype=bool)
         if known.any():
@@ -264,7 +274,7 @@ class ForecastBelief:
         unknown = act & ~known
         if unknown.any():
             row_repr[unknown] = encode(new[unknown], self.representation, self.mirror)
-        self.history[act] = np.concatenate([self.history[act, 1:], row_repr[act, None]], axis=1)
+        _push(self.history, row_repr, act)
         if forecast is not None:
             if self.streaming:
                 self.forecaster.observe(new)

@@ -52,6 +52,10 @@ _SUITE_AXES = np.argmax(DATA_TO_SUITE, axis=1)
 assert np.array_equal(DATA_TO_SUITE, np.eye(3)[_SUITE_AXES])
 _SUBSET_LEVELS: dict[tuple[int, ...], list[tuple[np.ndarray, np.ndarray]]] = {}
 _COMPUTED: dict[tuple[int, ...], np.ndarray] = {}
+#: From this many frames on, the tree is walked on whole-array planes (:func:`_tree_planes`);
+#: below, stacked 3x3 products cost less (:func:`_tree_matmul`). Both give the same numbers to
+#: about 1e-15.
+PLANES_MIN_FRAMES = 64
 
 
 def _rodrigues_planes(r: np.ndarray) -> np.ndarray:
@@ -130,23 +134,51 @@ def forward_kinematics(
         computed = _COMPUTED.get(key)
         if computed is None:
             computed = _COMPUTED.setdefault(key, np.unique(np.concatenate([[0]] + [lv for lv, _ in levels])))
-    # (3, 3, J, n) planes: a level's joints are whole rows, its products whole-array operations
+    root = None if root_rotation is None else np.asarray(root_rotation, dtype=np.float64).reshape(n, 3, 3)
+    tree = _tree_planes if n >= PLANES_MIN_FRAMES else _tree_matmul
+    pos, glob = tree(frames, levels, computed, root)  # (n, J, 3) mm and (n, J, 3, 3), data frame
+    pos = pos[..., _SUITE_AXES] / 1000.0
+    if root_position is not None:
+        pos = pos + np.asarray(root_position, dtype=np.float64).reshape(n, 1, 3)
+    out_shape = () if single else lead
+    pos = pos.reshape(out_shape + (NUM_JOINTS, 3))
+    if not return_rotations:
+        return pos
+    # Row-convention G (data frame) -> column-convention Q in the suite frame: Q = P G^T P^T,
+    # i.e. Q[a, b] = G[axis(b), axis(a)] for the axis permutation P.
+    q = np.swapaxes(glob[:, :, _SUITE_AXES][:, :, :, _SUITE_AXES], -1, -2)
+    return pos, q.reshape(out_shape + (NUM_JOINTS, 3, 3))
+
+
+def _tree_matmul(frames, levels, computed, root):
+    """The tree walk as stacked 3x3 products: the cheaper form for a few frames."""
+    n = len(frames)
+    local = expmap_to_rotmat(frames[:, 3:].reshape(n, NUM_JOINTS, 3))
+    fill = np.empty if computed is None else (lambda shape: np.full(shape, np.nan))
+    glob, pos = fill((n, NUM_JOINTS, 3, 3)), fill((n, NUM_JOINTS, 3))
+    glob[:, 0] = np.eye(3) if root is None else root
+    pos[:, 0] = 0.0
+    for level, parents in levels:
+        parent_glob = glob[:, parents]
+        pos[:, level] = np.einsum("jk,tjkl->tjl", OFFSETS_MM_DATA[level], parent_glob) + pos[:, parents]
+        glob[:, level] = local[:, level] @ parent_glob
+    return pos, glob
+
+
+def _tree_planes(frames, levels, computed, root):
+    """The tree walk on (3, 3, J, n) planes: a level's joints are whole rows and each 3x3
+    product is 27 whole-array multiply-adds, the cheaper form for many frames (a vector env's
+    forecasts)."""
+    n = len(frames)
     exp = np.ascontiguousarray(np.swapaxes(frames[:, 3:].reshape(n, NUM_JOINTS, 3), 0, 1))  # (J, n, 3)
-    pos: np.ndarray
     if computed is None:
         local = _rodrigues_planes(exp)
-        glob = np.empty((3, 3, NUM_JOINTS, n))
-        pos = np.empty((3, NUM_JOINTS, n))
+        glob, pos = np.empty((3, 3, NUM_JOINTS, n)), np.empty((3, NUM_JOINTS, n))
     else:
         local = np.full((3, 3, NUM_JOINTS, n), np.nan)
         local[:, :, computed] = _rodrigues_planes(exp[computed])
-        glob = np.full((3, 3, NUM_JOINTS, n), np.nan)
-        pos = np.full((3, NUM_JOINTS, n), np.nan)
-    # The root's own columns are increments, not an orientation: identity unless given.
-    if root_rotation is None:
-        glob[:, :, 0] = np.eye(3)[:, :, None]
-    else:
-        glob[:, :, 0] = np.moveaxis(np.asarray(root_rotation, dtype=np.float64).reshape(n, 3, 3), 0, -1)
+        glob, pos = np.full((3, 3, NUM_JOINTS, n), np.nan), np.full((3, NUM_JOINTS, n), np.nan)
+    glob[:, :, 0] = np.eye(3)[:, :, None] if root is None else np.moveaxis(root, 0, -1)
     pos[:, 0] = 0.0
     for level, parents in levels:
         parent_glob = glob[:, :, parents]  # (3, 3, j, n)
@@ -164,17 +196,7 @@ def forward_kinematics(
                 glob[i, k, level] = (
                     rot[i, 0] * parent_glob[0, k] + rot[i, 1] * parent_glob[1, k] + rot[i, 2] * parent_glob[2, k]
                 )
-    pos = np.transpose(pos[_SUITE_AXES], (2, 1, 0)) / 1000.0  # (n, J, 3)
-    if root_position is not None:
-        pos = pos + np.asarray(root_position, dtype=np.float64).reshape(n, 1, 3)
-    out_shape = () if single else lead
-    pos = pos.reshape(out_shape + (NUM_JOINTS, 3))
-    if not return_rotations:
-        return pos
-    # Row-convention G (data frame) -> column-convention Q in the suite frame: Q = P G^T P^T,
-    # i.e. Q[a, b] = G[axis(b), axis(a)] for the axis permutation P.
-    q = np.transpose(glob[_SUITE_AXES][:, _SUITE_AXES], (3, 2, 1, 0))  # (n, J, 3, 3)
-    return pos, q.reshape(out_shape + (NUM_JOINTS, 3, 3))
+    return np.transpose(pos, (2, 1, 0)), np.transpose(glob, (3, 2, 0, 1))
 
 
 def _heading_free(rot_suite: np.ndarray) -> np.ndarray:
