@@ -169,7 +169,6 @@ class ForecastBelief:
         self.clips: list[Any] = [None] * n
         self._plans: list[np.ndarray | None] = [None] * n
         self._plan_t = np.zeros(n, dtype=np.int64)
-        self._started = np.zeros(n, dtype=bool)
 
     # ------------------------------------------------------------------------------ queries
     def is_observed(self, rows=None) -> np.ndarray:
@@ -222,7 +221,6 @@ class ForecastBelief:
             self.labels[r] = None if labels is None else labels[k]
             self.clips[r] = None if clips is None else clips[k]
             self._plans[r] = None
-        self._started[idx] = True
         if self.forecaster is None:
             return
         if self.streaming:

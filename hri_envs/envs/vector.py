@@ -131,7 +131,7 @@ class PepperHRIVectorEnv(SettingsAttributes, VectorEnv):
         self._started = True
         self._needs_reset[rows] = False
         angles, velocities = self._motors.joint_state()
-        return self.belief.observation(angles, velocities), self._infos(rows=None)
+        return self.belief.observation(angles, velocities), self._infos()
 
     def step(self, actions):
         if not self._started:
@@ -155,13 +155,13 @@ class PepperHRIVectorEnv(SettingsAttributes, VectorEnv):
             self.belief.advance(frames, encoded=encoded)
         truncated = active & (self.belief.step_count >= self.episode_steps)
         terminated = np.zeros(n, dtype=bool)
-        infos = self._infos(rows=None)
+        infos = self._infos()
         for name, value in terms.items():
             infos[f"reward_{name}"] = np.where(active, value, 0.0)
             infos[f"_reward_{name}"] = active.copy()
         if resetting.any():
             self._begin(np.flatnonzero(resetting))
-            infos = self._merge_infos(infos, self._infos(rows=None), resetting)
+            infos = self._merge_infos(infos, self._infos(), resetting)
         if self.autoreset_mode == AutoresetMode.SAME_STEP and truncated.any():
             angles, velocities = self._motors.joint_state()
             final_obs = self.belief.observation(angles, velocities)
@@ -172,7 +172,7 @@ class PepperHRIVectorEnv(SettingsAttributes, VectorEnv):
             infos["final_info"] = {k: v for k, v in infos.items() if not k.startswith("final")}
             infos["_final_info"] = truncated.copy()
             self._begin(np.flatnonzero(truncated))
-            infos = self._merge_infos(infos, self._infos(rows=None), truncated)
+            infos = self._merge_infos(infos, self._infos(), truncated)
         else:
             self._needs_reset = truncated | terminated
         angles, velocities = self._motors.joint_state()
@@ -215,7 +215,7 @@ class PepperHRIVectorEnv(SettingsAttributes, VectorEnv):
         first = np.stack([self.truths[r].targets[t + self.horizon] for r in rows])
         self._motors.reset_pose(first, rows)
 
-    def _infos(self, rows) -> dict[str, Any]:
+    def _infos(self) -> dict[str, Any]:
         t = self.belief.t
         everyone = np.ones(self.num_envs, dtype=bool)
         return {

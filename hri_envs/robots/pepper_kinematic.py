@@ -68,8 +68,7 @@ class KinematicPepper:
         targets = np.clip(self._rows(targets, None), self.lower, self.upper)
         error = np.abs(targets - self.q)
         gain = np.minimum(self.position_gain, self._step_limit / np.maximum(error, 1e-12))
-        q = self.q
-        step = gain * (targets - q)
+        q, step = self.q, np.zeros_like(self.q)
         for _ in range(SUBSTEPS):
             step = gain * (targets - q)
             q = q + step
