@@ -219,6 +219,7 @@ _OBS_KWARGS = (
     "predictor_kwargs",
     "action_labels",
     "blind_continuation",
+    "blind_clock",
 )
 
 

@@ -189,6 +189,9 @@ def evaluate(args: argparse.Namespace) -> dict:
                     trained_on, venv.observation_space, str(model_path), f"{args.env} with {_describe(env_kwargs)}"
                 )
             model = _load(model_path, config, args.algo, venv, args.trust_model_file)
+            # SB3's load seeds the env it is given with the training seed; seeded again here, a
+            # model is scored on the same episodes as every other agent evaluated with this --seed.
+            venv.seed(args.seed)
             agent = model
         else:
             agent = make_agent(args.agent, envs[0], **({"seed": args.seed} if args.agent == "random" else {}))
@@ -202,12 +205,22 @@ def evaluate(args: argparse.Namespace) -> dict:
             mininterval=1.0 if sys.stderr.isatty() else 30.0,
         )
 
+        # the reward split by whether the person was seen (BlindMimic's blind part), per episode
+        split: dict[str, list] = {"observed": [], "blind": []}
+        running: dict[bool, list] = {True: [], False: []}
+
         def callback(locals_, globals_):
             if args.gif and locals_["episode_counts"][0] == 0 and locals_.get("i", 0) == 0:
                 if locals_["current_lengths"][0] % max(args.gif_every, 1) == 0:
                     frames.append(envs[0].render())
+            info = locals_["infos"][0]
+            if "observed" in info:
+                running[bool(info["observed"])].append(float(locals_["rewards"][0]))
             if locals_.get("done"):
                 bar.update(1)
+                for seen, name in ((True, "observed"), (False, "blind")):
+                    split[name].append(float(np.mean(running[seen])) if running[seen] else None)
+                    running[seen].clear()
 
         start = time.time()
         try:
@@ -245,6 +258,11 @@ def evaluate(args: argparse.Namespace) -> dict:
         "episode_lengths": episode_lengths.tolist(),
         "wall_s": round(wall, 2),
     }
+    if any(r is not None for r in split["blind"]):
+        blind = [r for r in split["blind"] if r is not None]
+        result["observed_step_rewards"] = split["observed"]
+        result["blind_step_rewards"] = split["blind"]
+        result["mean_blind_step_reward"] = float(np.mean(blind))
     if args.gif and frames:
         result["gif"] = _write_gif(args.gif, frames, args.gif_every)
     if args.json:
@@ -253,6 +271,8 @@ def evaluate(args: argparse.Namespace) -> dict:
     print(
         f"{who} on {args.env}: {len(episode_rewards)} episodes, mean step reward {result['mean_step_reward']:.4f}, {wall:.1f} s"
     )
+    if "mean_blind_step_reward" in result:
+        print(f"mean step reward once the person is hidden: {result['mean_blind_step_reward']:.4f}")
     print(f"mean_reward={result['mean_reward']:.4f} std={result['std_reward']:.4f} episodes={len(episode_rewards)}")
     return result
 

@@ -91,6 +91,22 @@ DEFAULT_ALGO_KWARGS: dict[str, dict[str, Any]] = {
         gradient_steps=1,
     ),
 }
+#: PPO's defaults for a residual policy (``--residual``), over the ones above. The script it
+#: corrects is near a local optimum, so the gain is a small signal in noisy returns: with the
+#: settings above the correction drifted about zero; a shorter discount, a 4x larger rollout
+#: and batch, a third of the step size and twice the epochs measured ahead of the script on
+#: PepperAnticipate-v0 (the README's "Policies that start from the script").
+RESIDUAL_PPO_KWARGS: dict[str, Any] = dict(gamma=0.5, learning_rate=1e-4, n_steps=128, batch_size=1024, n_epochs=10)
+
+
+def default_algo_kwargs(algo: str, residual: bool = False) -> dict[str, Any]:
+    """``agents.train``'s hyper-parameters for ``algo`` before ``--algo-kwargs``."""
+    kwargs = dict(DEFAULT_ALGO_KWARGS[algo])
+    if residual and algo == "ppo":
+        kwargs.update(RESIDUAL_PPO_KWARGS)
+    return kwargs
+
+
 DEFAULT_POLICY_KWARGS: dict[str, dict[str, Any]] = {
     "ppo": dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), log_std_init=-1.5),
     "sac": dict(net_arch=[128, 128]),
@@ -295,7 +311,10 @@ def _run_config(args: argparse.Namespace, out: Path) -> tuple[dict, dict, dict, 
         env_kwargs["robot_model"] = robot_model
     # the evaluation env is the reference: PyBullet's motors, whatever the training envs use
     eval_env_kwargs = {**env_kwargs, "robot_model": "pybullet", **parse_json(args.eval_env_kwargs, "--eval-env-kwargs")}
-    algo_kwargs = {**DEFAULT_ALGO_KWARGS[args.algo], **parse_json(args.algo_kwargs, "--algo-kwargs")}
+    algo_kwargs = {
+        **default_algo_kwargs(args.algo, bool(args.residual)),
+        **parse_json(args.algo_kwargs, "--algo-kwargs"),
+    }
     policy_kwargs = {**DEFAULT_POLICY_KWARGS[args.algo], **parse_json(args.policy_kwargs, "--policy-kwargs")}
     policy_kwargs.setdefault("features_extractor_class", HRIFeaturesExtractor)
     policy_kwargs.setdefault("features_extractor_kwargs", {})
@@ -325,6 +344,9 @@ def _run_config(args: argparse.Namespace, out: Path) -> tuple[dict, dict, dict, 
         previous = read_config(out)
         config["command"] = previous.get("command", config["command"])
         config["resumed"] = list(previous.get("resumed", [])) + [command or "resume"]
+        # the settings the run was made with, even where agents.train's defaults changed since
+        algo_kwargs = dict(previous.get("algo_kwargs") or algo_kwargs)
+        config["algo_kwargs"] = algo_kwargs
     return config, env_kwargs, eval_env_kwargs, algo_kwargs, policy_kwargs
 
 

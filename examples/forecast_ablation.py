@@ -20,6 +20,20 @@ evaluation uses PyBullet's motors, the reference.
         [--arms none zero_velocity oracle motion_gan] [--out outputs/ablation] [--data-dir DIR]
     python examples/forecast_ablation.py --summarize-only      # table + plot from what is done
 
+**Residual arms.** ``--residual forecast_retarget`` trains every arm as a correction of that
+scripted agent (``agents.train --residual``; the arm ``none`` corrects ``retarget``), in
+``OUT/residual_<arm>/`` beside the plain arms' ``OUT/ppo_<arm>/``, so one ``--out`` can hold
+both. Every row is paired episode by episode against its *own script* (``forecast_retarget``
+with the arm's forecaster, ``retarget`` without one) and against the frozen robot
+(``forecast_retarget`` with zero_velocity), with the standard error over episodes.
+
+**BlindMimic.** ``--env hri_envs/PepperBlindMimic-v0`` runs the same arms on the blinded task,
+scored by the mean step reward once the person is hidden; ``--env-kwargs '{"blind_clock":
+true}'`` gives every env (training, evaluation, the scripts) extra keywords, here the clock a
+policy needs to tell a fresh forecast from an old one. ``--algo-kwargs`` and
+``--policy-kwargs`` replace ``agents.train``'s PPO defaults for every arm (the table names the
+settings that differ).
+
 Every arm/seed is a separate job (``python -m agents.train`` then ``python -m
 agents.evaluate``) with its own directory ``OUT/ppo_<arm>/seed<s>/`` holding ``model.zip``,
 ``config.json``, ``eval/evaluations.npz`` (the learning curve: 5 S11 episodes every 10k steps)
@@ -79,7 +93,10 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-ENV_ID = "hri_envs/PepperAnticipate-v0"
+#: The envs the ablation runs on. BlindMimic is scored by its blind part: the mean step reward
+#: once the person is hidden (``agents.evaluate``'s ``mean_blind_step_reward``).
+ENVS = ("hri_envs/PepperAnticipate-v0", "hri_envs/PepperBlindMimic-v0")
+BLIND_ENV = "hri_envs/PepperBlindMimic-v0"
 TRAIN_SUBJECTS = [1, 6, 7, 8, 9]
 EVAL_SUBJECTS = [11]
 ARMS = ("none", "zero_velocity", "oracle", "motion_gan", "dct_mlp", "dct_mlp_3d")
@@ -102,9 +119,16 @@ def log(msg: str) -> None:
 
 
 def env_kwargs(args, subjects) -> dict:
+    extra = dict(getattr(args, "extra_env_kwargs", None) or {})
     if args.motion == "synthetic":  # the generated motion has no subjects: train and evaluate on the same
-        return {"motion": "synthetic", "action_labels": True}
-    return {"motion": "h36m", "data_dir": args.data_dir, "subjects": list(subjects), "action_labels": True}
+        return {"motion": "synthetic", "action_labels": True, **extra}
+    return {"motion": "h36m", "data_dir": args.data_dir, "subjects": list(subjects), "action_labels": True, **extra}
+
+
+def run_prefix(args) -> str:
+    """The directory prefix of a PPO arm: ``ppo`` for plain policies, ``residual`` for
+    corrections of ``--residual``'s agent, so both kinds can share one ``--out``."""
+    return "residual" if args.residual else "ppo"
 
 
 def eval_overrides(args) -> dict:
@@ -158,14 +182,15 @@ def run_job(cmd: list[str], out: Path, record: dict, records: list | None = None
 
 
 def ppo_result(args, arm: str, seed: int) -> Path:
-    return args.out / f"ppo_{arm}" / f"seed{seed}" / "eval_s11.json"
+    return args.out / f"{run_prefix(args)}_{arm}" / f"seed{seed}" / "eval_s11.json"
 
 
 def ppo_job(args, arm: str, seed: int, records: list | None = None) -> None:
     result = ppo_result(args, arm, seed)
     run_dir = result.parent
     if result.is_file():
-        log(f"skip ppo_{arm}/seed{seed}: {result} exists")
+        log(f"skip {run_prefix(args)}_{arm}/seed{seed}: {result} exists")
+        curve_script_job(args, arm, run_dir, records)
         return
     py = sys.executable
     train_kwargs = {**env_kwargs(args, TRAIN_SUBJECTS), "robot_model": args.robot_model}
@@ -177,7 +202,7 @@ def ppo_job(args, arm: str, seed: int, records: list | None = None) -> None:
             "-m",
             "agents.train",
             "--env",
-            ENV_ID,
+            args.env,
             "--algo",
             "ppo",
             "--timesteps",
@@ -206,17 +231,21 @@ def ppo_job(args, arm: str, seed: int, records: list | None = None) -> None:
         ]
         if args.residual:
             cmd += ["--residual", residual_base(args.residual, arm)]
+        if args.algo_kwargs:
+            cmd += ["--algo-kwargs", args.algo_kwargs]
+        if args.policy_kwargs:
+            cmd += ["--policy-kwargs", args.policy_kwargs]
         if not run_job(
             cmd, args.out, {"job": "train", "arm": arm, "seed": seed, "weights": weights_info(arm)}, records
         ):
-            log(f"FAILED training ppo_{arm}/seed{seed}; going on")
+            log(f"FAILED training {run_prefix(args)}_{arm}/seed{seed}; going on")
             return
     cmd = [
         py,
         "-m",
         "agents.evaluate",
         "--env",
-        ENV_ID,
+        args.env,
         "--model",
         str(run_dir / "model.zip"),
         "--episodes",
@@ -233,8 +262,32 @@ def ppo_job(args, arm: str, seed: int, records: list | None = None) -> None:
         data["weights"] = weights_info(arm)
         (run_dir / "eval_tmp.json").unlink()
         result.write_text(json.dumps(data, indent=2) + "\n")
+        curve_script_job(args, arm, run_dir, records)
     else:
-        log(f"FAILED evaluating ppo_{arm}/seed{seed}; going on")
+        log(f"FAILED evaluating {run_prefix(args)}_{arm}/seed{seed}; going on")
+
+
+def curve_script_job(args, arm: str, run_dir: Path, records: list | None = None) -> None:
+    """The arm's own script on the learning curve's episodes (the training run's evaluation
+    callback replays the same ones at every point), so that the curve can be drawn as the
+    policy's gain over its script: ``RUN/curve_script.json``."""
+    out = run_dir / "curve_script.json"
+    if out.is_file() or args.curve_episodes < 1:
+        return
+    try:
+        config = json.loads((run_dir / "config.json").read_text())
+        kwargs = {k: v for k, v in config["eval_env_kwargs"].items() if k != "predictor"}
+        seed = int(config["seeds"]["eval_env"])
+        episodes = int(config["args"]["eval_episodes"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        log(f"no curve script for {run_dir}: its config.json is unreadable ({exc})")
+        return
+    agent = "retarget" if arm == "none" else "forecast_retarget"
+    cmd = [sys.executable, "-m", "agents.evaluate", "--env", args.env, "--agent", agent]
+    cmd += ["--predictor", "none" if arm == "none" else arm, "--episodes", str(episodes), "--seed", str(seed)]
+    cmd += ["--env-kwargs", json.dumps(kwargs), "--json", str(out), "--no-progress-bar"]
+    if not run_job(cmd, args.out, {"job": "curve_script", "arm": arm, "run": str(run_dir.name)}, records):
+        log(f"FAILED the curve script of {run_dir}; going on")
 
 
 def residual_base(agent: str, arm: str) -> str:
@@ -275,7 +328,7 @@ def scripted_job(args, agent: str, predictor: str | None, records: list | None =
         "-m",
         "agents.evaluate",
         "--env",
-        ENV_ID,
+        args.env,
         "--agent",
         agent,
         "--episodes",
@@ -306,108 +359,213 @@ def scripted_job(args, agent: str, predictor: str | None, records: list | None =
 
 # ----------------------------------------------------------------------------- summary
 def _curve(run_dir: Path):
-    path = run_dir / "eval" / "evaluations.npz"
-    if not path.is_file():
+    """(steps, the policy's mean episode reward minus its own script's on the same episodes),
+    or None before the run has both."""
+    path, script = run_dir / "eval" / "evaluations.npz", run_dir / "curve_script.json"
+    if not path.is_file() or not script.is_file():
         return None
     data = np.load(path)
-    return data["timesteps"], data["results"].mean(axis=1)
+    rewards = np.asarray(json.loads(script.read_text())["episode_rewards"], dtype=float)
+    if data["results"].shape[1] != len(rewards):
+        return None
+    return data["timesteps"], (data["results"] - rewards).mean(axis=1)
 
 
-def summarize(args) -> dict:
+def _score(data: dict, blind: bool, first: int | None = None) -> tuple[float, list | None]:
+    """An evaluation's score and its per-episode scores: the blind part's mean step reward on
+    BlindMimic, else the episode reward; ``first``: of its first episodes only (an evaluation
+    seeded alike replays the same episodes in the same order, so the first 20 of 100 are the
+    20 of a 20-episode evaluation)."""
+    if blind:
+        score, episodes = data.get("mean_blind_step_reward", float("nan")), data.get("blind_step_rewards")
+    else:
+        score, episodes = data["mean_reward"], data.get("episode_rewards")
+    if first is not None and episodes is not None:
+        episodes = episodes[:first]
+        score = float(np.mean(episodes))
+    return score, episodes
+
+
+def own_script(arm: str) -> str:
+    """The scripted agent that plays what a PPO arm observes: ``forecast_retarget`` with the
+    arm's forecaster, or ``retarget`` (the current pose) for the arm without one."""
+    return "retarget" if arm == "none" else scripted_name("forecast_retarget", arm)
+
+
+#: The reference every row is also paired against: the robot that repeats the last pose seen.
+ZERO_VELOCITY_SCRIPT = "forecast_retarget_zero_velocity"
+
+
+def _paired(episodes: list | None, reference: dict | None) -> dict | None:
+    """``episodes`` minus the reference row's per-episode scores (the same episodes): mean and
+    standard error over episodes."""
+    if episodes is None or reference is None or reference.get("episodes") is None:
+        return None
+    a, b = np.asarray(episodes, dtype=float), np.asarray(reference["episodes"], dtype=float)
+    if a.shape != b.shape or len(a) < 2:
+        return None
+    diff = a - b
+    return {"mean": float(diff.mean()), "se": float(diff.std(ddof=1) / np.sqrt(len(diff)))}
+
+
+def _ppo_rows(args, blind: bool, curves: dict) -> list[dict]:
     rows = []
-    curves = {}
-    for arm in ARMS:
-        arm_dir = args.out / f"ppo_{arm}"
-        per_seed, walls, steps, sps, weights = [], [], [], [], None
-        arm_curves = []
-        for run_dir in sorted(arm_dir.glob("seed*")) if arm_dir.is_dir() else []:
-            res = run_dir / "eval_s11.json"
-            if res.is_file():
+    for prefix in ("ppo", "residual"):
+        for arm in ARMS:
+            arm_dir = args.out / f"{prefix}_{arm}"
+            per_seed, episodes, walls, steps, sps, weights, base = [], [], [], [], [], None, None
+            overrides: dict = {}
+            curve_episodes = None
+            arm_curves = []
+            for run_dir in sorted(arm_dir.glob("seed*")) if arm_dir.is_dir() else []:
+                res = run_dir / "eval_s11.json"
+                if not res.is_file():
+                    continue
                 data = json.loads(res.read_text())
-                per_seed.append((int(run_dir.name[4:]), data["mean_reward"]))
+                score, per_episode = _score(data, blind, args.summary_episodes)
+                per_seed.append((int(run_dir.name[4:]), score))
+                if per_episode is not None:
+                    episodes.append(per_episode)
                 weights = data.get("weights") or weights
+                base = (data.get("residual") or {}).get("agent") or base
                 try:
                     cfg = json.loads((run_dir / "config.json").read_text())
                     walls.append(cfg.get("wall_s", float("nan")))
                     steps.append(cfg.get("timesteps_done", 0))
                     sps.append(cfg.get("steps_per_s", float("nan")))
+                    overrides = _algo_overrides(cfg)
                 except (OSError, ValueError):
                     pass
                 curve = _curve(run_dir)
                 if curve is not None:
                     arm_curves.append(curve)
-        if not per_seed:
-            continue
-        values = np.array([v for _, v in per_seed])
-        rows.append(
-            {
-                "agent": f"PPO, forecast={arm}",
-                "kind": "ppo",
-                "arm": arm,
-                "n": len(values),
-                "seeds": [s for s, _ in per_seed],
-                "per_seed": values.round(3).tolist(),
-                "mean": float(values.mean()),
-                "std": float(values.std(ddof=0)),
-                "steps_per_run": int(np.mean(steps)) if steps else None,
-                "train_wall_s_per_run": round(float(np.mean(walls)), 1) if walls else None,
-                "train_wall_s_total": round(float(np.sum(walls)), 1) if walls else None,
-                "train_steps_per_s": round(float(np.mean(sps)), 1) if sps else None,
-                "weights": weights,
-            }
-        )
-        if arm_curves:
-            curves[arm] = arm_curves
+                    curve_episodes = int(np.load(run_dir / "eval" / "evaluations.npz")["results"].shape[1])
+            if not per_seed:
+                continue
+            values = np.array([v for _, v in per_seed])
+            label = f"residual PPO over {base}" if prefix == "residual" else "PPO"
+            if overrides:
+                label += " (" + ", ".join(f"{k} {v}" for k, v in overrides.items()) + ")"
+            same_length = episodes and len({len(e) for e in episodes}) == 1 and len(episodes) == len(values)
+            rows.append(
+                {
+                    "agent": f"{label}, forecast={arm}",
+                    "kind": "ppo",
+                    "run": f"{prefix}_{arm}",
+                    "arm": arm,
+                    "residual": base if prefix == "residual" else None,
+                    "n": len(values),
+                    "seeds": [s for s, _ in per_seed],
+                    "per_seed": values.round(4).tolist(),
+                    "mean": float(values.mean()),
+                    "std": float(values.std(ddof=0)),
+                    # each episode's score averaged over the seeds, for the paired differences
+                    "episodes": np.mean(episodes, axis=0).tolist() if same_length else None,
+                    "steps_per_run": int(np.mean(steps)) if steps else None,
+                    "train_wall_s_per_run": round(float(np.mean(walls)), 1) if walls else None,
+                    "train_wall_s_total": round(float(np.sum(walls)), 1) if walls else None,
+                    "train_steps_per_s": round(float(np.mean(sps)), 1) if sps else None,
+                    "weights": weights,
+                    "algo_overrides": overrides,
+                    "curve_episodes": curve_episodes,
+                }
+            )
+            if arm_curves:
+                curves[f"{prefix}_{arm}"] = arm_curves
+    return rows
+
+
+def _algo_overrides(config: dict) -> dict:
+    """The PPO and policy settings of a run (its config.json) that differ from agents.train's
+    defaults."""
+    from agents.train import DEFAULT_POLICY_KWARGS, default_algo_kwargs
+
+    defaults = default_algo_kwargs("ppo", residual=bool(config.get("residual")))
+    out = {k: v for k, v in (config.get("algo_kwargs") or {}).items() if k not in defaults or defaults[k] != v}
+    policy = config.get("policy_kwargs") or {}
+    out.update({k: policy[k] for k, v in DEFAULT_POLICY_KWARGS["ppo"].items() if k in policy and policy[k] != v})
+    return out
+
+
+def summarize(args) -> dict:
+    blind = args.env == BLIND_ENV
+    curves: dict = {}
+    rows = _ppo_rows(args, blind, curves)
+    scripted = {}
     for agent, predictor in SCRIPTED:
         name = scripted_name(agent, predictor)
         path = args.out / "scripted" / f"{name}.json"
         if not path.is_file():
             continue
         data = json.loads(path.read_text())
+        score, per_episode = _score(data, blind, args.summary_episodes)
         label = agent if predictor is None else f"{agent} ({predictor})"
-        rows.append(
-            {
-                "agent": f"scripted {label}",
-                "kind": "scripted",
-                "arm": name,
-                "n": data["episodes"],
-                "mean": data["mean_reward"],
-                "std": data["std_reward"],
-                "weights": data.get("weights"),
-            }
+        scripted[name] = {
+            "agent": f"scripted {label}",
+            "kind": "scripted",
+            "run": name,
+            "arm": name,
+            "n": len(per_episode) if per_episode is not None else data["episodes"],
+            "mean": score,
+            "std": float(np.std(per_episode)) if per_episode is not None else data["std_reward"],
+            "episodes": per_episode,
+            "weights": data.get("weights"),
+            "episode_reward": data["mean_reward"],
+        }
+    for row in rows:  # PPO against the script that plays the same forecast, and the frozen robot
+        script = scripted.get(own_script(row["arm"]))
+        row["own_script"] = own_script(row["arm"])
+        row["minus_own_script"] = _paired(row["episodes"], script)
+        row["minus_zero_velocity_script"] = _paired(row["episodes"], scripted.get(ZERO_VELOCITY_SCRIPT))
+        # the goal: above its own script by more than the spread of the seeds, and by more than
+        # two standard errors of the paired difference (seeds that agree do not make a tie a win)
+        paired = row["minus_own_script"]
+        row["beats_own_script"] = (
+            None
+            if script is None or paired is None
+            else bool(row["n"] > 1 and paired["mean"] > max(row["std"], 2 * paired["se"]))
         )
+    for name, row in scripted.items():
+        if name != ZERO_VELOCITY_SCRIPT:
+            row["minus_zero_velocity_script"] = _paired(row["episodes"], scripted.get(ZERO_VELOCITY_SCRIPT))
+    rows += list(scripted.values())
     summary = {
-        "env_id": ENV_ID,
+        "env_id": args.env,
+        "score": "blind step reward" if blind else "episode reward",
         "motion": args.motion,
         "train_subjects": TRAIN_SUBJECTS,
         "eval_subjects": EVAL_SUBJECTS,
-        "eval_episodes": args.eval_episodes,
+        "eval_episodes": args.summary_episodes or args.eval_episodes,
         "eval_seed": EVAL_SEED,
         "timesteps": args.timesteps,
         "n_envs": args.n_envs,
         "vec": args.vec,
         "robot_model": args.robot_model,
+        "env_kwargs": dict(getattr(args, "extra_env_kwargs", None) or {}),
         "rows": rows,
         "updated": time.strftime("%Y-%m-%dT%H:%M:%S"),
-        "command": getattr(args, "command", None),
+        "commands": getattr(args, "commands", None) or [],
     }
     _write_table(args.out / "results.md", summary)
     (args.out / "results.json").write_text(json.dumps(summary, indent=2) + "\n")
-    _plot(args.out / "learning_curves.png", curves, rows)
+    _plot(args.out / "learning_curves.png", curves, rows, args.env)
     if args.copy_to:
         dest = Path(args.copy_to)
         dest.mkdir(parents=True, exist_ok=True)
-        for src, name in (
-            ("results.md", "forecast_ablation.md"),
-            ("results.json", "forecast_ablation.json"),
-            ("learning_curves.png", "forecast_ablation.png"),
-        ):
+        stem = args.copy_name or ("blind_mimic_ppo" if blind else "forecast_ablation")
+        for src, suffix in (("results.md", "md"), ("results.json", "json"), ("learning_curves.png", "png")):
             if (args.out / src).is_file():
-                shutil.copy(args.out / src, dest / name)
+                shutil.copy(args.out / src, dest / f"{stem}.{suffix}")
     return summary
 
 
+def _signed(paired: dict | None, digits: int) -> str:
+    return "-" if paired is None else f"{paired['mean']:+.{digits}f} ± {paired['se']:.{digits}f}"
+
+
 def _write_table(path: Path, summary: dict) -> None:
+    blind = summary.get("score") == "blind step reward"
+    digits = 3 if blind else 2
     if summary.get("motion") == "synthetic":
         motion = "synthetic motion: a smoke test"
         episodes = f"Generated motion for training and evaluation, on {summary['eval_episodes']} episodes"
@@ -417,77 +575,100 @@ def _write_table(path: Path, summary: dict) -> None:
             f"Training episodes from subjects {summary['train_subjects']}, evaluation on "
             f"{summary['eval_episodes']} S{summary['eval_subjects'][0]} episodes"
         )
+    score = (
+        "the mean step reward (in [0, 1]) once the person is hidden"
+        if blind
+        else "episode tracking reward (sum over 200 steps of a reward in [0, 1])"
+    )
+    extra = summary.get("env_kwargs") or {}
     lines = [
         f"# Forecast ablation on {summary['env_id']} ({motion})",
         "",
-        f"{episodes} (seed {summary['eval_seed']}, the "
-        f"same episodes for every agent); score: episode tracking reward (sum over 200 steps of a reward in "
-        f"[0, 1]). PPO rows: mean ± std over seeds of each seed's mean; scripted rows: mean ± std over episodes. "
+        f"{episodes} (seed {summary['eval_seed']}, the same episodes for every agent); score: {score}"
+        f"{'; env keywords ' + json.dumps(extra) if extra else ''}. PPO rows: mean ± std over seeds of each "
+        "seed's mean; scripted rows: mean ± std over episodes. The paired columns subtract a scripted "
+        "agent's score episode by episode (PPO: each episode averaged over the seeds), ± the standard "
+        "error over episodes; *own script* is forecast_retarget with the arm's forecaster (retarget "
+        "without one), and *beats it* means above it by more than the seeds' spread and more than two "
+        "standard errors. "
         f"PPO trains on {summary.get('n_envs')} envs (`--vec {summary.get('vec', 'subproc')}`, "
         f"{summary.get('robot_model', 'pybullet')} motors); every evaluation uses PyBullet's motors.",
         "",
-        "| agent | n | S11 episode reward | per seed | steps/run | train wall/run (s) | train steps/s |",
-        "|---|---|---|---|---|---|---|",
+        "| agent | n | S11 score | per seed | minus own script | beats it | minus scripted zero_velocity "
+        "| steps/run | train wall/run (s) | train steps/s |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in summary["rows"]:
         n = f"{r['n']} seeds" if r["kind"] == "ppo" else f"{r['n']} episodes"
-        per_seed = ", ".join(f"{v:.1f}" for v in r.get("per_seed", [])) or "-"
+        per_seed = ", ".join(f"{v:.{digits}f}" for v in r.get("per_seed", [])) or "-"
+        beats = {True: "yes", False: "no", None: "-"}[r.get("beats_own_script")]
         lines.append(
-            f"| {r['agent']} | {n} | {r['mean']:.2f} ± {r['std']:.2f} | {per_seed} | "
+            f"| {r['agent']} | {n} | {r['mean']:.{digits}f} ± {r['std']:.{digits}f} | {per_seed} | "
+            f"{_signed(r.get('minus_own_script'), digits)} | {beats} | "
+            f"{_signed(r.get('minus_zero_velocity_script'), digits)} | "
             f"{r.get('steps_per_run') or '-'} | {r.get('train_wall_s_per_run') or '-'} | "
             f"{r.get('train_steps_per_s') or '-'} |"
         )
     weights = {r["arm"]: r["weights"] for r in summary["rows"] if r.get("weights")}
     if weights:
         lines += ["", "Forecaster weights used: " + "; ".join(f"{k}: {v}" for k, v in weights.items())]
-    command = summary.get("command") or "python examples/forecast_ablation.py"
+    commands = summary.get("commands") or ["python examples/forecast_ablation.py"]
     lines += [
         "",
-        f"Updated {summary['updated']}. Command (arms run independently and resumably): "
-        f"`{command}`; PPO: `agents/train.py`'s defaults ({_ppo_defaults()}).",
+        f"Updated {summary['updated']}. PPO: `agents/train.py`'s defaults ({_ppo_defaults()}). "
+        "Commands (arms run independently and resumably):",
+        "",
+        *[f"    {command}" for command in commands],
     ]
     path.write_text("\n".join(lines) + "\n")
 
 
 def _ppo_defaults() -> str:
-    from agents.train import DEFAULT_ALGO_KWARGS, DEFAULT_POLICY_KWARGS
+    from agents.train import DEFAULT_ALGO_KWARGS, DEFAULT_POLICY_KWARGS, RESIDUAL_PPO_KWARGS
 
     algo, policy = DEFAULT_ALGO_KWARGS["ppo"], DEFAULT_POLICY_KWARGS["ppo"]
+    residual = ", ".join(f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}" for k, v in RESIDUAL_PPO_KWARGS.items())
     return (
         f"n_steps {algo['n_steps']} per env, batch {algo['batch_size']}, {algo['n_epochs']} epochs, "
         f"lr {algo['learning_rate']:g}, gamma {algo['gamma']}, GAE {algo['gae_lambda']}, "
-        f"log_std_init {policy['log_std_init']}, conv features extractor, pi/vf 128-128"
+        f"log_std_init {policy['log_std_init']}, conv features extractor, pi/vf 128-128; "
+        f"residual runs: {residual}"
     )
 
 
-def _plot(path: Path, curves: dict, rows: list) -> None:
+COLORS = {
+    "none": "tab:gray",
+    "zero_velocity": "tab:blue",
+    "motion_gan": "tab:green",
+    "oracle": "tab:red",
+    "dct_mlp": "tab:purple",
+    "dct_mlp_3d": "tab:orange",
+}
+
+
+def _plot(path: Path, curves: dict, rows: list, env_id: str) -> None:
+    """The learning curves as each policy's gain over its own script on the curve's episodes
+    (mean ± std over seeds; residual runs solid, plain ones dashed)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
-    colors = {
-        "none": "tab:gray",
-        "zero_velocity": "tab:blue",
-        "motion_gan": "tab:green",
-        "oracle": "tab:red",
-        "dct_mlp": "tab:purple",
-    }
-    for arm, runs in curves.items():
+    fig, ax = plt.subplots(figsize=(7.5, 4.8), dpi=110)
+    ax.axhline(0.0, color="k", linewidth=1, label="its own script (forecast_retarget; retarget for none)")
+    for run, runs in curves.items():
+        prefix, arm = run.split("_", 1)
         n = min(len(t) for t, _ in runs)
         steps = runs[0][0][:n]
         values = np.stack([v[:n] for _, v in runs])
         mean, std = values.mean(0), values.std(0)
-        ax.plot(steps, mean, color=colors.get(arm), label=f"PPO {arm} ({len(runs)} seeds)")
-        ax.fill_between(steps, mean - std, mean + std, color=colors.get(arm), alpha=0.2)
-    styles = iter(["--", ":", "-.", (0, (5, 1)), (0, (1, 3))])
-    for r in rows:
-        if r["kind"] == "scripted":
-            ax.axhline(r["mean"], color="k", linestyle=next(styles, "--"), linewidth=1, label=r["agent"])
+        style = "-" if prefix == "residual" else "--"
+        label = f"{'residual ' if prefix == 'residual' else ''}PPO {arm} ({len(runs)} seeds)"
+        ax.plot(steps, mean, color=COLORS.get(arm), linestyle=style, marker=".", label=label)
+        ax.fill_between(steps, mean - std, mean + std, color=COLORS.get(arm), alpha=0.15)
     ax.set_xlabel("env steps")
-    ax.set_ylabel("S11 episode reward (5 eval episodes)")
-    ax.set_title("PepperAnticipate-v0, Human3.6M: PPO with and without forecasts")
+    ax.set_ylabel("episode reward minus its own script\n(on the same S11 episodes, each seed's curve episodes)")
+    ax.set_title(f"{env_id.split('/')[-1]}, Human3.6M: PPO on forecast features, against the script")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
@@ -497,6 +678,13 @@ def _plot(path: Path, curves: dict, rows: list) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--env", choices=ENVS, default=ENVS[0], help="the task (BlindMimic: scored by its blind part)")
+    p.add_argument(
+        "--env-kwargs",
+        default=None,
+        metavar="JSON",
+        help="extra env keywords for training, evaluation and the scripted agents (e.g. '{\"blind_clock\": true}')",
+    )
     p.add_argument("--timesteps", type=int, default=300_000, help="PPO env steps per arm and seed")
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     p.add_argument("--arms", nargs="+", default=list(ARMS), choices=ARMS)
@@ -515,6 +703,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="train every arm as a residual policy over this scripted agent (agents.train --residual; "
         "the arm 'none' corrects retarget); give it its own --out",
     )
+    p.add_argument(
+        "--algo-kwargs",
+        default=None,
+        metavar="JSON",
+        help="PPO settings that replace agents.train's defaults for every arm (agents.train --algo-kwargs)",
+    )
+    p.add_argument("--policy-kwargs", default=None, metavar="JSON", help="agents.train --policy-kwargs for every arm")
     p.add_argument(
         "--vec",
         choices=("native", "subproc", "dummy"),
@@ -540,7 +735,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="synthetic: the generated motion instead of Human3.6M (a smoke test, not the ablation)",
     )
     p.add_argument("--copy-to", default=None, help="copy results.md/json and the plot here (e.g. docs/results)")
+    p.add_argument(
+        "--copy-name",
+        default=None,
+        help="file stem of the copies (default: forecast_ablation, or blind_mimic_ppo for BlindMimic)",
+    )
     p.add_argument("--summarize-only", action="store_true")
+    p.add_argument(
+        "--summary-episodes",
+        type=int,
+        default=None,
+        metavar="K",
+        help="score every row on the first K evaluation episodes only (the first 20 of 100 are the 20 "
+        "of a 20-episode run)",
+    )
     group = p.add_argument_group("Ray (pip install -e .[ray])")
     group.add_argument(
         "--ray",
@@ -567,15 +775,26 @@ def main(argv=None) -> dict:
         p.error("no Human3.6M directory: pass --data-dir DIR or set HRI_H36M_DIR")
     if args.motion == "synthetic":
         args.data_dir = None  # the env refuses a data_dir with the generated motion
+    try:
+        args.extra_env_kwargs = json.loads(args.env_kwargs) if args.env_kwargs else {}
+    except ValueError as exc:
+        p.error(f"--env-kwargs is not JSON: {exc}")
+    if not isinstance(args.extra_env_kwargs, dict):
+        p.error(f"--env-kwargs must be a JSON object, got {args.env_kwargs!r}")
     import shlex
 
     given = [a if a != args.data_dir else "DIR" for a in (sys.argv[1:] if argv is None else list(argv))]
     args.command = "python examples/forecast_ablation.py " + " ".join(shlex.quote(a) for a in given)
-    previous = args.out / "results.json"
-    if args.summarize_only and previous.is_file():  # keep the command that produced the runs
-        args.command = json.loads(previous.read_text()).get("command") or args.command
     if args.data_dir:  # results name the data as DIR, never by this machine's path
         args.command = args.command.replace(str(args.data_dir), "DIR")
+    # Every command that added runs to this --out (plain and residual arms may share one).
+    previous = args.out / "results.json"
+    args.commands = []
+    if previous.is_file():
+        old = json.loads(previous.read_text())
+        args.commands = old.get("commands") or ([old["command"]] if old.get("command") else [])
+    if not args.summarize_only and args.command not in args.commands:
+        args.commands.append(args.command)
     args.out = args.out.resolve()
     args.out.mkdir(parents=True, exist_ok=True)
     if args.summarize_only:
@@ -710,9 +929,9 @@ def pending_jobs(args) -> list[tuple[str, str, tuple]]:
     for seed in args.seeds:
         for arm in args.arms:
             if ppo_result(args, arm, seed).is_file():
-                log(f"skip ppo_{arm}/seed{seed}: {ppo_result(args, arm, seed)} exists")
+                log(f"skip {run_prefix(args)}_{arm}/seed{seed}: {ppo_result(args, arm, seed)} exists")
             else:
-                jobs.append((f"ppo_{arm}/seed{seed}", "ppo", (arm, seed)))
+                jobs.append((f"{run_prefix(args)}_{arm}/seed{seed}", "ppo", (arm, seed)))
     return jobs
 
 

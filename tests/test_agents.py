@@ -152,6 +152,42 @@ def test_train_then_evaluate_end_to_end(tmp_path, capsys):
 
 
 @pytest.mark.slow
+def test_evaluate_splits_blind_mimics_reward_into_the_seen_and_the_blind_part(tmp_path, capsys):
+    """Every step's reward lands in exactly one part (here 19 seen steps, then 21 blind), and
+    the frozen robot scores less once the person is hidden than while it is seen."""
+    out = tmp_path / "blind.json"
+    evaluate_cli.main(
+        [
+            "--env",
+            "hri_envs/PepperBlindMimic-v0",
+            "--agent",
+            "forecast_retarget",
+            "--predictor",
+            "zero_velocity",
+            "--episodes",
+            "3",
+            "--seed",
+            "3",
+            "--env-kwargs",
+            json.dumps({"episode_steps": 40, "observed_s": 0.8}),
+            "--json",
+            str(out),
+            "--no-progress-bar",
+        ]
+    )
+    result = json.loads(out.read_text())
+    seen, blind = np.array(result["observed_step_rewards"]), np.array(result["blind_step_rewards"])
+    np.testing.assert_allclose(19 * seen + 21 * blind, result["episode_rewards"], rtol=1e-5)
+    assert (blind < seen).all() and result["mean_blind_step_reward"] == pytest.approx(blind.mean())
+    assert f"once the person is hidden: {blind.mean():.4f}" in capsys.readouterr().out
+    mimic = tmp_path / "mimic.json"
+    evaluate_cli.main(
+        ["--env", "hri_envs/PepperMimic-v0", "--agent", "retarget", "--predictor", "none", "--episodes", "1"]
+        + ["--env-kwargs", '{"episode_steps": 20}', "--json", str(mimic), "--no-progress-bar"]
+    )
+    assert "blind_step_rewards" not in json.loads(mimic.read_text())  # always seen: no split
+
+
 def test_evaluate_cli_scripted_subprocess(tmp_path):
     out = tmp_path / "r.json"
     proc = subprocess.run(

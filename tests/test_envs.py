@@ -205,6 +205,36 @@ def test_blind_mimic_feeds_forecasts_after_the_prefix():
     env.close()
 
 
+def test_the_blind_clock_counts_the_blind_steps_in_single_and_vector_envs():
+    """blind_clock=True: 0 while the person is seen, then k / blind steps at the k-th blind
+    step, 1 when the last action is chosen; the vector env gives every episode the same."""
+    kwargs = dict(predictor="zero_velocity", episode_steps=60, observed_s=1.0, blind_clock=True)
+    env = gym.make("hri_envs/PepperBlindMimic-v0", **kwargs)
+    assert env.observation_space["blind_clock"] == gym.spaces.Box(0.0, 1.0, (1,), np.float32)
+    obs, _ = env.reset(seed=0)
+    clock, observed = [obs["blind_clock"][0]], [obs["observed"][0]]
+    for _ in range(59):
+        obs, *_ = env.step(obs["history"][-1])
+        clock.append(obs["blind_clock"][0])
+        observed.append(obs["observed"][0])
+    env.close()
+    clock, observed = np.array(clock), np.array(observed)
+    assert observed[:25].all() and not observed[25:].any()  # 1 s of 25 fps seen, then 35 blind steps
+    assert (clock[:25] == 0).all()
+    np.testing.assert_allclose(clock[25:], np.arange(1, 36) / 35, rtol=1e-6)
+    venv = gym.make_vec("hri_envs/PepperBlindMimic-v0", num_envs=3, vectorization_mode="vector_entry_point", **kwargs)
+    obs, _ = venv.reset(seed=0)
+    for _ in range(30):
+        obs, *_ = venv.step(np.zeros((3, 12), np.float32))
+    venv.close()
+    np.testing.assert_allclose(obs["blind_clock"][:, 0], clock[30], rtol=1e-6)
+    assert "blind_clock" not in gym.make("hri_envs/PepperBlindMimic-v0").observation_space.spaces  # opt-in
+    with pytest.raises(ValueError, match="blind_clock=True times the blind part.*never hidden"):
+        gym.make("hri_envs/PepperMimic-v0", blind_clock=True)
+    with pytest.raises(TypeError, match="blind_clock must be True or False"):
+        gym.make("hri_envs/PepperBlindMimic-v0", blind_clock="yes")
+
+
 def test_action_labels_reach_a_streaming_forecaster(h36m_dir):
     from hri_envs.forecasting import Forecaster
 

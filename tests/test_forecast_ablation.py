@@ -13,6 +13,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -287,5 +288,47 @@ def test_residual_arms_train_over_the_scripted_agent(tmp_path):
     bases = {r["arm"]: r["cmd"][r["cmd"].index("--residual") + 1] for r in trains}
     assert bases == {"none": "retarget", "zero_velocity": "forecast_retarget"}
     for arm, base in bases.items():
-        config = json.loads((out / f"ppo_{arm}" / "seed0" / "config.json").read_text())
+        config = json.loads((out / f"residual_{arm}" / "seed0" / "config.json").read_text())
         assert config["residual"]["agent"] == base
+
+
+@pytest.mark.slow
+def test_blind_mimic_plain_and_residual_arms_share_an_out_and_are_paired_with_the_scripts(tmp_path):
+    """On BlindMimic the score is the blind part's step reward; plain and residual arms live
+    side by side; every row is paired episode by episode against the scripts, and a residual
+    run whose learning rate is 0 (its correction stays 0) is the script exactly."""
+    out = tmp_path / "blind"
+    blind = [*TINY, "--arms", "zero_velocity", "--scripted", "forecast_retarget_zero_velocity", "--eval-episodes", "3"]
+    blind += ["--env", "hri_envs/PepperBlindMimic-v0", "--env-kwargs", '{"blind_clock": true}', "--out", str(out)]
+    for extra in ([], ["--residual", "forecast_retarget", "--algo-kwargs", '{"learning_rate": 0.0}']):
+        proc = _run([*blind, *extra])
+        assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    summary = json.loads((out / "results.json").read_text())
+    assert summary["score"] == "blind step reward" and len(summary["commands"]) == 2
+    rows = {r["run"]: r for r in summary["rows"]}
+    assert set(rows) == {"ppo_zero_velocity", "residual_zero_velocity", "forecast_retarget_zero_velocity"}
+    script, residual, plain = (
+        rows["forecast_retarget_zero_velocity"],
+        rows["residual_zero_velocity"],
+        rows["ppo_zero_velocity"],
+    )
+    config = json.loads((out / "residual_zero_velocity" / "seed0" / "config.json").read_text())
+    assert config["env_kwargs"]["blind_clock"] is True and config["algo_kwargs"]["learning_rate"] == 0.0
+    assert residual["episodes"] == script["episodes"] and residual["minus_own_script"] == {"mean": 0.0, "se": 0.0}
+    assert residual["beats_own_script"] is False and residual["algo_overrides"] == {"learning_rate": 0.0}
+    diff = np.array(plain["episodes"]) - np.array(script["episodes"])
+    assert plain["minus_own_script"]["mean"] == pytest.approx(diff.mean())
+    assert plain["minus_own_script"]["se"] == pytest.approx(diff.std(ddof=1) / np.sqrt(3))
+    assert all(0.0 <= v <= 1.0 for v in plain["episodes"])  # step rewards, not episode sums
+    table = (out / "results.md").read_text()
+    assert "the mean step reward (in [0, 1]) once the person is hidden" in table
+    assert "| residual PPO over forecast_retarget (learning_rate 0.0), forecast=zero_velocity |" in table
+    # --summary-episodes 2: every row on the first two of the three episodes
+    proc = _run(
+        ["--summarize-only", "--out", str(out), "--env", "hri_envs/PepperBlindMimic-v0", "--summary-episodes", "2"]
+    )
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    first = {r["run"]: r for r in json.loads((out / "results.json").read_text())["rows"]}
+    assert first["forecast_retarget_zero_velocity"]["n"] == 2
+    assert first["forecast_retarget_zero_velocity"]["episodes"] == script["episodes"][:2]
+    assert first["ppo_zero_velocity"]["mean"] == pytest.approx(np.mean(plain["episodes"][:2]))

@@ -26,6 +26,7 @@ from agents.residual import (
     residual_action,
     zero_initial_correction,
 )
+from agents.train import DEFAULT_ALGO_KWARGS, RESIDUAL_PPO_KWARGS
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = "hri_envs/PepperAnticipate-v0"
@@ -263,9 +264,17 @@ def test_a_zero_correction_through_the_clis_scores_what_the_script_scores(tmp_pa
     )
     config = json.loads((run / "config.json").read_text())
     assert config["residual"]["agent"] == "forecast_retarget" and config["residual"]["scale"] == DEFAULT_SCALE
-    model = _evaluate(tmp_path, "model", "--model", str(run / "model.zip"))
+    # an evaluation seed other than the training seed: loading a model must not re-seed the episodes
+    model = _evaluate(tmp_path, "model", "--model", str(run / "model.zip"), "--seed", "5")
     script = _evaluate(
-        tmp_path, "script", "--agent", "forecast_retarget", "--env-kwargs", json.dumps(config["eval_env_kwargs"])
+        tmp_path,
+        "script",
+        "--agent",
+        "forecast_retarget",
+        "--env-kwargs",
+        json.dumps(config["eval_env_kwargs"]),
+        "--seed",
+        "5",
     )
     assert model["residual"]["agent"] == "forecast_retarget"
     assert model["env_kwargs"] == script["env_kwargs"]
@@ -300,6 +309,15 @@ def test_residual_ppo_trains_resumes_and_evaluates(tmp_path):
     train_cli.main(_residual_args(run, 256, *algo))
     config = json.loads((run / "config.json").read_text())
     assert config["status"] == "done" and config["args"]["residual"] == "forecast_retarget"
+    # a residual run takes the residual PPO defaults where --algo-kwargs says nothing
+    assert config["algo_kwargs"] == {
+        **DEFAULT_ALGO_KWARGS["ppo"],
+        **RESIDUAL_PPO_KWARGS,
+        "n_steps": 32,
+        "batch_size": 64,
+        "n_epochs": 2,
+    }
+    assert config["algo_kwargs"]["gamma"] == 0.5 != DEFAULT_ALGO_KWARGS["ppo"]["gamma"]
     venv = VecResidual(make_vec_env(ENV, 1, 0, config["eval_env_kwargs"], vec="dummy"), "forecast_retarget")
     model = load_model(PPO, run / "model.zip", venv, config)  # no unpickling
     weight = model.policy.action_net.weight

@@ -31,6 +31,11 @@ class PepperBlindMimicEnv(PepperHRIEnv):
     results in ``docs/results/blind_mimic.md``.
     Episodes default to 150 steps (6 s), so most of an episode is blind.
 
+    ``blind_clock=True`` adds a ``blind_clock`` (1,) key to the observation: 0 while the person
+    is seen, then the fraction of the blind steps taken (1 at the last step). The forecast
+    alone does not say how old it is; with the clock a policy can follow it early and hedge
+    later.
+
     Without a forecaster (``predictor=None``) the robot holds the last pose it saw: its belief,
     ``history`` and the scripted agents stay on that frame for the rest of the episode.
     """

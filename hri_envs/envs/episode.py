@@ -223,7 +223,16 @@ class ForecastBelief:
         )
         if self.settings.observed_steps is not None:
             obs["observed"] = self.is_observed(rows).astype(np.float32)[:, None]
+            if self.settings.blind_clock:
+                obs["blind_clock"] = self.blind_clock(rows)[:, None]
         return obs
+
+    def blind_clock(self, rows=None) -> np.ndarray:
+        """(n,) float32: the fraction of each episode's blind steps taken (0 while observed)."""
+        steps = self.step_count if rows is None else self.step_count[rows]
+        observed = self.settings.observed_steps
+        blind_steps = max(self.settings.episode_steps - observed, 1)
+        return np.clip((steps - observed + 1) / blind_steps, 0.0, 1.0).astype(np.float32)
 
     # ------------------------------------------------------------------------------ updates
     def begin(

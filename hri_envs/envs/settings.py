@@ -87,7 +87,7 @@ def _check_types(kw: dict[str, Any]) -> None:
             or count < 1
         ):
             raise ValueError(f"{name} must be a positive integer, got {count!r}")
-    for name in ("mirror", "action_labels", "render_forecast", "forecast_cache"):
+    for name in ("mirror", "action_labels", "render_forecast", "forecast_cache", "blind_clock"):
         if not isinstance(kw[name], (bool, np.bool_)):
             raise TypeError(f"{name} must be True or False, got {kw[name]!r}")
     for name in ("horizon_ms", "observed_s"):
@@ -147,6 +147,10 @@ class EnvSettings:
     action_labels: bool = False
     observed_s: float | None = None
     blind_continuation: str = "rollout"
+    #: Add ``blind_clock`` to the observation: how far into its blind part the episode is (0 while
+    #: the person is seen, then k / blind steps at the k-th blind step), so that a policy can
+    #: trust an old forecast less than a fresh one. Needs a hidden person (``observed_s``).
+    blind_clock: bool = False
     render_mode: str | None = None
     render_forecast: bool = True
     render_size: tuple[int, int] = (480, 320)
@@ -177,7 +181,7 @@ class EnvSettings:
         put = object.__setattr__  # a frozen dataclass normalises its own fields only here
         for name in ("history_len", "forecast_len", "episode_steps", "predictor_history_len"):
             put(self, name, int(getattr(self, name)))
-        for name in ("mirror", "action_labels", "render_forecast", "forecast_cache"):
+        for name in ("mirror", "action_labels", "render_forecast", "forecast_cache", "blind_clock"):
             put(self, name, bool(getattr(self, name)))
         put(self, "distance", _finite(self.distance, "distance"))
         put(self, "horizon_ms", _finite(self.horizon_ms, "horizon_ms"))
@@ -188,6 +192,11 @@ class EnvSettings:
         put(self, "horizon", int(round(self.horizon_ms * FPS / 1000.0)))
         put(self, "warmup", max(self.history_len, self.predictor_history_len))
         put(self, "observed_steps", None if self.observed_s is None else int(round(self.observed_s * FPS)))
+        if self.blind_clock and self.observed_steps is None:
+            raise ValueError(
+                "blind_clock=True times the blind part of an episode, and this person is never hidden: "
+                "use hri_envs/PepperBlindMimic-v0 or give observed_s=SECONDS"
+            )
         put(self, "clip_frames", self.warmup + self.episode_steps + max(self.forecast_len, self.horizon) + 1)
 
     @classmethod
@@ -235,6 +244,8 @@ class EnvSettings:
         obs["robot"] = spaces.Box(-1.0, 1.0, (24,), np.float32)
         if self.observed_steps is not None:
             obs["observed"] = spaces.Box(0.0, 1.0, (1,), np.float32)
+            if self.blind_clock:
+                obs["blind_clock"] = spaces.Box(0.0, 1.0, (1,), np.float32)
         return spaces.Dict(obs)
 
     def label(self, clip) -> str | None:
