@@ -231,6 +231,8 @@ class ForecastBelief:
         """(n,) float32: the fraction of each episode's blind steps taken (0 while observed)."""
         steps = self.step_count if rows is None else self.step_count[rows]
         observed = self.settings.observed_steps
+        if observed is None:  # the settings refuse a clock for a person who is never hidden
+            return np.zeros(len(steps), dtype=np.float32)
         blind_steps = max(self.settings.episode_steps - observed, 1)
         return np.clip((steps - observed + 1) / blind_steps, 0.0, 1.0).astype(np.float32)
 
