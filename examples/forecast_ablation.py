@@ -793,8 +793,8 @@ def main(argv=None) -> dict:
     if previous.is_file():
         old = json.loads(previous.read_text())
         args.commands = old.get("commands") or ([old["command"]] if old.get("command") else [])
-    if not args.summarize_only and args.command not in args.commands:
-        args.commands.append(args.command)
+    if args.command not in args.commands and not (args.summarize_only and args.commands):
+        args.commands.append(args.command)  # a summary of runs made elsewhere names its own command
     args.out = args.out.resolve()
     args.out.mkdir(parents=True, exist_ok=True)
     if args.summarize_only:

@@ -458,7 +458,7 @@ def test_forecast_ablation_records_the_command_it_was_given(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert (
-        "`python examples/forecast_ablation.py --summarize-only --timesteps 777 --out"
+        "\n    python examples/forecast_ablation.py --summarize-only --timesteps 777 --out"
         in (tmp_path / "abl" / "results.md").read_text()
     )
     env = {k: v for k, v in __import__("os").environ.items() if k != "HRI_H36M_DIR"}
