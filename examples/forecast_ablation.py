@@ -535,7 +535,8 @@ def summarize(args) -> dict:
         "motion": args.motion,
         "train_subjects": TRAIN_SUBJECTS,
         "eval_subjects": EVAL_SUBJECTS,
-        "eval_episodes": args.summary_episodes or args.eval_episodes,
+        # what the evaluations on disk hold (a --summarize-only is not told how many there were)
+        "eval_episodes": max((r["n"] for r in scripted.values()), default=args.summary_episodes or args.eval_episodes),
         "eval_seed": EVAL_SEED,
         "timesteps": args.timesteps,
         "n_envs": args.n_envs,

@@ -57,8 +57,9 @@ def task_scores(path: Path | None) -> dict:
     """name -> {"script": row, "ppo": row, "residual": row} from an ablation summary."""
     if path is None or not path.is_file():
         return {}
-    scores: dict = {}
-    for row in json.loads(path.read_text())["rows"]:
+    summary = json.loads(path.read_text())
+    scores: dict = {"_episodes": summary.get("eval_episodes")}
+    for row in summary["rows"]:
         if row["kind"] == "ppo":
             scores.setdefault(row["arm"], {})["residual" if row.get("residual") else "ppo"] = row
         elif row["arm"] == "retarget":
@@ -83,6 +84,7 @@ def main(argv=None) -> None:
     p.add_argument("--out", type=Path, default=ROOT / "docs/results/forecast_worth")
     args = p.parse_args(argv)
     anticipate, blind = task_scores(args.anticipate), task_scores(args.blind)
+    episodes = {"anticipate": anticipate.pop("_episodes", "?"), "blind": blind.pop("_episodes", "?")}
     rows = []
     for name in FORECASTERS:
         if name not in anticipate and name not in blind:
@@ -104,9 +106,9 @@ def main(argv=None) -> None:
         "# What a forecast is worth to a policy",
         "",
         f"Offline errors: S11, mean of the 14 actions (Euler: radians, {windows['euler']} windows per action, "
-        f"the protocol's; MPJPE: mm, 32 body-frame joints, {windows['mpjpe']} windows per action). Anticipate: PepperAnticipate-v0 episode reward on 20 S11 episodes "
-        "(target 400 ms ahead); Blind: PepperBlindMimic-v0 mean step reward once the person is hidden, "
-        "100 S11 episodes. PPO: mean ± std over seeds. `none` plays the current pose (zero-velocity's "
+        f"the protocol's; MPJPE: mm, 32 body-frame joints, {windows['mpjpe']} windows per action). Anticipate: PepperAnticipate-v0 episode reward on {episodes['anticipate']} S11 "
+        f"episodes (target 400 ms ahead); Blind: PepperBlindMimic-v0 mean step reward once the person is "
+        f"hidden, {episodes['blind']} S11 episodes. PPO: mean ± std over seeds. `none` plays the current pose (zero-velocity's "
         "error); the oracle plays the true future.",
         "",
         "| forecaster | Euler 400 ms | MPJPE 400 ms | MPJPE 1000 ms | Anticipate: script | Anticipate: residual PPO "
@@ -123,7 +125,7 @@ def main(argv=None) -> None:
     lines += ["", f"Sources: `{_rel(args.anticipate)}`, `{_rel(args.blind)}`, `{_rel(args.errors)}/NAME.json`."]
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.with_suffix(".md").write_text("\n".join(lines) + "\n")
-    _plot(args.out.with_suffix(".png"), rows)
+    _plot(args.out.with_suffix(".png"), rows, episodes)
     print("\n".join(lines))
 
 
@@ -134,7 +136,7 @@ def _rel(path: Path) -> str:
         return str(path)
 
 
-def _plot(path: Path, rows: list) -> None:
+def _plot(path: Path, rows: list, episodes: dict) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -143,8 +145,8 @@ def _plot(path: Path, rows: list) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.2), dpi=110)
     # the horizon each task needs: 400 ms ahead; the 4 blind seconds (the longest benchmarked, 1 s)
     panels = (
-        ("anticipate", "mpjpe_400", "Anticipate-v0: episode reward (20 S11 episodes)", 400),
-        ("blind", "mpjpe_1000", "BlindMimic-v0: blind step reward (100 S11 episodes)", 1000),
+        ("anticipate", "mpjpe_400", f"Anticipate-v0: episode reward ({episodes['anticipate']} S11 episodes)", 400),
+        ("blind", "mpjpe_1000", f"BlindMimic-v0: blind step reward ({episodes['blind']} S11 episodes)", 1000),
     )
     rows = [r for r in rows if r["forecaster"] != "none"]  # the current pose: zero-velocity's point
     for ax, (task, key, title, ms) in zip(axes, panels):
