@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -83,6 +84,14 @@ def main(argv=None) -> None:
     p.add_argument("--errors", type=Path, default=ROOT / "docs/results/mpjpe")
     p.add_argument("--out", type=Path, default=ROOT / "docs/results/forecast_worth")
     args = p.parse_args(argv)
+    missing = [str(path) for path in (args.anticipate, args.blind) if not path.is_file()]
+    if len(missing) == 2:
+        p.error(
+            f"no ablation summary at {' or '.join(missing)}: run examples/forecast_ablation.py "
+            "(--copy-to docs/results) first, or name its results.json with --anticipate/--blind"
+        )
+    for path in missing:
+        print(f"forecast_worth: {path} does not exist: its columns stay empty", file=sys.stderr)
     anticipate, blind = task_scores(args.anticipate), task_scores(args.blind)
     episodes = {"anticipate": anticipate.pop("_episodes", "?"), "blind": blind.pop("_episodes", "?")}
     rows = []
