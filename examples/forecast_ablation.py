@@ -272,8 +272,8 @@ def curve_script_job(args, arm: str, run_dir: Path, records: list | None = None)
     callback replays the same ones at every point), so that the curve can be drawn as the
     policy's gain over its script: ``RUN/curve_script.json``."""
     out = run_dir / "curve_script.json"
-    if out.is_file() or args.curve_episodes < 1:
-        return
+    if out.is_file() or not (run_dir / "eval" / "evaluations.npz").is_file():
+        return  # done, or the run has no learning curve (--eval-freq 0)
     try:
         config = json.loads((run_dir / "config.json").read_text())
         kwargs = {k: v for k, v in config["eval_env_kwargs"].items() if k != "predictor"}

@@ -282,8 +282,16 @@ def test_residual_arms_train_over_the_scripted_agent(tmp_path):
     """--residual trains every arm as a correction of the scripted agent (the arm without a
     forecast corrects retarget), recorded in each run's config."""
     out = tmp_path / "residual"
-    proc = _run(["--out", str(out), "--residual", "forecast_retarget", *TINY])
+    curve = ["--eval-freq", "64", "--curve-episodes", "1"]  # one learning-curve point per run
+    proc = _run(["--out", str(out), "--residual", "forecast_retarget", *TINY, *curve])
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    # each run's own script is scored on the curve's episode, for the gain-over-script curves
+    scripts = {r["arm"]: r["cmd"][r["cmd"].index("--agent") + 1] for r in _records(out) if r["job"] == "curve_script"}
+    assert scripts == {"none": "retarget", "zero_velocity": "forecast_retarget"}
+    for arm in scripts:
+        script = json.loads((out / f"residual_{arm}" / "seed0" / "curve_script.json").read_text())
+        evals = np.load(out / f"residual_{arm}" / "seed0" / "eval" / "evaluations.npz")["results"]
+        assert len(script["episode_rewards"]) == evals.shape[1] == 1
     trains = [r for r in _records(out) if r["job"] == "train"]
     bases = {r["arm"]: r["cmd"][r["cmd"].index("--residual") + 1] for r in trains}
     assert bases == {"none": "retarget", "zero_velocity": "forecast_retarget"}
