@@ -125,6 +125,16 @@ class _ResidualSteps:
     base_in_obs: bool
     _base_of: Any
     base_action: np.ndarray | None
+    agent_name: str
+
+    def _configure(self, agent, scale, base_in_obs, action_space, observation_space) -> spaces.Dict | None:
+        """Set the scale, the base agent and whether the base is observed; returns the observation
+        space with the base in it when it is (else None)."""
+        self.scale, width = _check_scale_and_space(scale, action_space)
+        self.base_in_obs = bool(base_in_obs)
+        self._base_of, self.agent_name = _base_fn(agent, self.env, observation_space)
+        self.base_action = None
+        return _with_base_space(observation_space, width) if self.base_in_obs else None
 
     def _observe(self, obs: dict) -> dict:
         self.base_action = self._base_of(obs)
@@ -145,12 +155,9 @@ class ResidualWrapper(_ResidualSteps, gym.Wrapper):
 
     def __init__(self, env: gym.Env, agent: Any = "forecast_retarget", scale: float = DEFAULT_SCALE, base_in_obs=False):
         super().__init__(env)
-        self.scale, width = _check_scale_and_space(scale, env.action_space)
-        self.base_in_obs = bool(base_in_obs)
-        self._base_of, self.agent_name = _base_fn(agent, env, env.observation_space)
-        if self.base_in_obs:
-            self.observation_space = _with_base_space(env.observation_space, width)
-        self.base_action = None
+        space = self._configure(agent, scale, base_in_obs, env.action_space, env.observation_space)
+        if space is not None:
+            self.observation_space = space
 
     def step(self, correction):
         obs, reward, terminated, truncated, info = self.env.step(self._corrected(correction))
@@ -163,13 +170,10 @@ class ResidualVectorWrapper(_ResidualSteps, gym.vector.VectorWrapper):
 
     def __init__(self, env, agent: Any = "forecast_retarget", scale: float = DEFAULT_SCALE, base_in_obs=False):
         super().__init__(env)
-        self.scale, width = _check_scale_and_space(scale, env.single_action_space)
-        self.base_in_obs = bool(base_in_obs)
-        self._base_of, self.agent_name = _base_fn(agent, env, env.single_observation_space)
-        if self.base_in_obs:
-            self.single_observation_space = _with_base_space(env.single_observation_space, width)
-            self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, env.num_envs)
-        self.base_action = None
+        space = self._configure(agent, scale, base_in_obs, env.single_action_space, env.single_observation_space)
+        if space is not None:
+            self.single_observation_space = space
+            self.observation_space = gym.vector.utils.batch_space(space, env.num_envs)
 
     def step(self, corrections):
         obs, rewards, terminated, truncated, infos = self.env.step(self._corrected(corrections))

@@ -282,7 +282,7 @@ def curve_script_job(args, arm: str, run_dir: Path, records: list | None = None)
     except (OSError, ValueError, KeyError, TypeError) as exc:
         log(f"no curve script for {run_dir}: its config.json is unreadable ({exc})")
         return
-    agent = "retarget" if arm == "none" else "forecast_retarget"
+    agent = residual_base("forecast_retarget", arm)  # the arm's own script
     cmd = [sys.executable, "-m", "agents.evaluate", "--env", args.env, "--agent", agent]
     cmd += ["--predictor", "none" if arm == "none" else arm, "--episodes", str(episodes), "--seed", str(seed)]
     cmd += ["--env-kwargs", json.dumps(kwargs), "--json", str(out), "--no-progress-bar"]
@@ -415,7 +415,6 @@ def _ppo_rows(args, blind: bool, curves: dict) -> list[dict]:
             arm_dir = args.out / f"{prefix}_{arm}"
             per_seed, episodes, walls, steps, sps, weights, base = [], [], [], [], [], None, None
             overrides: dict = {}
-            curve_episodes = None
             arm_curves = []
             for run_dir in sorted(arm_dir.glob("seed*")) if arm_dir.is_dir() else []:
                 res = run_dir / "eval_s11.json"
@@ -439,7 +438,6 @@ def _ppo_rows(args, blind: bool, curves: dict) -> list[dict]:
                 curve = _curve(run_dir)
                 if curve is not None:
                     arm_curves.append(curve)
-                    curve_episodes = int(np.load(run_dir / "eval" / "evaluations.npz")["results"].shape[1])
             if not per_seed:
                 continue
             values = np.array([v for _, v in per_seed])
@@ -467,7 +465,6 @@ def _ppo_rows(args, blind: bool, curves: dict) -> list[dict]:
                     "train_steps_per_s": round(float(np.mean(sps)), 1) if sps else None,
                     "weights": weights,
                     "algo_overrides": overrides,
-                    "curve_episodes": curve_episodes,
                 }
             )
             if arm_curves:

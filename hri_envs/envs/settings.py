@@ -77,6 +77,10 @@ def _check_render_mode(render_mode: Any, render_modes) -> None:
         raise ValueError(f"render_mode={render_mode!r}: expected one of {list(render_modes)} or None")
 
 
+#: The keywords that are True or False.
+FLAGS = ("mirror", "action_labels", "render_forecast", "forecast_cache", "blind_clock")
+
+
 def _check_types(kw: dict[str, Any]) -> None:
     for name in ("history_len", "forecast_len", "episode_steps", "predictor_history_len"):
         count = kw[name]
@@ -87,7 +91,7 @@ def _check_types(kw: dict[str, Any]) -> None:
             or count < 1
         ):
             raise ValueError(f"{name} must be a positive integer, got {count!r}")
-    for name in ("mirror", "action_labels", "render_forecast", "forecast_cache", "blind_clock"):
+    for name in FLAGS:
         if not isinstance(kw[name], (bool, np.bool_)):
             raise TypeError(f"{name} must be True or False, got {kw[name]!r}")
     for name in ("horizon_ms", "observed_s"):
@@ -181,7 +185,7 @@ class EnvSettings:
         put = object.__setattr__  # a frozen dataclass normalises its own fields only here
         for name in ("history_len", "forecast_len", "episode_steps", "predictor_history_len"):
             put(self, name, int(getattr(self, name)))
-        for name in ("mirror", "action_labels", "render_forecast", "forecast_cache", "blind_clock"):
+        for name in FLAGS:
             put(self, name, bool(getattr(self, name)))
         put(self, "distance", _finite(self.distance, "distance"))
         put(self, "horizon_ms", _finite(self.horizon_ms, "horizon_ms"))
