@@ -37,7 +37,8 @@ def test_reads_txt_and_gz_with_shapes_and_downsampling(small_dir):
     assert raw.shape == (30, 99) and raw.dtype == np.float32
     clip = ds.clip(1, "walking", 1)
     assert clip.fps == 25 and len(clip) == 20 and clip.action == "walking" and clip.subject == 1
-    assert np.array_equal(clip.angles, ds.array(1, "walking", 1)[::2])
+    # The joints are the even rows; the root columns are composed (tests/test_clip.py).
+    assert np.array_equal(clip.angles[:, 6:], ds.array(1, "walking", 1)[::2, 6:])
 
 
 def test_accepts_dataset_subfolder_and_env_var(tmp_path, monkeypatch):

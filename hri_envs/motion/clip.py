@@ -55,8 +55,21 @@ class MotionClip:
         return replace(self, angles=self.angles[index])
 
     def downsample(self, factor: int = 2) -> MotionClip:
-        """Keep frames 0, factor, 2*factor, ... (the protocol's 50 -> 25 Hz with factor 2)."""
-        return replace(self, angles=self.angles[::factor], fps=self.fps / factor)
+        """Keep frames 0, factor, 2*factor, ..., composing the root increments in between.
+
+        The joints' columns (6-98) are those of the kept frames, as in the benchmark
+        protocol. The root columns (0-5) are frame-to-frame increments, so taking every
+        ``factor``-th frame alone would drop the motion of the frames in between (half the
+        walked path at 50 -> 25 Hz): each kept frame's root columns become the increment
+        from the previous kept frame instead, so that :func:`integrate_root` of the result
+        equals the full-rate integration sampled at the kept frames. (The protocol's
+        windows in :mod:`predictors.windows` keep the raw rows, as the benchmark specifies.)
+        """
+        from .kinematics import compose_root_increments
+
+        angles = self.angles[::factor].copy()
+        angles[:, :6] = compose_root_increments(self.angles, factor)
+        return replace(self, angles=angles, fps=self.fps / factor)
 
     def positions(self):
         """(T, 32, 3) joint positions in the actor's in-place, upright frame (metres)."""

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .rotations import EPS32, expmap_to_rotmat, rotation_between
+from .rotations import EPS32, expmap_to_rotmat, rotation_between, rotmat_to_expmap
 from .skeleton import DATA_TO_SUITE, FOOT_JOINTS, NUM_JOINTS, OFFSETS_MM_DATA, PARENTS, PELVIS, THORAX
 
 
@@ -102,6 +102,32 @@ def integrate_root(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         r_prev = incs[t] @ r_prev
         rot[t], pos[t] = r_prev, t_prev
     return rot, (pos @ DATA_TO_SUITE.T) / 1000.0
+
+
+def compose_root_increments(angles: np.ndarray, factor: int) -> np.ndarray:
+    """Root columns (0-5) of frames 0, factor, 2*factor, ... as increments between them.
+
+    Inverts :func:`integrate_root` at the kept frames: with ``(R, T)`` the full-rate
+    integration, kept frame ``k > 0`` gets ``d = R_prev (T_k - T_prev)`` (mm, data frame)
+    and ``c = log(R_k R_prev^T)``, ``prev`` the previous kept frame; frame 0 keeps its own
+    increment (the integration starts from the identity before it).
+
+    Returns:
+        (ceil(T / factor), 6) float32.
+    """
+    if int(factor) != factor or factor < 1:
+        raise ValueError(f"factor must be a positive integer, got {factor!r}")
+    frames, _ = _as_frames(angles)
+    rot, pos = integrate_root(frames)
+    pos_data = pos * 1000.0 @ DATA_TO_SUITE  # back to the data frame's axes, millimetres
+    kept = np.arange(0, len(frames), int(factor))
+    out = np.empty((len(kept), 6), dtype=np.float64)
+    out[0] = frames[0, :6]
+    if len(kept) > 1:
+        prev, cur = kept[:-1], kept[1:]
+        out[1:, 0:3] = np.einsum("tij,tj->ti", rot[prev], pos_data[cur] - pos_data[prev])
+        out[1:, 3:6] = rotmat_to_expmap(np.einsum("tij,tkj->tik", rot[cur], rot[prev]))
+    return out.astype(np.float32)
 
 
 def forward_kinematics(
