@@ -177,18 +177,25 @@ def forward_kinematics(
 
 
 def _tree_matmul(frames, levels, computed, root):
-    """The tree walk as stacked 3x3 products: the cheaper form for a few frames."""
+    """The tree walk as stacked 3x3 products: the cheaper form for a few frames. Joint-major
+    arrays, so that a level's parents are gathered along the first axis, and the local
+    rotations only of the joints the walk reaches."""
     n = len(frames)
-    local = expmap_to_rotmat(frames[:, 3:].reshape(n, NUM_JOINTS, 3))
-    fill = np.empty if computed is None else (lambda shape: np.full(shape, np.nan))
-    glob, pos = fill((n, NUM_JOINTS, 3, 3)), fill((n, NUM_JOINTS, 3))
-    glob[:, 0] = np.eye(3) if root is None else root
-    pos[:, 0] = 0.0
+    exp = frames[:, 3:].reshape(n, NUM_JOINTS, 3)
+    if computed is None:
+        local = np.swapaxes(expmap_to_rotmat(exp), 0, 1)
+        glob, pos = np.empty((NUM_JOINTS, n, 3, 3)), np.empty((NUM_JOINTS, n, 3))
+    else:
+        local = np.empty((NUM_JOINTS, n, 3, 3))
+        local[computed] = np.swapaxes(expmap_to_rotmat(exp[:, computed]), 0, 1)
+        glob, pos = np.full((NUM_JOINTS, n, 3, 3), np.nan), np.full((NUM_JOINTS, n, 3), np.nan)
+    glob[0] = np.eye(3) if root is None else root
+    pos[0] = 0.0
     for level, parents in levels:
-        parent_glob = glob[:, parents]
-        pos[:, level] = np.einsum("jk,tjkl->tjl", OFFSETS_MM_DATA[level], parent_glob) + pos[:, parents]
-        glob[:, level] = local[:, level] @ parent_glob
-    return pos, glob
+        parent_glob = glob[parents]
+        pos[level] = np.einsum("jk,jtkl->jtl", OFFSETS_MM_DATA[level], parent_glob) + pos[parents]
+        glob[level] = local[level] @ parent_glob
+    return np.swapaxes(pos, 0, 1), np.swapaxes(glob, 0, 1)
 
 
 def _tree_planes(frames, levels, computed, root):
