@@ -93,14 +93,18 @@ def integrate_root(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         (``G_0`` of the FK) and root positions (T, 3) in metres, suite frame.
     """
     frames, _ = _as_frames(angles)
-    incs = expmap_to_rotmat(frames[:, 3:6])
-    rot = np.empty((len(frames), 3, 3))
-    pos = np.empty((len(frames), 3))
-    r_prev, t_prev = np.eye(3), np.zeros(3)
-    for t in range(len(frames)):
-        t_prev = t_prev + r_prev.T @ frames[t, 0:3]
-        r_prev = incs[t] @ r_prev
-        rot[t], pos[t] = r_prev, t_prev
+    n = len(frames)
+    # R_t = exp(c_t) ... exp(c_0) as an inclusive scan (log2(T) batched products, not T
+    # sequential ones); each round's right-hand side is read before it is written.
+    rot = expmap_to_rotmat(frames[:, 3:6])
+    shift = 1
+    while shift < n:
+        rot[shift:] = rot[shift:] @ rot[:-shift]
+        shift *= 2
+    prev = np.empty_like(rot)  # R_{t-1}, the identity before frame 0
+    prev[:1] = np.eye(3)
+    prev[1:] = rot[:-1]
+    pos = np.cumsum(np.einsum("tji,tj->ti", prev, frames[:, 0:3]), axis=0)
     return rot, (pos @ DATA_TO_SUITE.T) / 1000.0
 
 
