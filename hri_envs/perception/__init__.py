@@ -13,10 +13,16 @@ real robot's depth image re-projected into its top camera's pixels), :mod:`.dete
 
 numpy only; pybullet is imported inside the functions that render.
 
-    >>> from hri_envs.perception import PerceptionPipeline, PinholeCamera, OpenPoseDirectory
-    >>> pipe = PerceptionPipeline(PinholeCamera(fx, fy, cx, cy, w, h, position, rotation))
-    >>> result = pipe.process(read_openpose_json("000000000042_keypoints.json"), depth)
-    >>> result.frame            # (99,) exp-map frame for a forecaster
+    >>> import numpy as np
+    >>> from hri_envs.perception import PerceptionPipeline, PinholeCamera, parse_openpose
+    >>> camera = PinholeCamera(300.0, 300.0, 160.0, 120.0, 320, 240, np.zeros(3), np.eye(3))
+    >>> pipe = PerceptionPipeline(camera)
+    >>> keypoints = parse_openpose({"people": []})  # or read_openpose_json("..._keypoints.json")
+    >>> result = pipe.process(keypoints, np.full((240, 320), 2.0))  # depth in metres
+    >>> result.frame.shape  # the exp-map frame for a forecaster
+    (99,)
+    >>> result.keypoints2d.person  # nobody in this frame: the pipeline says so
+    False
 """
 
 from .camera import PERCEPTION_CAMERA, PERCEPTION_HEAD, PinholeCamera, render_rgbd
