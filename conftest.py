@@ -41,6 +41,8 @@ def pytest_ignore_collect(collection_path: Path, config) -> bool | None:
     if package in PACKAGES and path.name != "conftest.py":
         missing = _missing_extra(path)
         if missing:
-            print(f"conftest: {path.relative_to(_ROOT)} not collected: it needs {missing!r} (the {EXTRAS[missing]!r} extra)")
+            print(
+                f"conftest: {path.relative_to(_ROOT)} not collected: it needs {missing!r} (the {EXTRAS[missing]!r} extra)"
+            )
             return True
     return None

@@ -408,7 +408,7 @@ class PepperView:
 
 
 class RealRobot:
-    """A Pepper (or a fake) at a NAOqi URL, through :class:`NaoqiPepper`."""
+    """A Pepper (or a fake) at a NAOqi URL, through :class:`~hri_envs.robots.naoqi.NaoqiPepper`."""
 
     kind = "naoqi"
     scene = None

@@ -66,7 +66,12 @@ def env_loop(steps: int, predictor: str) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__,
+        formatter_class=type(
+            "Help", (argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter), {}
+        ),
+    )
     parser.add_argument("--predictor", default="zero_velocity")
     parser.add_argument("--steps", type=int, default=2000)
     parser.add_argument("--profile", action="store_true", help="print where the env's time goes")

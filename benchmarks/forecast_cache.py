@@ -40,7 +40,9 @@ class FreeCachedForecaster(ZeroVelocity):
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
+    )
     p.add_argument("--data-dir", default=os.environ.get("HRI_H36M_DIR"))
     p.add_argument("--steps", type=int, default=300_000, help="env steps (all envs together)")
     p.add_argument("--n-envs", type=int, default=32)

@@ -66,7 +66,12 @@ def unpaced(url: str, n: int, fraction: float) -> dict:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__,
+        formatter_class=type(
+            "Help", (argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter), {}
+        ),
+    )
     parser.add_argument("--commands", type=int, default=125, help="paced commands (125 = 5 s at 25 Hz)")
     parser.add_argument("--unpaced", type=int, default=500, help="back-to-back commands")
     parser.add_argument("--speed-fraction", type=float, default=0.2)

@@ -213,7 +213,12 @@ def tracking_reward(source: str, episodes: int, steps: int, **env_kwargs) -> tup
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__,
+        formatter_class=type(
+            "Help", (argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter), {}
+        ),
+    )
     parser.add_argument("--stride", type=int, default=5, help="every n-th frame of each generated clip (200 frames)")
     parser.add_argument("--episodes", type=int, default=3, help="episodes per observation source for the reward")
     parser.add_argument("--episode-steps", type=int, default=200)

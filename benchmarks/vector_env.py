@@ -110,7 +110,9 @@ def fidelity(data_dir: str | None, learned: str) -> None:
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
+    )
     p.add_argument("--env", default="hri_envs/PepperMimic-v0")
     p.add_argument("--sizes", type=int, nargs="+", default=[1, 8, 64, 256])
     p.add_argument("--steps-per-env", type=int, default=40, help="vector steps timed per measurement")

@@ -62,3 +62,7 @@ nitpick_ignore_regex = [
     (r"py:.*", r"(.*\.)?_[A-Za-z]\w*(\..*)?"),
 ]
 autodoc_inherit_docstrings = False  # a torch or Gymnasium method docstring is theirs to render
+
+# docutils' layout messages (an indented block after a line with no blank line between: the
+# plain-text layout of some docstrings) are not yet errors; the cross-references (-n) are.
+suppress_warnings = ["docutils"]

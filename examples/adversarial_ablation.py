@@ -61,7 +61,9 @@ ARMS = {
     "dct_mlp": (("dct_mlp_l2", "dct_mlp"), ("dct_mlp_adv", "dct_mlp")),
 }
 
-parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+parser = argparse.ArgumentParser(
+    description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
+)
 parser.add_argument("--data-dir", default=None, help="Human3.6M root (default: $HRI_H36M_DIR)")
 parser.add_argument("--init", required=True, help="the L2-trained checkpoint both runs start from")
 parser.add_argument(

@@ -30,7 +30,10 @@ from agents import ForecastRetargetAgent
 from hri_envs.motion.positions import body_frame_positions
 from predictors.realism import euler_features, npss, position_features, power_spectrum_stats
 
-parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+parser = argparse.ArgumentParser(
+    description=__doc__,
+    formatter_class=type("Help", (argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter), {}),
+)
 parser.add_argument("--data-dir", default=os.environ.get("HRI_H36M_DIR"))
 parser.add_argument("--episodes", type=int, default=50)
 parser.add_argument("--predictors", default="zero_velocity,constant_velocity,residual_sup,motion_gan,dct_mlp")

@@ -38,7 +38,9 @@ from predictors.windows import SOURCE_LEN, test_windows
 
 SHORT_MS = (80, 160, 320, 400)
 
-parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+parser = argparse.ArgumentParser(
+    description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
+)
 parser.add_argument("--data-dir", default=None, help="Human3.6M root (default: $HRI_H36M_DIR)")
 parser.add_argument("--subject", type=int, default=11)
 parser.add_argument("--windows", type=int, default=256, help="windows per action")

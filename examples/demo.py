@@ -17,7 +17,10 @@ from tqdm import tqdm
 import hri_envs  # noqa: F401  (registers the envs)
 from agents import RetargetAgent
 
-parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+parser = argparse.ArgumentParser(
+    description=__doc__,
+    formatter_class=type("Help", (argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter), {}),
+)
 parser.add_argument(
     "--action", default="dancing", help="a synthetic action (walking, waving, pointing, reaching, dancing, idle)"
 )

@@ -675,7 +675,9 @@ def _plot(path: Path, curves: dict, rows: list, env_id: str) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
+    )
     p.add_argument("--env", choices=ENVS, default=ENVS[0], help="the task (BlindMimic: scored by its blind part)")
     p.add_argument(
         "--env-kwargs",

@@ -78,7 +78,9 @@ def _cell(row: dict | None, digits: int) -> str:
 
 
 def main(argv=None) -> None:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
+    )
     p.add_argument("--anticipate", type=Path, default=ROOT / "docs/results/forecast_ablation.json")
     p.add_argument("--blind", type=Path, default=ROOT / "docs/results/blind_mimic_ppo.json")
     p.add_argument("--errors", type=Path, default=ROOT / "docs/results/mpjpe")

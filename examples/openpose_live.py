@@ -58,7 +58,12 @@ def demo_writer(directory: Path, frames: int, stop: threading.Event) -> None:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__,
+        formatter_class=type(
+            "Help", (argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter), {}
+        ),
+    )
     parser.add_argument("directory", nargs="?", help="the OpenPose --write_json directory")
     parser.add_argument("--depth-dir", default=None, help="where <frame>_depth.npy are (default: the same)")
     parser.add_argument("--predictor", default="constant_velocity", help="a registered forecaster name")

@@ -29,7 +29,9 @@ def save_strip(joints, path: str, every: int, title: str) -> str:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--duration", type=float, default=8.0)
     parser.add_argument("--stride", type=int, default=2, help="keep every n-th frame in the GIF")

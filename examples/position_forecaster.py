@@ -28,7 +28,9 @@ import hri_envs  # noqa: F401  (registers the envs)
 from agents import ForecastRetargetAgent
 from hri_envs.forecasting import JointModelForecaster, register
 
-parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+parser = argparse.ArgumentParser(
+    description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
+)
 parser.add_argument("--data-dir", default=os.environ.get("HRI_H36M_DIR"))
 args = parser.parse_args()
 

@@ -48,7 +48,9 @@ HORIZONS = (80, 160, 320, 400, 560, 1000)
 
 
 def parse_args(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
+    )
     p.add_argument("--data-dir", default=None, help="Human3.6M root (default: $HRI_H36M_DIR)")
     p.add_argument("--iterations", type=int, default=1500)
     p.add_argument("--seed", type=int, default=0)

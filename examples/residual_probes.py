@@ -103,7 +103,9 @@ def run(task: str, env_kwargs: dict, probes: dict, script, n: int, blind: bool) 
 
 
 def main(argv=None) -> None:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
+    )
     p.add_argument("--data-dir", default=os.environ.get("HRI_H36M_DIR"))
     p.add_argument("--episodes", type=int, default=30)
     p.add_argument("--predictor", default="dct_mlp_3d")

@@ -48,7 +48,7 @@ def validate(
     device="cpu",
     num_windows: int | None = None,
 ):
-    """The shared evaluator on ``generator``; returns the :class:`EvaluationResult`: the Euler
+    """The shared evaluator on ``generator``; returns the :class:`~predictors.results.EvaluationResult`: the Euler
     protocol for exp-map models, the 3D protocol (MPJPE, mm) for position-space ones."""
     from .evaluate import evaluate
     from .motion_gan.forecaster import GeneratorForecaster

@@ -475,7 +475,9 @@ def make_urdf(ref: dict, source: str) -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(
+        description=__doc__.split("\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
+    )
     ap.add_argument("json", nargs="?", default=DEFAULT_JSON, help="pepper_kinematics.json")
     ap.add_argument("-o", "--out", default=str(DEFAULT_OUT), help="output URDF path")
     args = ap.parse_args(argv)

@@ -310,7 +310,9 @@ def _module_data(name: str, leave_out: set[str]) -> dict[str, bool]:
     except (OSError, TypeError):
         tree = ast.Module(body=[], type_ignores=[])
     for node in tree.body:
-        targets = node.targets if isinstance(node, ast.Assign) else [node.target] if isinstance(node, ast.AnnAssign) else []
+        targets = (
+            node.targets if isinstance(node, ast.Assign) else [node.target] if isinstance(node, ast.AnnAssign) else []
+        )
         names.update(t.id for t in targets if isinstance(t, ast.Name))
     out: dict[str, bool] = {}
     for member in sorted(names):
@@ -321,6 +323,25 @@ def _module_data(name: str, leave_out: set[str]) -> dict[str, bool]:
             continue
         out[member] = len(repr(value)) > 80
     return out
+
+
+def _commented(name: str) -> set[str]:
+    """The module-level names with a ``#:`` doc comment or a docstring after them."""
+    from sphinx.pycode import ModuleAnalyzer
+
+    try:
+        docs = ModuleAnalyzer.for_module(name).find_attr_docs()
+    except Exception:  # a module without source: nothing documented by comment
+        return set()
+    return {attr for scope, attr in docs if scope == ""}
+
+
+def _titled(app: Sphinx, docname: str, source: list[str]) -> None:
+    """A results page an experiment script wrote without a title gets one from its file name."""
+    text = source[0]
+    if docname.startswith("results/") and not re.match(r"\s*(\(.*\)=\s*)?# ", text):
+        title = docname.split("/")[-1].replace("_", " ")
+        source[0] = f"# {title}\n\n{text}"
 
 
 def generate_api_pages(app: Sphinx) -> None:
@@ -335,8 +356,15 @@ def generate_api_pages(app: Sphinx) -> None:
         lines = [f"``{name}``", "=" * (len(name) + 4), "", f".. automodule:: {name}"]
         if leave_out[name] or data:
             lines.append(f"   :exclude-members: {', '.join(sorted(leave_out[name] | set(data)))}")
+        commented = _commented(name)
         for member, long_value in data.items():
-            lines += ["", f".. autodata:: {name}.{member}"] + (["   :no-value:"] if long_value else [])
+            if member in commented:
+                lines += ["", f".. autodata:: {name}.{member}"] + (["   :no-value:"] if long_value else [])
+            else:  # no doc comment: autodoc would show the value's type's docstring (ndarray's)
+                value = vars(importlib.import_module(name))[member]
+                lines += ["", f".. py:data:: {name}.{member}"]
+                if not long_value:
+                    lines.append(f"   :value: {value!r}")
         _write(path, "\n".join(lines) + "\n")
     for stale in out.glob("*.rst"):
         if stale not in wanted:
@@ -381,6 +409,9 @@ def resolve_by_import(app: Sphinx, env, node, contnode):
     target = node["reftarget"].lstrip(".~")
     module = node.get("py:module") or ""
     context = [f"{module}.{node['py:class']}"] if node.get("py:class") and module else []
+    if context:  # a class documented on its package's page reads its defining module's names
+        home = getattr(_resolve_path(context[0]), "__module__", None)
+        context += [home] if isinstance(home, str) else []
     parts = module.split(".")
     context += [".".join(parts[:i]) for i in range(len(parts), 0, -1)] if module else []
     context += list(PACKAGES)
@@ -424,5 +455,6 @@ def setup(app: Sphinx) -> dict[str, Any]:
     app.connect("builder-inited", generate)
     app.connect("autodoc-process-docstring", _process_docstring, priority=400)
     app.connect("missing-reference", resolve_by_import)
+    app.connect("source-read", _titled)
     _attribute_docstrings_as_written()
     return {"parallel_read_safe": True, "version": "1"}

@@ -32,7 +32,9 @@ class Mean(Forecaster):
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
+    )
     parser.add_argument("--data-dir", default=None)
     parser.add_argument("--subject", type=int, default=11)
     args = parser.parse_args()

@@ -1,6 +1,6 @@
 """The keywords every env takes, validated once: the frozen :class:`EnvSettings`.
 
-The single envs (:mod:`.base`), the native vector envs (:mod:`.vector`) and the demonstration
+The single envs (:mod:`hri_envs.envs.base`), the native vector envs (:mod:`.vector`) and the demonstration
 loop (:mod:`agents.demonstrate`) build their settings here, so a keyword means the same in all
 of them and a bad one is refused with an error naming it. The engine (:mod:`.engine`) holds
 the one instance; :class:`SettingsView` shows its fields as attributes of an env (agents,
@@ -132,6 +132,71 @@ class EnvSettings:
     Construct it with :meth:`from_keywords` (unknown keywords refused by name, the env's own
     defaults filled in) or directly; either way every field is checked. The last four fields
     are derived, in env steps and clip frames.
+
+    Parameters
+    ----------
+    motion : str or object
+        ``"synthetic"`` (embedded generated motion), ``"h36m"`` (with ``data_dir``, ``subjects``,
+        ``actions``), ``"video"`` (``data_dir`` = a video file of a person; the ``pose`` extra), or an
+        object with ``sample(rng, min_frames)``.
+    data_dir : str or None
+        The Human3.6M root for ``motion="h36m"`` (default ``$HRI_H36M_DIR``), or the video file.
+    subjects : sequence of int or None
+        Human3.6M subjects to draw clips from (None: the training subjects 1, 6, 7, 8, 9).
+    actions : sequence of str or None
+        Human3.6M actions to draw clips from (None: all).
+    predictor : str, object or None
+        A registered forecaster name, a ``"module:attr"`` string, an object implementing the
+        protocol of :mod:`hri_envs.forecasting`, or None (no ``forecast`` key; the blind env then
+        holds the last seen pose).
+    predictor_kwargs : dict or None
+        Keywords for the forecaster a name makes.
+    history_len : int
+        Frames in ``history``.
+    forecast_len : int
+        Frames in ``forecast``.
+    representation : str
+        ``"pepper"`` (retargeted Pepper angles in action units, 12), ``"positions"``
+        (pelvis-relative 3D joints, 96) or ``"expmap"`` (scaled exp-map, 99).
+    mirror : bool
+        Facing the person, the robot's left arm copies the person's right.
+    horizon_ms : float
+        Target offset: the reward scores the pose this far ahead.
+    distance : float
+        Metres between robot and person.
+    episode_steps : int
+        Episode length in 40 ms steps (any length: the env truncates itself, no TimeLimit
+        wrapper caps it).
+    predictor_history_len : int
+        Frames fed to the forecaster (and seen before step 0).
+    action_labels : bool
+        Give forecasters the clip's Human3.6M action label (a real robot does not know it).
+    observed_s : float or None
+        Seconds observed before the person is hidden (None: always observed).
+    blind_continuation : str
+        How a blinded forecast continues: ``"rollout"``, ``"rollout_1s_hold"`` or ``"feedback"``.
+    blind_clock : bool
+        Add ``blind_clock`` (1,): 0 while the person is seen, then the fraction of the blind steps
+        taken (needs a hidden person).
+    render_mode : str or None
+        ``"rgb_array"`` (headless, both bodies, forecast ghost in green) or ``"human"`` (PyBullet
+        GUI; needs a display).
+    render_forecast : bool
+        Draw the forecast ghost in the render.
+    render_size : tuple of int
+        (width, height) of ``rgb_array`` frames.
+    observation_source : str
+        ``"mocap"`` (the clip's true frames) or ``"camera"`` (the history through the robot's
+        camera and :mod:`hri_envs.perception`).
+    detector : str or object
+        The camera source's 2D detector: ``"simulated"``, ``"blazepose"`` (the ``pose`` extra) or
+        an object.
+    robot_model : str
+        ``"pybullet"`` (PyBullet's motors, the reference) or ``"kinematic"`` (their motor law in
+        numpy, :mod:`hri_envs.robots.pepper_kinematic`).
+    forecast_cache : bool
+        Keep the forecasts of a forecaster that opts in by the content of their window
+        (:mod:`hri_envs.forecasting.cache`; mocap only).
     """
 
     motion: Any = "synthetic"

@@ -9,7 +9,7 @@ Frames. ``rotation`` is the camera frame in the world in the robot convention of
 :func:`hri_envs.robots.pepper_model.camera_intrinsics`); depth is planar,
 ``z``, as the simulated depth image and a depth sensor report it.
 
-The envs' perception camera (:func:`PinholeCamera.from_pepper`) is a head camera at a
+The envs' perception camera (:meth:`~hri_envs.perception.PinholeCamera.from_pepper`) is a head camera at a
 *fixed* head pose (:data:`PERCEPTION_HEAD`), computed from the URDF without pybullet:
 the policy commands HeadYaw/HeadPitch for mimicry, and a camera that followed them would
 lose the person's feet whenever the head mirrored a person looking straight ahead (at

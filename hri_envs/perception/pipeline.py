@@ -8,7 +8,7 @@ into the 99-column frame a forecaster reads.
 :class:`SimulatedPerception` is what the envs call once per observed frame with
 ``observation_source="camera"``: it poses the replayed person, renders the robot's camera,
 runs a detector on it and then the pipeline above. The detector (``detector=``,
-:func:`make_detector`) is ``"simulated"`` (:class:`.detector.SimulatedDetector`: the true
+:func:`!make_detector`) is ``"simulated"`` (:class:`.detector.SimulatedDetector`: the true
 joints projected, plus noise; the default) or ``"blazepose"``
 (:class:`.blazepose.BlazePoseDetector`: a real detector reading the rendered pixels; the
 ``pose`` extra).
@@ -38,7 +38,7 @@ from .detector import SimulatedDetector
 from .keypoints import NUM_KEYPOINTS, Keypoints2D, Keypoints3D, h36m_to_body25
 from .lifting import DEFAULT_BAND, DEFAULT_MIN_CONFIDENCE, DEFAULT_WINDOW, lift
 
-#: The detectors :func:`make_detector` builds by name.
+#: The detectors :func:`!make_detector` builds by name.
 DETECTORS = ("simulated", "blazepose")
 
 
@@ -218,7 +218,7 @@ class SimulatedPerception(PerceptionPipeline):
         height: image height in pixels.
         head: the fixed (HeadYaw, HeadPitch) the camera is placed at.
         detector: ``"simulated"`` (default: :class:`~.detector.SimulatedDetector`'s noisy
-            defaults), ``"blazepose"`` or a detector object (:func:`make_detector`).
+            defaults), ``"blazepose"`` or a detector object (:func:`!make_detector`).
         seed: of the detector's noise (re-seeded by :meth:`reset` with a seed).
         keep_images: keep the last RGB-D frame on the result (for drawing).
         roi_margin: render only the window around the person's projected joints, this many

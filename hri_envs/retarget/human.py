@@ -127,7 +127,7 @@ def torso_axes(vectors: np.ndarray) -> np.ndarray:
     ``vectors`` (see the module docstring).
 
     Args:
-        vectors: (12, 3, n) the rows of :attr:`HumanVectors.vectors`.
+        vectors: (12, 3, n) the rows of :attr:`!HumanVectors.vectors`.
 
     Returns:
         (3, 3, n): row i is axis i in suite coordinates, i.e. ``R.T`` per frame.

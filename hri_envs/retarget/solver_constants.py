@@ -6,7 +6,7 @@
 geometry and limits of the arms solved together (read from Pepper's URDF by
 :func:`hri_envs.robots.pepper_model.arm_geometry`) and those thresholds, each tiled to
 the solver's flat (ShoulderRoll branch, arm, frame) layout, so that every step of the
-solver is one ufunc call over same-shape arrays.  :func:`arm_constants` builds and
+solver is one ufunc call over same-shape arrays.  :func:`!arm_constants` builds and
 caches them per (arms, frame count).
 """
 
@@ -43,7 +43,7 @@ THRESHOLDS = SolverThresholds()
 @dataclass(frozen=True, eq=False)
 class ArmConstants:
     """Constants of the arms solved together, tiled to flat (2 * n_arms * n,) arrays over
-    (ShoulderRoll branch, arm, frame) unless noted; built by :func:`arm_constants`.
+    (ShoulderRoll branch, arm, frame) unless noted; built by :func:`!arm_constants`.
 
     "bicep" is the unit shoulder->elbow vector a^ (see :mod:`.arm_solver`) in the bicep
     frame; the limits are in (ShoulderPitch, ShoulderRoll, ElbowYaw, ElbowRoll, WristYaw).

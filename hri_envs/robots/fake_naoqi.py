@@ -281,7 +281,7 @@ class FakePepper:
     """A standalone ``qi.Session`` on ``tcp://HOST:PORT`` serving ALMotion, ALVideoDevice and
     (with ``awareness=True``) ALBasicAwareness.
 
-    ``port=0`` picks a free port; :attr:`url` is the address to give the bridge. ``awake``:
+    ``port=0`` picks a free port; :attr:`!url` is the address to give the bridge. ``awake``:
     whether the robot starts awake. ``clock``: the fake's time source for the call log and
     the joint motion (``time.monotonic`` by default).
     """
