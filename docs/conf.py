@@ -66,3 +66,5 @@ autodoc_inherit_docstrings = False  # a torch or Gymnasium method docstring is t
 # docutils' layout messages (an indented block after a line with no blank line between: the
 # plain-text layout of some docstrings) are not yet errors; the cross-references (-n) are.
 suppress_warnings = ["docutils"]
+# napoleon makes a cross-reference of each word of a parameter's type; these are words, not types.
+nitpick_ignore = [("py:class", "sequence")]

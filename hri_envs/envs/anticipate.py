@@ -14,6 +14,15 @@ class PepperAnticipateEnv(PepperHRIEnv):
     ``oracle`` forecaster (the clip's true future) is the upper bound; with the default
     ``zero_velocity`` forecaster the best a policy can do from the forecast alone is to copy
     the current pose.
+
+    ## Version History
+
+    * ``v0`` (hri-envs 0.1.0): the first version. Changes within v0 that alter what an episode
+      replays: the frames seen before step 0 are 50 with or without a forecaster (they were 10
+      without one, so a seed replayed another person than with one); ``robot_model``,
+      ``forecast_cache`` and the native vector env (``gym.make_vec(...,
+      vectorization_mode="vector_entry_point")``) were added, with PyBullet's motors and no
+      change to the default episode.
     """
 
     default_horizon_ms = 400.0

@@ -38,6 +38,18 @@ class PepperBlindMimicEnv(PepperHRIEnv):
 
     Without a forecaster (``predictor=None``) the robot holds the last pose it saw: its belief,
     ``history`` and the scripted agents stay on that frame for the rest of the episode.
+
+    ## Version History
+
+    * ``v0`` (hri-envs 0.1.0): the first version. Changes within v0 that alter what an episode
+      replays: the frames seen before step 0 are 50 with or without a forecaster (they were 10
+      without one, so a seed replayed another person than with one); ``robot_model``,
+      ``forecast_cache`` and the native vector env (``gym.make_vec(...,
+      vectorization_mode="vector_entry_point")``) were added, with PyBullet's motors and no
+      change to the default episode.
+      The blinded forecast's continuation became the ``blind_continuation`` keyword, with
+      ``"rollout"`` as its default (the old behaviour, one forecaster step fed its own first
+      frame every step, is ``"feedback"``), and ``blind_clock`` was added.
     """
 
     default_horizon_ms = 0.0

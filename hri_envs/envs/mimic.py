@@ -54,6 +54,15 @@ class PepperMimicEnv(PepperHRIEnv):
     law in numpy, :mod:`hri_envs.robots.pepper_kinematic`), ``forecast_cache`` (True: the
     forecasts of a deterministic window forecaster that opts in are kept by their window's
     content, process-wide, :mod:`hri_envs.forecasting.cache`; mocap history only).
+
+    ## Version History
+
+    * ``v0`` (hri-envs 0.1.0): the first version. Changes within v0 that alter what an episode
+      replays: the frames seen before step 0 are 50 with or without a forecaster (they were 10
+      without one, so a seed replayed another person than with one); ``robot_model``,
+      ``forecast_cache`` and the native vector env (``gym.make_vec(...,
+      vectorization_mode="vector_entry_point")``) were added, with PyBullet's motors and no
+      change to the default episode.
     """
 
     default_horizon_ms = 0.0
