@@ -189,7 +189,9 @@ def _env_page(env_id: str, entry_point: str) -> str:
         "   import hri_envs",
         "",
         f'   env = gym.make("{env_id}")',
-        f'   envs = gym.make_vec("{env_id}", num_envs=8, vectorization_mode="vector_entry_point")',
+        "   # N episodes in one process:",
+        f'   envs = gym.make_vec("{env_id}", num_envs=8,',
+        '                       vectorization_mode="vector_entry_point")',
         "",
         intro,
         "",
@@ -236,6 +238,17 @@ def generate_env_pages(app: Sphinx) -> None:
     for stale in out.glob("*.rst"):
         if stale not in wanted:
             stale.unlink()
+    # environments.md includes this: the ids in the registry's order, each with its summary line
+    rows, entries = [], []
+    for env_id, entry_point in hri_envs.ENVIRONMENTS.items():
+        module = importlib.import_module(entry_point.partition(":")[0])
+        summary = (inspect.getdoc(module) or "").split("\n\n")[0].split(":", 1)[-1].strip()
+        summary = summary[:1].upper() + summary[1:]
+        rows.append(f"| [`{env_id}`](envs/{_env_slug(env_id)}.rst) | {summary} |")
+        entries.append(f"envs/{_env_slug(env_id)}")
+    table = "| id | what |\n|---|---|\n" + "\n".join(rows)
+    toctree = "```{toctree}\n:hidden:\n\n" + "\n".join(entries) + "\n```"
+    _write(out / "registered.inc", table + "\n\n" + toctree + "\n")
 
 
 # --- API pages --------------------------------------------------------------------------------
