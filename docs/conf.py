@@ -45,8 +45,9 @@ autodoc_member_order = "bysource"
 autodoc_typehints = "none"  # the docstrings say the types, in words and shapes
 autodoc_default_options = {"members": True, "undoc-members": True, "show-inheritance": True}
 napoleon_numpy_docstring = True
-napoleon_google_docstring = False
+napoleon_google_docstring = True  # the docstrings use "Args:" and "Returns:"
 napoleon_use_rtype = False
+napoleon_use_ivar = True  # "Attributes:" as fields: dataclass fields are documented by autodoc already
 
 nitpicky = True
 # Other projects' names are not checked: their inventories (intersphinx) cannot be fetched by a
@@ -65,6 +66,6 @@ autodoc_inherit_docstrings = False  # a torch or Gymnasium method docstring is t
 
 # docutils' layout messages (an indented block after a line with no blank line between: the
 # plain-text layout of some docstrings) are not yet errors; the cross-references (-n) are.
-suppress_warnings = ["docutils"]
+suppress_warnings: list[str] = []
 # napoleon makes a cross-reference of each word of a parameter's type; these are words, not types.
 nitpick_ignore = [("py:class", "sequence")]

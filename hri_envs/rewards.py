@@ -4,13 +4,12 @@ reward = sum_i  w_i * exp(-k_i * e_i)      in [0, 1]   (the weights sum to 1)
 
 Terms (:data:`REWARD_TERMS`, name -> (weight w, scale k)); errors e are in radians^2:
 
-    upper_arm_direction (w 0.30, k 2.0): mean over both arms of the squared angle between
-        Pepper's upper-arm direction (its own FK) and the person's (mirrored) upper-arm
-        direction.
-    forearm_direction (w 0.30, k 2.0): the same for the forearms.
-    arm_joints (w 0.30, k 1.0): mean squared error of the 10 arm joints to the retargeted
-        target angles.
-    head_joints (w 0.10, k 2.0): mean squared error of HeadYaw, HeadPitch to target.
+* ``upper_arm_direction`` (w 0.30, k 2.0): mean over both arms of the squared angle between
+  Pepper's upper-arm direction (its own FK) and the person's (mirrored) upper-arm direction.
+* ``forearm_direction`` (w 0.30, k 2.0): the same for the forearms.
+* ``arm_joints`` (w 0.30, k 1.0): mean squared error of the 10 arm joints to the retargeted
+  target angles.
+* ``head_joints`` (w 0.10, k 2.0): mean squared error of HeadYaw, HeadPitch to target.
 
 60 % of the weight is on limb-direction agreement (Pepper's own forward kinematics
 against the person's directions in the human torso frame, see

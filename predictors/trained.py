@@ -83,7 +83,7 @@ class TrainedForecaster(Forecaster):
         history_length: the streaming buffer's length (the base class's rolling window).
         checkpoint: the file the network came from, if any (reported in errors).
 
-    Class attributes:
+    Attributes:
         model_name: the registry name; also the shipped weights' file name.
         checkpoint_model: the ``model`` entry its checkpoints hold (None: ``model_name``).
         train_args: what ``python -m predictors.train`` needs to make its weights (None:

@@ -182,7 +182,7 @@ class ForecastBelief:
         #: body-frame joint positions (32, 3) for a position-space forecaster
         self.space = "expmap" if forecaster is None else forecaster_space(forecaster)
         self.frame_shape: tuple[int, ...] = (32, 3) if self.space == "positions" else (99,)
-        #: (N, warmup, *frame_shape): the frames each robot believes it has seen, oldest first
+        #: ``(N, warmup, *frame_shape)``: the frames each robot believes it has seen, oldest first
         self.believed = np.zeros((n, self.settings.warmup, *self.frame_shape), dtype=np.float32)
         #: (N, 2): the head of each episode's last observed frame (position forecasts' head)
         self.head = np.zeros((n, 2))

@@ -22,7 +22,7 @@ forearm component) onto the person's wrist->thumb direction about the forearm ax
 
 Singular and unreachable poses (smooth, deterministic choices):
 
-* Upper arm along the shoulder-pitch axis (|u_xz| < 0.1, within 5.7 deg of +-y, e.g. a
+* Upper arm along the shoulder-pitch axis (``|u_xz|`` < 0.1, within 5.7 deg of +-y, e.g. a
   T-pose): pitch is ill-defined, so the pitch reference direction is blended towards
   the forearm's x-z direction (which makes ElbowYaw ~ 0 there) and, if the forearm is
   also along y, towards "forward" (pitch 0).  Exact outside that cone.  Within 4.2 deg
@@ -32,13 +32,13 @@ Singular and unreachable poses (smooth, deterministic choices):
   ~18 deg, so that the targets stay continuous through sideways poses.  The price is a
   few degrees of error in such poses (e.g. arm sideways and raised with the forearm
   forward: ~9.5 deg forearm error, as ElbowRoll would need to exceed its limit).
-* Forearm along the ElbowYaw axis (|f_yz| < 0.15, ElbowRoll within 8.6 deg of 0):
+* Forearm along the ElbowYaw axis (``|f_yz|`` < 0.15, ElbowRoll within 8.6 deg of 0):
   ElbowYaw is blended towards 0.  Exact outside.  NB: because of the -9 deg elbow pitch
   and the 4.7 deg offset, a *straight* human arm is not singular for Pepper: it needs
-  |ElbowRoll| ~ 9-10 deg with an ElbowYaw that turns the kink away (+-1.52 rad with
+  ``|ElbowRoll|`` ~ 9-10 deg with an ElbowYaw that turns the kink away (+-1.52 rad with
   the roll at its 0.5 deg limit, e.g. arm forward or hanging; +-2.06 rad sideways).
-* ElbowYaw beyond its +-119.5 deg range: for a well bent elbow (|f_yz| > 0.45) it is
-  clamped to the nearer limit; for a nearly straight one (|f_yz| < 0.25, where the
+* ElbowYaw beyond its +-119.5 deg range: for a well bent elbow (``|f_yz|`` > 0.45) it is
+  clamped to the nearer limit; for a nearly straight one (``|f_yz|`` < 0.25, where the
   required yaw jumps through +-180 deg for slightly bent human arms) the unreachable
   wedge is mapped continuously through 0, which keeps the target continuous at the
   cost of a few degrees of forearm error; smooth blend in between.

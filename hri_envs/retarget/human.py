@@ -34,7 +34,7 @@ Head:
 
 With ``head_rotation`` (..., 3, 3) (global rotation of joint 14 in the suite frame, first
 column = the face's forward direction), the forward direction F is expressed in the
-human torso frame: HeadYaw = atan2(F_y, F_x), HeadPitch = atan2(-F_z, |F_xy|) (positive
+human torso frame: HeadYaw = atan2(F_y, F_x), HeadPitch = atan2(-F_z, ``|F_xy|``) (positive
 = look down, as on Pepper).  Without it, HeadYaw = 0 and HeadPitch = the forward tilt
 of the neck-base->head-top line (13 -> 15) in the torso frame, atan2(n_x, n_z).
 

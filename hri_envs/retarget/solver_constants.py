@@ -23,17 +23,17 @@ from ..robots import pepper_model as _pm
 class SolverThresholds:
     """Where the singular-pose blends and the branch choice set in (see :mod:`.arm_solver`)."""
 
-    #: |u_xz| below which ShoulderPitch is blended (5.7 deg from the pitch axis).
+    #: ``|u_xz|`` below which ShoulderPitch is blended (5.7 deg from the pitch axis).
     shoulder_singular: float = 0.10
-    #: |f_xz| below which the forearm cannot steer the blended pitch.
+    #: ``|f_xz|`` below which the forearm cannot steer the blended pitch.
     forearm_pitch_singular: float = 0.08
-    #: |f_yz| below which ElbowYaw is blended towards 0.
+    #: ``|f_yz|`` below which ElbowYaw is blended towards 0.
     elbow_singular: float = 0.15
-    #: |f_yz| range over which ElbowYaw goes from the continuous wedge map to the clamp.
+    #: ``|f_yz|`` range over which ElbowYaw goes from the continuous wedge map to the clamp.
     elbow_wedge: tuple[float, float] = (0.25, 0.45)
     #: Summed (1 - cos) limb error of branch 1 above which branch 2 may be taken (~18 deg).
     branch_switch_error: float = 0.05
-    #: |thumb perpendicular to the forearm| (unit thumb) below which WristYaw -> 0.
+    #: ``|thumb perpendicular to the forearm|`` (unit thumb) below which WristYaw -> 0.
     thumb_singular: float = 0.2
 
 
