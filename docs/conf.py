@@ -64,8 +64,5 @@ nitpick_ignore_regex = [
 ]
 autodoc_inherit_docstrings = False  # a torch or Gymnasium method docstring is theirs to render
 
-# docutils' layout messages (an indented block after a line with no blank line between: the
-# plain-text layout of some docstrings) are not yet errors; the cross-references (-n) are.
-suppress_warnings: list[str] = []
 # napoleon makes a cross-reference of each word of a parameter's type; these are words, not types.
 nitpick_ignore = [("py:class", "sequence")]
