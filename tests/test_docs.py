@@ -1,0 +1,42 @@
+"""The site's generated pages: one per registered env id, each with its keyword table (every
+keyword of EnvSettings, with a meaning), spaces, reward terms and version history. (``make docs``
+builds the whole site with warnings as errors; this checks the generator without Sphinx's build.)"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import fields
+from pathlib import Path
+
+import pytest
+
+import hri_envs
+from hri_envs.envs.settings import EnvSettings
+
+pytest.importorskip("sphinx", reason="the docs extra of `dev` (Sphinx) is not installed")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "docs" / "_ext"))
+import hri_docs  # noqa: E402
+
+
+def test_every_keyword_has_a_type_and_a_meaning():
+    docs = hri_docs._keyword_docs()
+    for f in fields(EnvSettings):
+        if f.init:
+            kind, meaning = docs.get(f.name, ("", ""))
+            assert kind and len(meaning) > 10, f"EnvSettings's Parameters section lacks {f.name!r}"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("env_id", list(hri_envs.ENVIRONMENTS))
+def test_env_page(env_id):
+    page = hri_docs._env_page(env_id, hri_envs.ENVIRONMENTS[env_id])
+    assert page.startswith(f"{env_id}\n{'=' * len(env_id)}\n")
+    for section in ("Keywords", "Spaces", "Reward terms", "Version history"):
+        assert f"\n{section}\n{'-' * len(section)}\n" in page
+    for f in fields(EnvSettings):
+        if f.init:
+            assert f"* - ``{f.name}``" in page
+    for term in ("upper_arm_direction", "forearm_direction", "arm_joints", "head_joints"):
+        assert f'``info["reward_{term}"]``' in page
+    assert "* - ``robot``" in page and "``(24,)``" in page  # the observation's robot key
+    assert page.count("\n## ") == 0  # the docstring's headings became sections
