@@ -87,7 +87,8 @@ class ClipTruth:
         targets: (T, 12) the person retargeted onto Pepper (rad), the reward's joint targets.
         human_dirs: (T, 4, 3) the person's limb directions, the reward's direction targets.
         actor_joints: (T, 32, 3) the person's joints in its own in-place frame (the scene's actor).
-        actor_rot, actor_pos: (T, 3, 3), (T, 3) where that frame sits (to place a forecast ghost).
+        actor_rot: (T, 3, 3) the rotation of that frame (to place a forecast ghost).
+        actor_pos: (T, 3) the position of that frame.
         encoded: (T, D) float32, the clip in the observation's representation.
     """
 

@@ -40,7 +40,8 @@ class ForecastCache:
     """Least-recently-used forecasts, at most ``max_bytes`` of them (see the module docstring).
 
     Attributes:
-        hits, misses: windows answered from the cache and computed, since construction.
+        hits: windows answered from the cache since construction.
+        misses: windows computed since construction.
     """
 
     def __init__(self, max_bytes: int = DEFAULT_MAX_BYTES):

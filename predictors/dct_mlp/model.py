@@ -73,7 +73,13 @@ class DCTMLPConfig(ConfigDict):
         lr_schedule: "step" (``lr * lr_decay ** (it // lr_decay_every)``) or "cosine" (from
             ``lr`` to ``lr_min`` over ``lr_iterations``, then ``lr_min``).
         time_reversal: probability that a training window is played backwards (augmentation).
-        optimizer, lr, lr_decay, lr_decay_every, weight_decay, clip, batch_size: optimisation.
+        optimizer: the optimiser's name.
+        lr: the learning rate.
+        lr_decay: the step schedule's factor.
+        lr_decay_every: the step schedule's period (iterations).
+        weight_decay: the optimiser's weight decay.
+        clip: gradient-norm clip.
+        batch_size: training batch.
     """
 
     name: str = "small"

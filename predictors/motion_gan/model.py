@@ -45,7 +45,8 @@ class ModelConfig(ConfigDict):
         label_dropout: probability that a training row's label is replaced by "no label".
         optimizer: "sgd" (the paper) or "adam".
         lr: learning rate (generator and discriminator).
-        lr_decay, lr_decay_every: multiply lr by lr_decay every lr_decay_every iterations.
+        lr_decay: multiply lr by lr_decay every lr_decay_every iterations.
+        lr_decay_every: that period, in iterations.
         clip: gradient-norm clip.
         batch_size: training batch.
     """
