@@ -353,8 +353,8 @@ def _titled(app: Sphinx, docname: str, source: list[str]) -> None:
     """A results page an experiment script wrote without a title gets one from its file name."""
     text = source[0]
     if docname.startswith("results/") and not re.match(r"\s*(\(.*\)=\s*)?# ", text):
-        title = docname.split("/")[-1].replace("_", " ")
-        source[0] = f"# {title}\n\n{text}"
+        title = docname.removeprefix("results/").replace("history/", "")  # mpjpe/dct_mlp, s11_protocol_dct_mlp
+        source[0] = f"# `{title}`\n\n{text}"
 
 
 def generate_api_pages(app: Sphinx) -> None:
