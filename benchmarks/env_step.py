@@ -72,8 +72,8 @@ def main() -> None:
             "Help", (argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter), {}
         ),
     )
-    parser.add_argument("--predictor", default="zero_velocity")
-    parser.add_argument("--steps", type=int, default=2000)
+    parser.add_argument("--predictor", default="zero_velocity", help="the forecaster the env runs")
+    parser.add_argument("--steps", type=int, default=2000, help="env steps timed")
     parser.add_argument("--profile", action="store_true", help="print where the env's time goes")
     args = parser.parse_args()
     bare_loop(100), env_loop(100, args.predictor)  # warm up both

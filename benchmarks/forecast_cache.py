@@ -43,10 +43,10 @@ def main() -> None:
     p = argparse.ArgumentParser(
         description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
     )
-    p.add_argument("--data-dir", default=os.environ.get("HRI_H36M_DIR"))
+    p.add_argument("--data-dir", default=os.environ.get("HRI_H36M_DIR"), help="Human3.6M root ($HRI_H36M_DIR)")
     p.add_argument("--steps", type=int, default=300_000, help="env steps (all envs together)")
-    p.add_argument("--n-envs", type=int, default=32)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--n-envs", type=int, default=32, help="training envs, as the ablation's PPO run")
+    p.add_argument("--seed", type=int, default=0, help="the run's seed")
     args = p.parse_args()
     if not args.data_dir:
         p.error("no Human3.6M directory: pass --data-dir DIR or set HRI_H36M_DIR")

@@ -74,7 +74,7 @@ def main() -> None:
     )
     parser.add_argument("--commands", type=int, default=125, help="paced commands (125 = 5 s at 25 Hz)")
     parser.add_argument("--unpaced", type=int, default=500, help="back-to-back commands")
-    parser.add_argument("--speed-fraction", type=float, default=0.2)
+    parser.add_argument("--speed-fraction", type=float, default=0.2, help="joint speed as a fraction of the maximum")
     args = parser.parse_args()
     with FakePepper() as fake:
         free = unpaced(fake.url, args.unpaced, args.speed_fraction)

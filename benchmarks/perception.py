@@ -221,7 +221,7 @@ def main() -> None:
     )
     parser.add_argument("--stride", type=int, default=5, help="every n-th frame of each generated clip (200 frames)")
     parser.add_argument("--episodes", type=int, default=3, help="episodes per observation source for the reward")
-    parser.add_argument("--episode-steps", type=int, default=200)
+    parser.add_argument("--episode-steps", type=int, default=200, help="steps of each reward episode")
     parser.add_argument("--png", default=None, help="save one camera image with the detected keypoints drawn")
     parser.add_argument("--profile", action="store_true", help="print where a frame's time goes")
     parser.add_argument(

@@ -142,10 +142,10 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(
         description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
     )
-    p.add_argument("--device", default="cpu", choices=("cpu", "cuda"))
-    p.add_argument("--threads", type=int, default=None, help="torch.set_num_threads (default: torch's)")
-    p.add_argument("--repeats", type=int, default=30)
-    p.add_argument("--train-repeats", type=int, default=10)
+    p.add_argument("--device", default="cpu", choices=("cpu", "cuda"), help="torch device")
+    p.add_argument("--threads", type=int, default=None, help="torch.set_num_threads (if not given: torch's)")
+    p.add_argument("--repeats", type=int, default=30, help="timed forecasts per measurement")
+    p.add_argument("--train-repeats", type=int, default=10, help="timed training iterations")
     p.add_argument(
         "--only-dct-mlp", action="store_true", help="skip the GRU configurations (their line is then absent)"
     )

@@ -113,14 +113,14 @@ def main() -> None:
     p = argparse.ArgumentParser(
         description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
     )
-    p.add_argument("--env", default="hri_envs/PepperMimic-v0")
-    p.add_argument("--sizes", type=int, nargs="+", default=[1, 8, 64, 256])
+    p.add_argument("--env", default="hri_envs/PepperMimic-v0", help="the env id")
+    p.add_argument("--sizes", type=int, nargs="+", default=[1, 8, 64, 256], help="vector env sizes N to time")
     p.add_argument("--steps-per-env", type=int, default=40, help="vector steps timed per measurement")
     p.add_argument("--single-steps", type=int, default=200, help="single-env steps timed")
     p.add_argument("--learned", default="dct_mlp", help="the learned forecaster of the last-but-one line")
     p.add_argument("--fidelity", action="store_true", help="also compare the motor models on S11 (Human3.6M)")
-    p.add_argument("--data-dir", default=None, help="Human3.6M root for --fidelity (default: $HRI_H36M_DIR)")
-    p.add_argument("--skip-table", action="store_true")
+    p.add_argument("--data-dir", default=None, help="Human3.6M root for --fidelity (if not given: $HRI_H36M_DIR)")
+    p.add_argument("--skip-table", action="store_true", help="leave out the speed table")
     args = p.parse_args()
     import torch
 

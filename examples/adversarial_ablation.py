@@ -64,7 +64,7 @@ ARMS = {
 parser = argparse.ArgumentParser(
     description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
 )
-parser.add_argument("--data-dir", default=None, help="Human3.6M root (default: $HRI_H36M_DIR)")
+parser.add_argument("--data-dir", default=None, help="Human3.6M root (if not given: $HRI_H36M_DIR)")
 parser.add_argument("--init", required=True, help="the L2-trained checkpoint both runs start from")
 parser.add_argument(
     "--generator",
@@ -74,7 +74,7 @@ parser.add_argument(
 )
 parser.add_argument("--adv-horizon", type=int, default=100, help="dct_mlp: frames the discriminator judges")
 parser.add_argument("--adv-stride", type=int, default=2, help="dct_mlp: the discriminator reads every K-th")
-parser.add_argument("--batch-size", type=int, default=None, help="training batch (default: the config's)")
+parser.add_argument("--batch-size", type=int, default=None, help="training batch (if not given: the config's)")
 parser.add_argument(
     "--realism-ms",
     type=int,
@@ -82,15 +82,17 @@ parser.add_argument(
     help="score NPSS and power-spectrum KL over this horizon on the held-out windows "
     "(default: 4000 for dct_mlp, none for residual_sup)",
 )
-parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3])
+parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3], help="seeds of the fine-tuning pairs")
 parser.add_argument("--runs", default="runs/adversarial_ablation", help="run directories go here")
-parser.add_argument("--config", default="small")
-parser.add_argument("--iterations", type=int, default=4000)
-parser.add_argument("--lr", type=float, default=1e-4)
-parser.add_argument("--lambda", dest="lam", type=float, default=100.0)
-parser.add_argument("--val-every", type=int, default=250)
-parser.add_argument("--val-windows", type=int, default=64)
-parser.add_argument("--eval-windows", type=int, default=256)
+parser.add_argument("--config", default="small", help="the generator's configuration")
+parser.add_argument("--iterations", type=int, default=4000, help="fine-tuning iterations per run")
+parser.add_argument("--lr", type=float, default=1e-4, help="learning rate")
+parser.add_argument(
+    "--lambda", dest="lam", type=float, default=100.0, help="the paper's lambda (adversarial weight 1 / lambda)"
+)
+parser.add_argument("--val-every", type=int, default=250, help="iterations between validations")
+parser.add_argument("--val-windows", type=int, default=64, help="validation windows per action (the checkpoint choice)")
+parser.add_argument("--eval-windows", type=int, default=256, help="windows per action of the final evaluation")
 parser.add_argument("--subject", type=int, default=11, help="validation and evaluation subject")
 parser.add_argument("--parallel", type=int, default=2, help="training runs side by side")
 parser.add_argument("--threads", type=int, default=1, help="torch threads per run")

@@ -34,10 +34,16 @@ parser = argparse.ArgumentParser(
     description=__doc__,
     formatter_class=type("Help", (argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter), {}),
 )
-parser.add_argument("--data-dir", default=os.environ.get("HRI_H36M_DIR"))
-parser.add_argument("--episodes", type=int, default=50)
-parser.add_argument("--predictors", default="zero_velocity,constant_velocity,residual_sup,motion_gan,dct_mlp")
-parser.add_argument("--continuations", default="rollout,rollout_1s_hold,feedback")
+parser.add_argument("--data-dir", default=os.environ.get("HRI_H36M_DIR"), help="Human3.6M root ($HRI_H36M_DIR)")
+parser.add_argument("--episodes", type=int, default=50, help="S11 episodes per row")
+parser.add_argument(
+    "--predictors",
+    default="zero_velocity,constant_velocity,residual_sup,motion_gan,dct_mlp",
+    help="comma-separated forecasters",
+)
+parser.add_argument(
+    "--continuations", default="rollout,rollout_1s_hold,feedback", help="comma-separated blind continuations"
+)
 parser.add_argument("--out", default=None, help="write OUT.json and OUT.md")
 args = parser.parse_args()
 if not args.data_dir:

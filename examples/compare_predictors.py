@@ -41,11 +41,13 @@ SHORT_MS = (80, 160, 320, 400)
 parser = argparse.ArgumentParser(
     description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
 )
-parser.add_argument("--data-dir", default=None, help="Human3.6M root (default: $HRI_H36M_DIR)")
-parser.add_argument("--subject", type=int, default=11)
+parser.add_argument("--data-dir", default=None, help="Human3.6M root (if not given: $HRI_H36M_DIR)")
+parser.add_argument("--subject", type=int, default=11, help="the Human3.6M subject")
 parser.add_argument("--windows", type=int, default=256, help="windows per action")
-parser.add_argument("--actions", default="all")
-parser.add_argument("--predictors", nargs="+", default=["zero_velocity", "residual_sup", "motion_gan"])
+parser.add_argument("--actions", default="all", help="comma-separated actions, or all")
+parser.add_argument(
+    "--predictors", nargs="+", default=["zero_velocity", "residual_sup", "motion_gan"], help="the forecasters compared"
+)
 parser.add_argument(
     "--extra",
     nargs="*",

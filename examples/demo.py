@@ -24,9 +24,9 @@ parser = argparse.ArgumentParser(
 parser.add_argument(
     "--action", default="dancing", help="a synthetic action (walking, waving, pointing, reaching, dancing, idle)"
 )
-parser.add_argument("--seed", type=int, default=0)
-parser.add_argument("--steps", type=int, default=150)
-parser.add_argument("--out", default="outputs/demo")
+parser.add_argument("--seed", type=int, default=0, help="the episode's seed")
+parser.add_argument("--steps", type=int, default=150, help="env steps")
+parser.add_argument("--out", default="outputs/demo", help="output directory")
 args = parser.parse_args()
 
 env = gym.make(

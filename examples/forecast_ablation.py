@@ -686,8 +686,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="extra env keywords for training, evaluation and the scripted agents (e.g. '{\"blind_clock\": true}')",
     )
     p.add_argument("--timesteps", type=int, default=300_000, help="PPO env steps per arm and seed")
-    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    p.add_argument("--arms", nargs="+", default=list(ARMS), choices=ARMS)
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="training seeds per arm")
+    p.add_argument("--arms", nargs="+", default=list(ARMS), choices=ARMS, help="the forecaster arms")
     p.add_argument(
         "--scripted",
         nargs="*",
@@ -724,10 +724,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--eval-episodes", type=int, default=20, help="S11 episodes of the final evaluation")
     p.add_argument("--eval-freq", type=int, default=10_000, help="env steps between learning-curve evaluations")
-    p.add_argument("--curve-episodes", type=int, default=5)
-    p.add_argument("--checkpoint-freq", type=int, default=50_000)
-    p.add_argument("--out", type=Path, default=ROOT / "outputs" / "ablation")
-    p.add_argument("--data-dir", default=os.environ.get("HRI_H36M_DIR"), help="Human3.6M root (default: $HRI_H36M_DIR)")
+    p.add_argument("--curve-episodes", type=int, default=5, help="S11 episodes per learning-curve point")
+    p.add_argument("--checkpoint-freq", type=int, default=50_000, help="env steps between checkpoints")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=ROOT / "outputs" / "ablation",
+        help="output directory (finished jobs there are skipped)",
+    )
+    p.add_argument("--data-dir", default=os.environ.get("HRI_H36M_DIR"), help="Human3.6M root ($HRI_H36M_DIR)")
     p.add_argument(
         "--motion",
         choices=("h36m", "synthetic"),
@@ -738,9 +743,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--copy-name",
         default=None,
-        help="file stem of the copies (default: forecast_ablation, or blind_mimic_ppo for BlindMimic)",
+        help="file stem of the copies (if not given: forecast_ablation, or blind_mimic_ppo for BlindMimic)",
     )
-    p.add_argument("--summarize-only", action="store_true")
+    p.add_argument("--summarize-only", action="store_true", help="only rewrite the summary from finished jobs")
     p.add_argument(
         "--summary-episodes",
         type=int,
@@ -762,7 +767,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--ray-num-cpus",
         type=int,
         default=None,
-        help="with --ray local: the CPUs of the cluster started here (default: all)",
+        help="with --ray local: the CPUs of the cluster started here (if not given: all)",
     )
     return p
 

@@ -81,10 +81,25 @@ def main(argv=None) -> None:
     p = argparse.ArgumentParser(
         description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
     )
-    p.add_argument("--anticipate", type=Path, default=ROOT / "docs/results/forecast_ablation.json")
-    p.add_argument("--blind", type=Path, default=ROOT / "docs/results/blind_mimic_ppo.json")
-    p.add_argument("--errors", type=Path, default=ROOT / "docs/results/mpjpe")
-    p.add_argument("--out", type=Path, default=ROOT / "docs/results/forecast_worth")
+    p.add_argument(
+        "--anticipate",
+        type=Path,
+        default=ROOT / "docs/results/forecast_ablation.json",
+        help="the Anticipate ablation's summary",
+    )
+    p.add_argument(
+        "--blind",
+        type=Path,
+        default=ROOT / "docs/results/blind_mimic_ppo.json",
+        help="the BlindMimic ablation's summary",
+    )
+    p.add_argument("--errors", type=Path, default=ROOT / "docs/results/mpjpe", help="the MPJPE results directory")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=ROOT / "docs/results/forecast_worth",
+        help="output path, without suffix (.md, .json, .png)",
+    )
     args = p.parse_args(argv)
     missing = [str(path) for path in (args.anticipate, args.blind) if not path.is_file()]
     if len(missing) == 2:

@@ -65,15 +65,22 @@ def main() -> None:
         ),
     )
     parser.add_argument("directory", nargs="?", help="the OpenPose --write_json directory")
-    parser.add_argument("--depth-dir", default=None, help="where <frame>_depth.npy are (default: the same)")
+    parser.add_argument("--depth-dir", default=None, help="where <frame>_depth.npy are (if not given: the same)")
     parser.add_argument("--predictor", default="constant_velocity", help="a registered forecaster name")
     parser.add_argument("--horizon", type=int, default=10, help="forecast frames (10 = 400 ms)")
     parser.add_argument("--timeout", type=float, default=5.0, help="stop after this long without a new file")
     parser.add_argument("--smoothing", type=float, default=0.6, help="EMA weight of the previous 3D keypoints")
-    parser.add_argument("--intrinsics", type=float, nargs=4, metavar=("FX", "FY", "CX", "CY"), default=None)
-    parser.add_argument("--size", type=int, nargs=2, metavar=("W", "H"), default=(320, 240))
+    parser.add_argument(
+        "--intrinsics",
+        type=float,
+        nargs=4,
+        metavar=("FX", "FY", "CX", "CY"),
+        default=None,
+        help="camera intrinsics in pixels (if not given: Pepper's depth camera)",
+    )
+    parser.add_argument("--size", type=int, nargs=2, metavar=("W", "H"), default=(320, 240), help="image size")
     parser.add_argument("--demo", action="store_true", help="simulate the OpenPose side too")
-    parser.add_argument("--demo-frames", type=int, default=40)
+    parser.add_argument("--demo-frames", type=int, default=40, help="frames of the demonstration")
     args = parser.parse_args()
 
     from hri_envs import forecasting

@@ -32,11 +32,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__.splitlines()[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
     )
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--duration", type=float, default=8.0)
+    parser.add_argument("--seed", type=int, default=0, help="the clips' seed")
+    parser.add_argument("--duration", type=float, default=8.0, help="seconds per clip")
     parser.add_argument("--stride", type=int, default=2, help="keep every n-th frame in the GIF")
-    parser.add_argument("--actions", nargs="*", default=list(SYNTHETIC_ACTIONS))
-    parser.add_argument("--out", default=os.path.join("outputs", "synthetic"))
+    parser.add_argument("--actions", nargs="*", default=list(SYNTHETIC_ACTIONS), help="the synthetic actions plotted")
+    parser.add_argument("--out", default=os.path.join("outputs", "synthetic"), help="output directory")
     args = parser.parse_args()
     os.makedirs(args.out, exist_ok=True)
     for action in args.actions:

@@ -31,7 +31,7 @@ from hri_envs.forecasting import JointModelForecaster, register
 parser = argparse.ArgumentParser(
     description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
 )
-parser.add_argument("--data-dir", default=os.environ.get("HRI_H36M_DIR"))
+parser.add_argument("--data-dir", default=os.environ.get("HRI_H36M_DIR"), help="Human3.6M root ($HRI_H36M_DIR)")
 args = parser.parse_args()
 
 

@@ -51,11 +51,11 @@ def parse_args(argv=None):
     p = argparse.ArgumentParser(
         description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
     )
-    p.add_argument("--data-dir", default=None, help="Human3.6M root (default: $HRI_H36M_DIR)")
-    p.add_argument("--iterations", type=int, default=1500)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--data-dir", default=None, help="Human3.6M root (if not given: $HRI_H36M_DIR)")
+    p.add_argument("--iterations", type=int, default=1500, help="training iterations per variant")
+    p.add_argument("--seed", type=int, default=0, help="the seed of every variant")
     p.add_argument("--variants", default=",".join(VARIANTS), help=f"comma list of {', '.join(VARIANTS)}")
-    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--threads", type=int, default=1, help="torch threads")
     p.add_argument("--out", default="docs/results/recipe_3d", help="writes OUT.md and OUT.json")
     args = p.parse_args(argv)
     unknown = [v for v in args.variants.split(",") if v not in VARIANTS]

@@ -106,9 +106,9 @@ def main(argv=None) -> None:
     p = argparse.ArgumentParser(
         description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
     )
-    p.add_argument("--data-dir", default=os.environ.get("HRI_H36M_DIR"))
-    p.add_argument("--episodes", type=int, default=30)
-    p.add_argument("--predictor", default="dct_mlp_3d")
+    p.add_argument("--data-dir", default=os.environ.get("HRI_H36M_DIR"), help="Human3.6M root ($HRI_H36M_DIR)")
+    p.add_argument("--episodes", type=int, default=30, help="S11 episodes per probe")
+    p.add_argument("--predictor", default="dct_mlp_3d", help="the forecaster the script plays")
     args = p.parse_args(argv)
     if not args.data_dir:
         p.error("no Human3.6M directory: pass --data-dir DIR or set HRI_H36M_DIR")

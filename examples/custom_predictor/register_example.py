@@ -35,8 +35,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__.splitlines()[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
     )
-    parser.add_argument("--data-dir", default=None)
-    parser.add_argument("--subject", type=int, default=11)
+    parser.add_argument("--data-dir", default=None, help="Human3.6M root (if not given: $HRI_H36M_DIR)")
+    parser.add_argument("--subject", type=int, default=11, help="the Human3.6M subject")
     args = parser.parse_args()
 
     # 1. A class defined right here.
