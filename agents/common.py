@@ -13,6 +13,9 @@ from collections.abc import Callable
 from typing import Any
 
 from hri_envs.files import atomic_write_text
+from predictors.cli import UsageError
+
+from .envs import check_env_id, limit_threads
 
 NONE_WORDS = ("none", "null", "")
 #: How ``make_vec_env`` runs several envs.
@@ -26,9 +29,9 @@ def parse_json(text: str | None, what: str) -> dict:
     try:
         value = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise SystemExit(f"{what}: not valid JSON ({exc}): {text!r}") from None
+        raise UsageError(f"{what}: not valid JSON ({exc}): {text!r}") from None
     if not isinstance(value, dict):
-        raise SystemExit(f"{what}: expected a JSON object, got {type(value).__name__}")
+        raise UsageError(f"{what}: expected a JSON object, got {type(value).__name__}")
     return value
 
 
@@ -43,39 +46,6 @@ def env_kwargs_with_predictor(
     if predictor_kwargs:
         kwargs["predictor_kwargs"] = dict(predictor_kwargs)
     return kwargs
-
-
-def limit_threads(n: int = 1) -> None:
-    import torch
-
-    if torch.get_num_threads() != n:
-        torch.set_num_threads(n)
-
-
-def _ensure_registered() -> None:
-    import hri_envs  # noqa: F401  (registers the env ids)
-
-    try:
-        import predictors  # noqa: F401  (registers motion_gan / residual_sup)
-    except ImportError:  # pragma: no cover
-        pass
-
-
-def check_env_id(env_id: str) -> None:
-    """A ValueError naming the registered ids when ``env_id`` is not one of them."""
-    import gymnasium as gym
-
-    _ensure_registered()
-    if env_id not in gym.registry:
-        import difflib
-
-        ids = sorted(k for k in gym.registry if k.startswith("hri_envs/"))
-        close = difflib.get_close_matches(env_id, ids, n=1)
-        raise ValueError(
-            f"unknown env id {env_id!r}"
-            + (f"; did you mean {close[0]!r}?" if close else "")
-            + f" (hri_envs ids: {', '.join(ids)})"
-        )
 
 
 def make_env(
@@ -160,27 +130,29 @@ def jsonable(value: Any) -> Any:
 
 
 def write_json(path: str | os.PathLike, data: Any) -> None:
-    atomic_write_text(path, json.dumps(jsonable(data), indent=2, sort_keys=False) + "\n")
+    """``data`` as JSON, written whole; a failed write (a full disk) is an OSError naming ``path``."""
+    try:
+        atomic_write_text(path, json.dumps(jsonable(data), indent=2, sort_keys=False) + "\n")
+    except OSError as exc:
+        raise named_os_error(exc, path) from None
 
 
-def run_cli(main: Callable[[], Any], prog: str) -> None:
-    """Run a command's ``main`` and turn a user error (a bad env kwarg, an unknown predictor
-    name, a missing file) into one line on stderr and exit code 2 instead of a traceback
-    (``HRI_DEBUG=1`` re-raises it)."""
-    import sys
+def named_os_error(exc: OSError, path: str | os.PathLike) -> OSError:
+    """``exc`` naming ``path`` (a write into a temporary file names no file of its own)."""
+    return OSError(exc.errno, exc.strerror or str(exc), str(path))
 
+
+def usage_errors() -> tuple[type[BaseException], ...]:
+    """The error types the commands of :mod:`agents` report as usage errors (one line, exit
+    code 2) besides :class:`predictors.cli.UsageError`: a bad env keyword, an unknown name, a
+    missing file."""
     import gymnasium
 
-    try:
-        main()
-    except (ValueError, KeyError, TypeError, FileNotFoundError, gymnasium.error.Error) as exc:
-        if os.environ.get("HRI_DEBUG"):
-            raise
-        message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-        print(
-            f"{prog}: error: {message} (HRI_DEBUG=1 shows the traceback)"
-            if isinstance(exc, TypeError)
-            else f"{prog}: error: {message}",
-            file=sys.stderr,
-        )
-        raise SystemExit(2) from None
+    return (ValueError, KeyError, TypeError, FileNotFoundError, gymnasium.error.Error)
+
+
+def run_command(main: Callable[[], Any], prog: str) -> None:
+    """A command's ``__main__`` guard: :func:`predictors.cli.run_cli` with :func:`usage_errors`."""
+    from predictors.cli import run_cli
+
+    run_cli(main, prog, usage_errors())

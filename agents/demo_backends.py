@@ -27,6 +27,7 @@ import numpy as np
 
 from hri_envs.motion import FPS
 from hri_envs.robots.base import Motors
+from predictors.cli import RunError, UsageError
 
 if TYPE_CHECKING:
     from hri_envs.motion import MotionClip
@@ -92,9 +93,9 @@ class Person:
             if frame is not None:
                 return frame
             if not self.live:
-                raise SystemExit("the motion clip is too short for the demonstration")
+                raise UsageError("the motion clip is too short for the demonstration")
             if time.monotonic() - start > timeout_s:
-                raise SystemExit(
+                raise RunError(
                     f"nobody perceived in {timeout_s:.0f} s: is OpenPose reading the stream and writing "
                     "JSON into the keypoints dir, and is someone standing 2 m in front of the robot?"
                 )

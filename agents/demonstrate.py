@@ -62,14 +62,16 @@ import math
 import signal
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from hri_envs.motion import FPS
+from predictors.cli import HelpFormatter, Interrupted, RunError, UsageError
 
-from .common import NONE_WORDS
+from .common import NONE_WORDS, run_command
 from .demo_backends import (
     CameraPerson,
     ClipPerson,
@@ -79,8 +81,8 @@ from .demo_backends import (
     VideoSourcePerson,
     show_perceived,
 )
-from .residual import BASE_KEY, settings_from_config
-from .run_config import CONFIG_NAME, RunConfigError, model_file, read_config
+from .residual import BASE_KEY
+from .run_dir import CONFIG_NAME, RunConfig, RunConfigError, env_settings, find_model
 
 __all__ = [
     "CameraPerson",
@@ -115,35 +117,20 @@ NEVER_BLIND_S = 1e7
 DEMO_ENV = "hri_envs/PepperBlindMimic-v0"
 
 
-def trained_settings(config: dict[str, Any]):
+def trained_settings(config: RunConfig):
     """The settings of the env a run was trained on, from its config.json (env id, whose
     defaults apply, and kwargs): what its observation and its residual base agent were."""
-    from gymnasium.envs.registration import load_env_creator
-
-    from hri_envs import ENVIRONMENTS
-    from hri_envs.envs.settings import EnvSettings
-
-    env_id = str(config.get("env_id") or DEMO_ENV)
-    if env_id not in ENVIRONMENTS:
-        raise RunConfigError(f"config.json: env_id {env_id!r} is not one of {', '.join(ENVIRONMENTS)}")
-    cls: Any = load_env_creator(ENVIRONMENTS[env_id])
-    kwargs = {k: v for k, v in dict(config.get("env_kwargs") or {}).items() if k != "render_mode"}
-    return EnvSettings.from_keywords(
-        kwargs,
-        horizon_ms=cls.default_horizon_ms,
-        observed_s=cls.default_observed_s,
-        episode_steps=cls.default_episode_steps,
-    )
+    return env_settings(config.env_id or DEMO_ENV, config.env_kwargs)
 
 
-def trained_observation_space(config: dict[str, Any]):
+def trained_observation_space(config: RunConfig):
     """The observation a run's model was trained on, rebuilt from its config.json: the model
     zip's own copy of the space is pickled, and is never read."""
     import gymnasium as gym
 
     settings = trained_settings(config)
     space = settings.observation_space(settings.predictor is not None)
-    residual = settings_from_config(config)
+    residual = config.residual_settings()
     if residual and residual["base_in_obs"]:
         space = gym.spaces.Dict({**space.spaces, BASE_KEY: gym.spaces.Box(-1.0, 1.0, (12,), np.float32)})
     return space
@@ -164,24 +151,26 @@ class _SpacesOnly:
         return DummyVecEnv([lambda: self.env])
 
 
-def load_model(path: str, trust: bool = False) -> tuple[Any, dict[str, Any]]:
-    """An SB3 model and its run config ({} without a config.json), read without unpickling
-    anything (:mod:`agents.model_files`; ``trust``: ``--trust-model-file``)."""
+def load_model(path: str, trust: bool = False) -> tuple[Any, RunConfig]:
+    """An SB3 model (any model path of a run: :func:`agents.run_dir.find_model`) and its run
+    config (empty without a config.json), read without unpickling anything
+    (:mod:`agents.model_files`; ``trust``: ``--trust-model-file``)."""
     import gymnasium as gym
 
-    # agents.evaluate's loader: the same safe reading (model_files) and PPO-then-SAC choice
-    from .evaluate import _load as load_run_model
+    from .model_files import load_policy
 
-    p = model_file(path)
-    config = read_config(p.parent)
+    found = find_model(path)
+    if found.note:
+        print(found.note, flush=True)
+    config = found.config_or_empty
     space = trained_observation_space(config)
     venv = _SpacesOnly(space, gym.spaces.Box(-1.0, 1.0, (12,), np.float32)).vec_env()
     try:
-        model = load_run_model(p, config, None, venv, trust)
+        model = load_policy(found.path, config, venv, None, trust, device="cpu")
     except RunConfigError as exc:  # weights of another shape: say which observation was assumed
-        shapes = _space_summary(space)
+        described = found.run.config_path if found.run else found.path.parent / CONFIG_NAME
         raise RunConfigError(
-            f"{exc} (on the observation {p.parent / CONFIG_NAME} describes, {shapes}: was the model trained on it?)"
+            f"{exc} (on the observation {described} describes, {_space_summary(space)}: was the model trained on it?)"
         ) from None
     return model, config
 
@@ -305,7 +294,7 @@ class Demonstration:
         # by the sim itself or, for a real robot, by ``view`` (a PepperView)
         self.video, self.view = video, view
         if person.live and forecaster is not None and getattr(forecaster, "privileged", False):
-            raise SystemExit(
+            raise UsageError(
                 f"the forecaster {type(forecaster).__name__} is privileged (it reads the replayed "
                 "clip's future): it cannot forecast a live person"
             )
@@ -407,29 +396,109 @@ class Demonstration:
             "observed_reward": mean(obs),
             "blind_reward": mean(~obs),
             "command_hz": float(self.robot.command_hz()),
+            # a live person has no recorded motion to score the robot against
+            "scored": self.engine.truths[0] is not None,
         }
 
 
+def reward_note(result: dict) -> str | None:
+    """Why a reward of the summary is nan, in words (None when both are numbers)."""
+    if not result.get("steps"):
+        return None
+    if not result.get("scored", True):
+        return (
+            "the rewards are nan: the person is live (a video, a webcam, the camera) and has no recorded "
+            "motion to score the robot against; a replayed clip (--source clip) is scored"
+        )
+    if result["observed_steps"] == 0:
+        return "observed_reward is nan: the robot was blind from the first step (--blind-after 0)"
+    if result["observed_steps"] == result["steps"]:
+        return "blind_reward is nan: the robot was never blinded (--blind-after is not before the end of --duration)"
+    return None
+
+
 # ----------------------------------------------------------------------------- CLI
+@dataclass(frozen=True)
+class DemoArgs:
+    """``agents.demonstrate``'s arguments (the command line's defaults are these)."""
+
+    robot: str = "sim"
+    agent: str | None = None
+    model: str | None = None
+    predictor: str | None = None
+    source: str = "clip"
+    detector: str | None = None
+    out_video: str | None = None
+    keypoints_dir: str | None = None
+    stream_port: int = 8090
+    stream_host: str = "127.0.0.1"
+    move_head: bool = False
+    action: str = "waving"
+    blind_after: float = 2.0
+    duration: float = 6.0
+    speed_fraction: float = 0.2
+    dry_run: bool = False
+    connect_timeout: float = 5.0
+    countdown: float = 3.0
+    settle: float = 1.0
+    gif: str | None = None
+    gui: bool = False
+    record: str | None = None
+    seed: int = 0
+    trust_model_file: bool = False
+
+    @property
+    def real(self) -> bool:
+        return self.robot != "sim"
+
+    @property
+    def kind(self) -> str:
+        return source_kind(self.source)
+
+
+_D = DemoArgs()
+
+
 def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m agents.demonstrate", description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter
+    )
+    _add_who_options(p)
+    _add_source_options(p)
+    _add_robot_options(p)
+    return p
+
+
+def _add_who_options(p: argparse.ArgumentParser) -> None:
     from agents.scripted import AGENTS
 
-    p = argparse.ArgumentParser(
-        prog="python -m agents.demonstrate",
-        description=__doc__.split("\n\n")[0],
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    p.add_argument("--robot", default="sim", help="'sim' (PyBullet) or a NAOqi URL tcp://HOST:9559 (default sim)")
+    p.add_argument("--robot", default=_D.robot, help="'sim' (PyBullet) or a NAOqi URL tcp://HOST:9559")
     who = p.add_mutually_exclusive_group(required=True)
     who.add_argument("--agent", choices=tuple(AGENTS), help="a scripted agent (forecast_retarget: the paper's)")
-    who.add_argument("--model", help="an SB3 model (DIR/model.zip, or DIR)")
+    who.add_argument("--model", help="an SB3 model: a run directory, its model.zip or best_model.zip, a checkpoint")
     p.add_argument(
         "--predictor", default=None, help="forecaster name, or 'none' (default: the model's, else motion_gan)"
     )
     p.add_argument(
+        "--trust-model-file",
+        action="store_true",
+        help="--model: let Stable-Baselines3 unpickle what the zip holds (it can run code: only for your own files)",
+    )
+    p.add_argument(
+        "--blind-after",
+        type=float,
+        default=_D.blind_after,
+        help="seconds of observation before the robot is blinded (2: PepperBlindMimic-v0's; inf: never)",
+    )
+    p.add_argument("--duration", type=float, default=_D.duration, help="seconds of demonstration")
+    p.add_argument("--record", default=None, help="also save the run (commanded/measured angles, rewards) to this .npz")
+
+
+def _add_source_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
         "--source",
-        default="clip",
-        help="the person: 'clip' (a generated motion replayed, the default), 'camera' (the robot's), "
+        default=_D.source,
+        help="the person: 'clip' (a generated motion replayed), 'camera' (the robot's), "
         "a video file, or a webcam index (0, 1, ...)",
     )
     p.add_argument(
@@ -450,12 +519,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--stream-port",
         type=int,
-        default=8090,
-        help="--source camera: port of the MJPEG stream of the top camera for OpenPose (default 8090)",
+        default=_D.stream_port,
+        help="--source camera: port of the MJPEG stream of the top camera for OpenPose",
     )
     p.add_argument(
         "--stream-host",
-        default="127.0.0.1",
+        default=_D.stream_host,
         help="--source camera: address the stream binds (0.0.0.0 for an OpenPose on another machine)",
     )
     p.add_argument(
@@ -463,44 +532,32 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="--source camera: let the agent move the head (default: held at the perception pose)",
     )
-    p.add_argument("--action", default="waving", help="--source clip: the synthetic action (default waving)")
-    p.add_argument(
-        "--blind-after",
-        type=float,
-        default=2.0,
-        help="seconds of observation before the robot is blinded (default 2, as PepperBlindMimic-v0; inf: never)",
-    )
-    p.add_argument("--duration", type=float, default=6.0, help="seconds of demonstration (default 6)")
+    p.add_argument("--action", default=_D.action, help="--source clip: the synthetic action")
+    p.add_argument("--seed", type=int, default=_D.seed, help="--source clip: the clip's seed")
+
+
+def _add_robot_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--speed-fraction",
         type=float,
-        default=0.2,
-        help="real robot: fraction of each joint's maximum speed, in (0, 1] (default 0.2)",
+        default=_D.speed_fraction,
+        help="real robot: fraction of each joint's maximum speed, in (0, 1]",
     )
     p.add_argument("--dry-run", action="store_true", help="real robot: log the commands instead of sending them")
-    p.add_argument("--connect-timeout", type=float, default=5.0, help="real robot: seconds to wait for the connection")
     p.add_argument(
-        "--countdown",
+        "--connect-timeout",
         type=float,
-        default=3.0,
-        help="real robot: seconds of warning before the robot starts moving (default 3)",
+        default=_D.connect_timeout,
+        help="real robot: seconds to wait for the connection",
     )
     p.add_argument(
-        "--settle",
-        type=float,
-        default=1.0,
-        help="real robot: seconds to move to the first pose before the clip starts (default 1)",
+        "--countdown", type=float, default=_D.countdown, help="real robot: seconds of warning before the robot moves"
+    )
+    p.add_argument(
+        "--settle", type=float, default=_D.settle, help="real robot: seconds to move to the first pose before the clip"
     )
     p.add_argument("--gif", default=None, help=f"sim: the GIF to write (default {DEFAULT_GIF}; 'none' for no GIF)")
     p.add_argument("--gui", action="store_true", help="sim: the PyBullet GUI, at real time")
-    p.add_argument("--record", default=None, help="also save the run (commanded/measured angles, rewards) to this .npz")
-    p.add_argument("--seed", type=int, default=0, help="--source clip: the clip's seed")
-    p.add_argument(
-        "--trust-model-file",
-        action="store_true",
-        help="--model: let Stable-Baselines3 unpickle what the zip holds (it can run code: only for your own files)",
-    )
-    return p
 
 
 def _stop_on_sigterm() -> None:
@@ -513,12 +570,25 @@ def _stop_on_sigterm() -> None:
         pass
 
 
-def _check_args(args: argparse.Namespace) -> None:
-    """Refuse what cannot or must not run, before anything connects or moves."""
-    real = args.robot != "sim"
-    kind = source_kind(args.source)
+def _source_refusal(args: DemoArgs) -> str | None:
+    """What is wrong with ``--source`` as a file or a webcam index (None: nothing)."""
+    if args.source.lstrip("-").isdigit() and args.source.startswith("-"):
+        return f"--source {args.source}: a webcam index is 0, 1, ... (or give 'clip', 'camera' or a video file)"
+    if args.kind != "video":
+        return None
+    path = Path(args.source)
+    if path.is_dir():
+        return f"--source {args.source}: a directory, not a video file"
+    if not path.is_file():
+        return f"--source {args.source}: no such video file (or 'clip', 'camera', a webcam index)"
+    return None
+
+
+def _refusals(args: DemoArgs) -> list[tuple[bool, str]]:
+    kind, real = args.kind, args.real
     detector = args.detector or ("openpose" if kind == "camera" else "blazepose")
-    refusals = [
+    source = _source_refusal(args)
+    return [
         (
             not real and args.dry_run,
             "--dry-run is for a real robot (--robot tcp://HOST:9559); the sim moves nothing real",
@@ -549,10 +619,7 @@ def _check_args(args: argparse.Namespace) -> None:
             f"--source {args.source}: a video or a webcam is seen by --detector blazepose here (OpenPose's JSON "
             "files are for --source camera)",
         ),
-        (
-            kind == "video" and not Path(args.source).is_file(),
-            f"--source {args.source}: no such video file (or 'clip', 'camera', a webcam index)",
-        ),
+        (source is not None, source or ""),
         (
             args.out_video is not None and kind == "clip",
             "--out-video shows the input image beside Pepper: it needs --source camera, a video or a webcam "
@@ -563,95 +630,95 @@ def _check_args(args: argparse.Namespace) -> None:
             f"--out-video {args.out_video}: expected a video file name ({', '.join(VIDEO_SUFFIXES)})",
         ),
     ]
-    for refused, message in refusals:
+
+
+def check_args(args: DemoArgs) -> None:
+    """Refuse what cannot or must not run, before anything connects or moves (a
+    :class:`predictors.cli.UsageError`: one line, exit code 2)."""
+    for refused, message in _refusals(args):
         if refused:
-            raise SystemExit(message)
-    if kind != "clip" and detector == "blazepose":
+            raise UsageError(message)
+    detector = args.detector or ("openpose" if args.kind == "camera" else "blazepose")
+    if args.kind != "clip" and detector == "blazepose":
         from hri_envs.perception.blazepose import import_mediapipe
 
         try:
             import_mediapipe()  # the extra's one-line error now, not after the robot has woken up
         except ImportError as exc:
-            raise SystemExit(f"error: {exc}") from None
+            raise UsageError(str(exc)) from None
     if args.gui:
         from hri_envs.sim.display import NoDisplayError, require_display
 
         try:
             require_display("--gui", "drop --gui (the run writes a GIF instead)")
         except NoDisplayError as exc:
-            raise ValueError(str(exc)) from None  # one line and exit code 2 (run_cli)
+            raise UsageError(str(exc)) from None
 
 
-def _policy_and_settings(args: argparse.Namespace):
-    """(settings, forecaster, policy, its observation keys or None) for the model or the agent."""
-    import hri_envs  # noqa: F401
-
-    try:
-        import predictors  # noqa: F401  (registers the trained forecasters)
-    except ImportError:  # pragma: no cover
-        pass
-    model, config = load_model(args.model, args.trust_model_file) if args.model else (None, {})
-    model_kwargs = dict(config.get("env_kwargs") or {})
+def _predictor(args: DemoArgs, config: RunConfig) -> str | None:
     predictor = args.predictor
     if predictor is None:
-        predictor = model_kwargs.get("predictor", "motion_gan") if args.model else "motion_gan"
-    elif predictor.lower() in NONE_WORDS:
-        predictor = None
-    if "torch" in sys.modules:  # one small forecast per tick: extra threads only contend (2 cores: x8 slower)
-        import torch
+        return config.env_kwargs.get("predictor", "motion_gan") if args.model else "motion_gan"
+    return None if predictor.lower() in NONE_WORDS else predictor
 
-        torch.set_num_threads(1)
+
+def policy_and_settings(args: DemoArgs):
+    """(settings, forecaster, policy, its observation keys or None) for the model or the agent."""
+    from .envs import ensure_registered, limit_threads
+
+    ensure_registered()
+    model, config = load_model(args.model, args.trust_model_file) if args.model else (None, RunConfig())
+    predictor = _predictor(args, config)
+    if "torch" in sys.modules:  # one small forecast per tick: extra threads only contend (2 cores: x8 slower)
+        limit_threads(1)
     if args.agent == "forecast_retarget" and predictor is None:
-        raise SystemExit("--agent forecast_retarget plays the forecast: it needs a --predictor")
+        raise UsageError("--agent forecast_retarget plays the forecast: it needs a --predictor")
     model_space = model.observation_space if model is not None else None
     observed_key = model_space is None or "observed" in model_space.spaces
-    settings = build_settings(
-        predictor,
-        args.blind_after,
-        int(round(args.duration * FPS)),
-        model_kwargs,
-        observed_key=observed_key,
-        model_space=model_space,
-    )
+    steps = int(round(args.duration * FPS))
+    settings = build_settings(predictor, args.blind_after, steps, config.env_kwargs, observed_key, model_space)
     forecaster = settings.make_forecaster()
     from agents.scripted import make_agent
 
     if model is None:
+        assert args.agent is not None  # --agent or --model: the parser asks for one
         return settings, forecaster, make_agent(args.agent, settings), None
+    return (settings, forecaster, *_model_policy(args, model, config, settings, forecaster))
+
+
+def _model_policy(args: DemoArgs, model, config: RunConfig, settings, forecaster) -> tuple[Any, Any]:
+    """(the model's policy, its observation keys or None): a residual model over its base agent."""
+    from agents.scripted import make_agent
+
     # The policy's keys must be there with its shapes (the base action a residual policy may
     # observe is made here); extra streams (a forecast the policy does not read, still used for
     # the blind belief) are left out of its observation.
-    want = {k: v for k, v in _space_summary(model_space).items() if k != BASE_KEY}
+    want = {k: v for k, v in _space_summary(model.observation_space).items() if k != BASE_KEY}
     have = _space_summary(settings.observation_space(forecaster is not None))
     if any(have.get(k) != shape for k, shape in want.items()):
-        raise SystemExit(
+        raise UsageError(
             f"the model's observation {want} does not match this set-up's {have} "
             "(check --predictor and the model's config.json)"
         )
     keys = tuple(model.observation_space.spaces)
-    residual = settings_from_config(config)
+    residual = config.residual_settings()
     if residual is None:
-        return settings, forecaster, model, keys
+        return model, keys
     # a residual model outputs corrections, played alone they would be raw actions; its base
     # agent is the one it was trained over (the training env's horizon, not the loop's)
     if residual["agent"] == "forecast_retarget" and forecaster is None:
-        raise SystemExit(f"{args.model} is a residual policy over forecast_retarget: it needs a --predictor")
+        raise UsageError(f"{args.model} is a residual policy over forecast_retarget: it needs a --predictor")
     print(
         f"residual policy over {residual['agent']} (scale {residual['scale']}"
         f"{', base action observed' if residual['base_in_obs'] else ''}), from the run's config.json",
         flush=True,
     )
-    return (
-        settings,
-        forecaster,
-        ResidualPolicy(model, make_agent(residual["agent"], trained_settings(config)), residual, keys),
-        None,
-    )
+    return ResidualPolicy(model, make_agent(residual["agent"], trained_settings(config)), residual, keys), None
 
 
-def _connect(args: argparse.Namespace, forecaster):
+def _connect(args: DemoArgs, forecaster):
     """The robot backend: a real Pepper (after the warning and countdown) or the sim."""
-    if args.robot == "sim":
+    if not args.real:
         return SimRobot(gui=args.gui, ghost=forecaster is not None)
     robot = RealRobot(args.robot, args.speed_fraction, args.dry_run, args.connect_timeout)
     mode = "DRY RUN: nothing is sent" if args.dry_run else f"speed fraction {args.speed_fraction:g}"
@@ -667,8 +734,8 @@ def _connect(args: argparse.Namespace, forecaster):
     return robot
 
 
-def _person(args: argparse.Namespace, settings, robot):
-    kind = source_kind(args.source)
+def _person(args: DemoArgs, settings, robot):
+    kind = args.kind
     if kind == "clip":
         from hri_envs.motion import synthetic_clip
 
@@ -693,7 +760,17 @@ def _person(args: argparse.Namespace, settings, robot):
     return person
 
 
-def _save(args: argparse.Namespace, demo: Demonstration, gif: Path | None) -> None:
+def _gif(args: DemoArgs) -> Path | None:
+    """The GIF to write: none for a real robot; the side-by-side video takes the GIF's place
+    unless a GIF is asked for too."""
+    if args.real:
+        return None
+    if args.gif is None:
+        return None if args.out_video else DEFAULT_GIF
+    return None if args.gif.lower() in NONE_WORDS else Path(args.gif)
+
+
+def _save(args: DemoArgs, demo: Demonstration, gif: Path | None) -> None:
     if gif is not None and demo.frames:
         import imageio.v2 as imageio
 
@@ -708,99 +785,120 @@ def _save(args: argparse.Namespace, demo: Demonstration, gif: Path | None) -> No
         print(f"wrote {rec}")
 
 
-def main(argv: list[str] | None = None) -> dict:
-    args = build_parser().parse_args(argv)
-    _check_args(args)
-    real = args.robot != "sim"
+class _Backends:
+    """The person, the robot and the video of one demonstration, closed whatever stops it."""
+
+    def __init__(self) -> None:
+        self.person: Any = None
+        self.robot: Any = None
+        self.video: Any = None
+        self.view: Any = None
+
+    def close(self) -> None:
+        if self.video is not None:  # what was written stays a playable video, whatever stopped the run
+            self.video.close()
+            if self.video.frames:
+                w, h = self.video.size
+                print(f"wrote {self.video.path} ({self.video.frames} frames, {w}x{h})", flush=True)
+        for backend in (self.person, self.view, self.robot):
+            if backend is not None:
+                backend.close()
+
+
+def _demonstration(args: DemoArgs, parts: tuple, backends: _Backends, gif: Path | None) -> Demonstration:
+    """Connect the robot and the person (a video or webcam that fails, fails before the robot
+    wakes up) and set up the loop."""
+    settings, forecaster, policy, keys = parts
+    if args.kind in ("video", "webcam"):
+        backends.person = _person(args, settings, None)
+    backends.robot = _connect(args, forecaster)
+    if backends.person is None:
+        backends.person = _person(args, settings, backends.robot)
+    if args.out_video:
+        from hri_envs.perception.video import VideoWriter
+
+        backends.video = VideoWriter(args.out_video)
+        backends.view = PepperView() if args.real else None
+    head = None
+    if args.source == "camera" and not args.move_head:
+        from hri_envs.perception import PERCEPTION_HEAD
+
+        head = PERCEPTION_HEAD
+    return Demonstration(
+        settings,
+        forecaster,
+        policy,
+        backends.robot,
+        backends.person,
+        settings.episode_steps,
+        policy_keys=keys,
+        settle_s=args.settle if args.real else 0.0,
+        render=gif is not None and not args.gui,
+        head=head,
+        video=backends.video,
+        view=backends.view,
+    )
+
+
+def _run(args: DemoArgs, parts: tuple) -> tuple[dict, bool]:
+    """(the summary, whether Ctrl-C or SIGTERM stopped it)."""
+    from hri_envs.robots.naoqi import NaoqiError
+
+    backends, gif, result = _Backends(), _gif(args), {}
+    try:
+        demo = _demonstration(args, parts, backends, gif)
+        try:
+            result = demo.run()
+        except KeyboardInterrupt:
+            rest = " and putting the robot to rest" if args.real and not args.dry_run else ""
+            print(f"\ninterrupted: stopping{rest}", flush=True)
+            _save(args, demo, gif)
+            return demo.summary(), True
+        _save(args, demo, gif)
+    except KeyboardInterrupt:
+        print("\ninterrupted", flush=True)
+        return result, True
+    except ImportError as exc:
+        raise UsageError(str(exc)) from None
+    except NaoqiError as exc:  # unreachable, not awake, connection lost: said plainly
+        raise RunError(str(exc)) from None
+    finally:
+        backends.close()
+    return result, False
+
+
+def demonstrate(args: DemoArgs) -> dict:
+    """Run the demonstration ``args`` describe; returns its summary (see :meth:`Demonstration.summary`).
+    Raises :class:`predictors.cli.Interrupted` after Ctrl-C or SIGTERM (the summary printed)."""
+    check_args(args)
     _stop_on_sigterm()
-    if real:  # the bridge's log: connection, wake-up, rest (and every command in a dry run)
+    if args.real:  # the bridge's log: connection, wake-up, rest (and every command in a dry run)
         import logging
 
         logging.basicConfig(level=logging.INFO, format="%(message)s")
         logging.getLogger("hri_envs.robots.naoqi").setLevel(logging.INFO)
-    settings, forecaster, policy, keys = _policy_and_settings(args)
-    robot = person = video = view = None
-    interrupted = False
-    result: dict = {}
-    try:
-        if source_kind(args.source) in ("video", "webcam"):  # a file or webcam that fails, fails before
-            person = _person(args, settings, None)  # the robot wakes up
-        robot = _connect(args, forecaster)
-        if person is None:
-            person = _person(args, settings, robot)
-        # the side-by-side video takes the GIF's place unless a GIF is asked for too
-        default_gif = None if args.out_video else DEFAULT_GIF
-        gif = (
-            None
-            if real
-            else (default_gif if args.gif is None else (None if args.gif.lower() in NONE_WORDS else Path(args.gif)))
-        )
-        if args.out_video:
-            from hri_envs.perception.video import VideoWriter
-
-            video = VideoWriter(args.out_video)
-            view = PepperView() if real else None
-        head = None
-        if args.source == "camera" and not args.move_head:
-            from hri_envs.perception import PERCEPTION_HEAD
-
-            head = PERCEPTION_HEAD
-        demo = Demonstration(
-            settings,
-            forecaster,
-            policy,
-            robot,
-            person,
-            settings.episode_steps,
-            policy_keys=keys,
-            settle_s=args.settle if real else 0.0,
-            render=gif is not None and not args.gui,
-            head=head,
-            video=video,
-            view=view,
-        )
-        try:
-            result = demo.run()
-        except KeyboardInterrupt:
-            interrupted = True
-            print(
-                "\ninterrupted: stopping" + (" and putting the robot to rest" if real and not args.dry_run else ""),
-                flush=True,
-            )
-            result = demo.summary()
-        _save(args, demo, gif)
-    except KeyboardInterrupt:
-        interrupted = True
-        print("\ninterrupted", flush=True)
-    except ImportError as e:
-        raise SystemExit(f"error: {e}") from e
-    except Exception as e:
-        from hri_envs.robots.naoqi import NaoqiError
-
-        if isinstance(e, NaoqiError):  # unreachable, not awake, connection lost: say it plainly
-            raise SystemExit(f"error: {e}") from e
-        raise
-    finally:
-        if video is not None:  # what was written stays a playable video, whatever stopped the run
-            video.close()
-            if video.frames:
-                w, h = video.size
-                print(f"wrote {video.path} ({video.frames} frames, {w}x{h})", flush=True)
-        for backend in (person, view, robot):
-            if backend is not None:
-                backend.close()
+    result, interrupted = _run(args, policy_and_settings(args))
     if result:
         print(
             f"steps={result['steps']} observed_reward={result['observed_reward']:.3f} "
             f"blind_reward={result['blind_reward']:.3f} command_hz={result['command_hz']:.1f}",
             flush=True,
         )
+        note = reward_note(result)
+        if note:
+            print(note, flush=True)
     if interrupted:
-        raise SystemExit(130)
+        raise Interrupted("the demonstration was stopped")
     return result
 
 
-if __name__ == "__main__":
-    from agents.common import run_cli
+def parse_args(argv: list[str] | None = None) -> DemoArgs:
+    return DemoArgs(**vars(build_parser().parse_args(argv)))
 
-    run_cli(lambda: main(sys.argv[1:]), "agents.demonstrate")
+
+def main(argv: list[str] | None = None) -> dict:
+    return demonstrate(parse_args(argv))
+
+
+if __name__ == "__main__":
+    run_command(main, "agents.demonstrate")

@@ -26,18 +26,26 @@ import numpy as np
 
 from hri_envs.files import atomic_write
 
+from .algos import ALGOS, DEFAULT_POLICY_KWARGS, algo_class, default_algo_kwargs
+from .common import named_os_error
+from .run_dir import RunConfig, RunConfigError
 
-class UntrustedModelError(ValueError):
+
+class UntrustedModelError(RunConfigError):
     """A model file needs unpickling, which the caller did not allow."""
 
 
-class CorruptModelError(ValueError):
+class CorruptModelError(RunConfigError):
     """A model file is truncated or not an SB3 zip."""
 
 
 def save_model(model, path: str | os.PathLike) -> Path:
-    """``model.save`` to ``path`` through a temporary file and a rename."""
-    return atomic_write(Path(path), model.save)
+    """``model.save`` to ``path`` through a temporary file and a rename; a failed write (a full
+    disk) is an OSError naming ``path``, and the previous file stays as it was."""
+    try:
+        return atomic_write(Path(path), model.save)
+    except OSError as exc:
+        raise named_os_error(exc, path) from None
 
 
 def remove_stale_temporaries(*folders: str | os.PathLike) -> None:
@@ -64,7 +72,10 @@ def save_replay_buffer(model, path: str | os.PathLike) -> Path:
         elif isinstance(value, np.ndarray):
             arrays[name] = value
     # numeric arrays, read back without pickle
-    return atomic_write(Path(path), lambda fh: np.savez(fh, allow_pickle=False, **arrays))
+    try:
+        return atomic_write(Path(path), lambda fh: np.savez(fh, allow_pickle=False, **arrays))
+    except OSError as exc:
+        raise named_os_error(exc, path) from None
 
 
 def load_replay_buffer(model, path: str | os.PathLike) -> None:
@@ -131,17 +142,12 @@ def _policy_kwargs(value: dict, where: str) -> dict:
     return out
 
 
-def _replacements(algo: str, env, config: dict, where: str) -> dict[str, Any]:
-    from stable_baselines3 import PPO, SAC
-    from stable_baselines3.common.base_class import BaseAlgorithm
+def _replacements(algo: str, env, config: RunConfig, where: str) -> dict[str, Any]:
     from stable_baselines3.common.utils import FloatSchedule as get_schedule_fn
 
-    from .train import DEFAULT_ALGO_KWARGS, DEFAULT_POLICY_KWARGS
-
-    classes: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC}
-    cls = classes[algo]
-    algo_kwargs = {**DEFAULT_ALGO_KWARGS[algo], **dict(config.get("algo_kwargs") or {})}
-    policy_kwargs = dict(config.get("policy_kwargs") or DEFAULT_POLICY_KWARGS[algo])
+    cls = algo_class(algo)
+    algo_kwargs = {**default_algo_kwargs(algo), **config.algo_kwargs}
+    policy_kwargs = dict(config.policy_kwargs or DEFAULT_POLICY_KWARGS[algo])
     if "features_extractor_class" not in policy_kwargs:
         policy_kwargs["features_extractor_class"] = "agents.features:HRIFeaturesExtractor"
     import gymnasium as gym
@@ -178,17 +184,22 @@ def load_model(
     cls,
     path: str | os.PathLike,
     env,
-    config: dict | None = None,
+    config: RunConfig | dict | None = None,
     trust: bool = False,
     **kwargs,
 ):
     """``cls.load(path, env=env, ...)`` without unpickling anything (see the module docstring);
-    ``trust=True`` lets SB3 unpickle the entries that cannot be replaced."""
+    ``trust=True`` lets SB3 unpickle the entries that cannot be replaced. Weights that are not
+    plain tensors (a ``policy.pth`` holding pickled objects) are an :class:`UntrustedModelError`."""
+    import pickle
+
     path = Path(path)
     algo = cls.__name__.lower()
     data, keys = serialized_entries(path)
     where = str(path)
-    replacements = _replacements(algo, env, config or {}, where)
+    if not isinstance(config, RunConfig):
+        config = RunConfig.from_dict(dict(config or {}), where)
+    replacements = _replacements(algo, env, config, where)
     unknown = [k for k in keys if k not in replacements]
     if unknown and not trust:
         raise UntrustedModelError(
@@ -196,4 +207,27 @@ def load_model(
             "unpickling a file can run any code in it; pass --trust-model-file only for a file you made yourself"
         )
     custom = {k: replacements[k] for k in keys if k in replacements}
-    return cls.load(path, env=env, custom_objects=custom, **kwargs)
+    try:
+        return cls.load(path, env=env, custom_objects=custom, **kwargs)
+    except pickle.UnpicklingError as exc:  # torch.load(weights_only=True) refused what the weights hold
+        raise UntrustedModelError(
+            f"refusing to load {path}: its weights hold Python objects that are not tensors, and loading them "
+            f"could run code ({' '.join(str(exc).split())[:160]})"
+        ) from None
+
+
+def load_policy(path: Path, config: RunConfig, venv, algo: str | None = None, trust: bool = False, **kwargs):
+    """A run's model on ``venv``: the algorithm ``algo``, else the run's, else PPO then SAC (the
+    one whose weights load). Errors are one-line :class:`RunConfigError` s."""
+    algo = algo or (config.algo or "").lower() or None
+    if algo is not None and algo not in ALGOS:
+        raise RunConfigError(f"{path.parent / 'config.json'}: algo {algo!r} is not one of {ALGOS}")
+    error: Exception | None = None
+    for name in [algo] if algo else list(ALGOS):
+        try:
+            return load_model(algo_class(name), path, venv, config, trust=trust, **kwargs)
+        except RunConfigError:
+            raise
+        except Exception as exc:  # not this algorithm: try the next
+            error = exc
+    raise RunConfigError(f"cannot load {path}: {' '.join(str(error).split())[:300]}")

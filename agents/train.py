@@ -32,14 +32,23 @@ env ``seed + 1000``.
 Faults: Ctrl-C or SIGTERM saves ``checkpoints/model_<steps>_steps.zip`` (and SAC's replay
 buffer) and sets the config's status to ``"interrupted"``; a ``--workers`` process that dies
 ends the run with one line naming it, a checkpoint of the learner and the status ``"failed"``.
-``--resume`` continues the run in DIR from its latest whole checkpoint (a truncated one is
-skipped) with the arguments saved in its config.json (``--timesteps`` may raise the total),
-keeping the evaluation history and the best model's score; the model files are read without
+``--resume`` continues the run in DIR from its most trained whole model file (the newest
+checkpoint, or a finished run's ``model.zip``; a truncated one is skipped) with the arguments
+saved in its config.json, keeping the evaluation history and the best model's score;
+``--timesteps`` may raise the total, or lower it to no fewer steps than are done (said in a
+line); a run already at its total is left as it is. The model files are read without
 unpickling (:mod:`agents.model_files`; ``--trust-model-file`` to allow it). Every model,
-checkpoint and ``evaluations.npz`` is written to a temporary file and renamed. config.json is
-written once the envs and the model are made, so a run that fails at its start leaves nothing
-that blocks its corrected retry. A directory that already holds a run is refused unless
-``--resume`` or ``--overwrite`` is given.
+checkpoint and ``evaluations.npz`` is written to a temporary file and renamed, so a full disk
+is one line (exit code 1) with every earlier file whole. config.json is written once the envs
+and the model are made, and a directory holding no model or checkpoint (a run that failed at
+its start) is no obstacle, so the corrected retry runs. A directory that holds a run is
+refused unless ``--resume`` or ``--overwrite`` is given; one that another ``agents.train`` is
+writing is refused (:meth:`agents.run_dir.RunDir.lock`). Human3.6M recordings the run will
+read are all parsed before it starts (a bad one is named, with its line).
+
+The run directory's files are :mod:`agents.run_dir`'s; the default hyper-parameters
+:mod:`agents.algos`' (a PPO batch that ``--algo-kwargs`` does not give is a quarter of the
+rollout, ``n_steps * --n-envs``).
 """
 
 from __future__ import annotations
@@ -48,91 +57,76 @@ import argparse
 import platform
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .callbacks import (
-    AtomicCheckpointCallback,
-    StopOnSignal,
-    eval_callback,
-    progress_callback,
-    restore_evaluations,
+from predictors.cli import HelpFormatter, Interrupted, RunError, StopOnSignal, UsageError
+
+from .algos import (  # noqa: F401  (the defaults re-exported: the command's documented settings)
+    ALGOS,
+    DEFAULT_ALGO_KWARGS,
+    DEFAULT_POLICY_KWARGS,
+    RESIDUAL_PPO_KWARGS,
+    algo_class,
+    algo_kwargs_for,
+    default_algo_kwargs,
 )
-from .common import VEC_KINDS, env_kwargs_with_predictor, limit_threads, make_vec_env, parse_json, write_json
-from .model_files import CorruptModelError, remove_stale_temporaries, save_model, save_replay_buffer
-from .residual import DEFAULT_SCALE, RESIDUAL_AGENTS, RULE, check_residual_agent, check_scale, wrap_vec_env
-from .vec_env import WorkerDiedError
+from .common import VEC_KINDS, env_kwargs_with_predictor, limit_threads, make_vec_env, parse_json, run_command
+from .residual import RESIDUAL_AGENTS, RULE, check_residual_agent, check_scale, wrap_vec_env
+from .run_dir import RunConfig, RunDir, TrainArgs, env_settings
 
-ALGOS = ("ppo", "sac")
 EVAL_SEED_OFFSET = 1000
-
-#: Default hyper-parameters (``--algo-kwargs`` overrides any of them), tuned on PepperMimic-v0
-#: with 32 native vector envs (the README's "PPO that learns the task"). Tracking is nearly
-#: myopic (the reward scores the pose reached 40 ms after each action): gamma 0.8 gives lower-
-#: variance advantages than 0.95 and learned faster; 64 steps x 32 envs per rollout.
-DEFAULT_ALGO_KWARGS: dict[str, dict[str, Any]] = {
-    "ppo": dict(
-        n_steps=64,
-        batch_size=512,
-        n_epochs=5,
-        learning_rate=3e-4,
-        gamma=0.8,
-        gae_lambda=0.9,
-        clip_range=0.2,
-        ent_coef=0.0,
-    ),
-    "sac": dict(
-        buffer_size=100_000,
-        learning_starts=1_000,
-        batch_size=256,
-        learning_rate=3e-4,
-        gamma=0.95,
-        train_freq=1,
-        gradient_steps=1,
-    ),
-}
-#: PPO's defaults for a residual policy (``--residual``), over the ones above. The script it
-#: corrects is near a local optimum, so the gain is a small signal in noisy returns: with the
-#: settings above the correction drifted about zero; a shorter discount, a 4x larger rollout
-#: and batch, a third of the step size and twice the epochs measured ahead of the script on
-#: PepperAnticipate-v0 (the README's "Policies that start from the script").
-RESIDUAL_PPO_KWARGS: dict[str, Any] = dict(gamma=0.5, learning_rate=1e-4, n_steps=128, batch_size=1024, n_epochs=10)
-
-
-def default_algo_kwargs(algo: str, residual: bool = False) -> dict[str, Any]:
-    """``agents.train``'s hyper-parameters for ``algo`` before ``--algo-kwargs``."""
-    kwargs = dict(DEFAULT_ALGO_KWARGS[algo])
-    if residual and algo == "ppo":
-        kwargs.update(RESIDUAL_PPO_KWARGS)
-    return kwargs
-
-
-DEFAULT_POLICY_KWARGS: dict[str, dict[str, Any]] = {
-    "ppo": dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), log_std_init=-1.5),
-    "sac": dict(net_arch=[128, 128]),
-}
+_D = TrainArgs()  # the defaults
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="python -m agents.train",
-        description=__doc__.split("\n\n")[0],
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        prog="python -m agents.train", description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter
     )
-    p.add_argument("--env", required=True, help="env id, e.g. hri_envs/PepperAnticipate-v0")
-    p.add_argument("--algo", choices=ALGOS, default="ppo")
-    p.add_argument("--timesteps", type=int, required=True, help="total env steps (all envs together)")
-    p.add_argument("--out", required=True, help="output directory")
+    _add_run_options(p)
+    _add_env_options(p)
+    _add_learning_options(p)
+    return p
+
+
+def _add_run_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--env", default=None, help="env id, e.g. hri_envs/PepperAnticipate-v0 (--resume: the run's)")
+    p.add_argument("--algo", choices=ALGOS, default=_D.algo, help="the learning algorithm")
+    p.add_argument(
+        "--timesteps", type=int, default=None, help="total env steps, all envs together (--resume: the run's total)"
+    )
+    p.add_argument("--out", required=True, help="the run directory")
+    p.add_argument("--seed", type=int, default=_D.seed, help="env i is seeded seed + i, the evaluation env seed + 1000")
+    p.add_argument("--eval-freq", type=int, default=_D.eval_freq, help="env steps between evaluations (0: none)")
+    p.add_argument("--eval-episodes", type=int, default=_D.eval_episodes, help="episodes per evaluation")
+    p.add_argument(
+        "--checkpoint-freq", type=int, default=_D.checkpoint_freq, help="env steps between checkpoints (0: none)"
+    )
+    p.add_argument("--device", default=_D.device, help="torch device of the learner")
+    p.add_argument("--threads", type=int, default=_D.threads, help="torch threads in the learner process")
+    p.add_argument("--no-progress-bar", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--verbose", type=int, default=_D.verbose, help="SB3's verbosity")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its most trained model")
+    p.add_argument("--overwrite", action="store_true", help="replace a run already in --out")
+    p.add_argument(
+        "--trust-model-file",
+        action="store_true",
+        help="--resume: let Stable-Baselines3 unpickle the checkpoint's entries that cannot be replaced "
+        "(unpickling can run code: only for files you made yourself)",
+    )
+
+
+def _add_env_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--predictor", default=None, help="forecaster name, or 'none' for no forecast (default: the env's)")
     p.add_argument("--predictor-kwargs", default=None, help="JSON object passed to the forecaster")
     p.add_argument("--env-kwargs", default=None, help="JSON object of gym.make keywords")
     p.add_argument("--eval-env-kwargs", default=None, help="JSON merged over --env-kwargs for the evaluation env")
-    p.add_argument("--n-envs", type=int, default=32)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--n-envs", type=int, default=_D.n_envs, help="training envs (episodes stepped together)")
     p.add_argument(
         "--workers",
         type=int,
-        default=1,
+        default=_D.workers,
         help="--vec native: processes the --n-envs episodes are split over (each a native vector env)",
     )
     p.add_argument(
@@ -145,10 +139,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--vec",
         choices=VEC_KINDS,
-        default="native",
+        default=_D.vec,
         help="subproc: one process per env; dummy: in turn in this process; native: the envs' "
         "own vector env (one batched forecaster call per step)",
     )
+    p.add_argument(
+        "--data-dir",
+        default=None,
+        help="Human3.6M root for motion='h36m' (the env keyword data_dir; default: $HRI_H36M_DIR)",
+    )
+
+
+def _add_learning_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--residual",
         default=None,
@@ -157,109 +159,112 @@ def build_parser() -> argparse.ArgumentParser:
         "the untrained policy plays the agent exactly",
     )
     p.add_argument(
-        "--residual-scale",
-        type=float,
-        default=DEFAULT_SCALE,
-        metavar="S",
-        help=f"--residual: the env gets {RULE} (default %(default)s)",
+        "--residual-scale", type=float, default=_D.residual_scale, metavar="S", help=f"--residual: the env gets {RULE}"
     )
     p.add_argument(
         "--residual-base-obs",
         action="store_true",
         help="--residual: add the base action to the observation as 'base_action'",
     )
-    p.add_argument("--eval-freq", type=int, default=10_000, help="env steps between evaluations (0: none)")
-    p.add_argument("--eval-episodes", type=int, default=5)
-    p.add_argument("--checkpoint-freq", type=int, default=50_000, help="env steps between checkpoints (0: none)")
-    p.add_argument("--encoder", choices=("conv", "gru"), default="conv")
+    p.add_argument("--encoder", choices=("conv", "gru"), default=_D.encoder, help="the temporal encoder of the streams")
     p.add_argument("--policy-kwargs", default=None, help="JSON merged over the default policy kwargs")
     p.add_argument("--algo-kwargs", default=None, help="JSON merged over the default algorithm kwargs")
-    p.add_argument("--device", default="cpu")
-    p.add_argument("--threads", type=int, default=1, help="torch threads in the learner process")
-    p.add_argument("--no-progress-bar", action="store_true")
-    p.add_argument("--verbose", type=int, default=0)
-    p.add_argument("--resume", action="store_true", help="continue the run in --out from its latest checkpoint")
-    p.add_argument("--overwrite", action="store_true", help="replace a run already in --out")
-    p.add_argument(
-        "--data-dir",
-        default=None,
-        help="Human3.6M root for motion='h36m' (the env keyword data_dir; default: $HRI_H36M_DIR)",
-    )
-    p.add_argument(
-        "--trust-model-file",
-        action="store_true",
-        help="--resume: let Stable-Baselines3 unpickle the checkpoint's entries that cannot be replaced "
-        "(unpickling can run code: only for files you made yourself)",
-    )
-    return p
 
 
-#: What a run writes into its directory (``--overwrite`` removes exactly these).
-RUN_FILES = ("config.json", "model.zip", "best_model.zip", "eval", "checkpoints", "tb")
+def parse_args(argv: list[str] | None = None) -> TrainArgs:
+    """The command line as :class:`agents.run_dir.TrainArgs`."""
+    return TrainArgs(**vars(build_parser().parse_args(argv)))
 
 
-def checkpoints(out: Path) -> list[tuple[Path, int]]:
-    """(path, steps) of every ``checkpoints/model_<steps>_steps.zip`` in ``out``, newest first."""
-    import re
-
-    found = []
-    for path in (out / "checkpoints").glob("model_*_steps.zip"):
-        m = re.fullmatch(r"model_(\d+)_steps\.zip", path.name)
-        if m:
-            found.append((int(m.group(1)), path))
-    return [(path, steps) for steps, path in sorted(found, reverse=True)]
-
-
-def latest_checkpoint(out: Path) -> tuple[Path, int] | None:
-    """(path, steps) of the newest ``checkpoints/model_<steps>_steps.zip`` in ``out``."""
-    found = checkpoints(out)
-    return found[0] if found else None
-
-
-def _prepare_directory(args: argparse.Namespace) -> tuple[argparse.Namespace, list[str]]:
-    """Refuse a used directory, or reload the run's arguments (--resume); returns the arguments
-    and the run files that ``--overwrite`` replaces (removed only once the new envs are made)."""
-    from .run_config import read_config
-
-    out = Path(args.out)
-    config = read_config(out) if out.is_dir() else {}
-    used = [n for n in RUN_FILES if (out / n).exists()]
+def check_args(args: TrainArgs) -> None:
+    """Usage errors (:class:`predictors.cli.UsageError`: one line, exit code 2) before anything is made."""
     if args.resume and args.overwrite:
-        raise ValueError("--resume and --overwrite exclude each other")
+        raise UsageError("--resume and --overwrite exclude each other")
+    if not args.resume and (args.env is None or args.timesteps is None):
+        raise UsageError("--env and --timesteps are needed to start a run (--resume takes them from the run)")
+    if args.timesteps is not None and args.timesteps < 1:
+        raise UsageError(f"--timesteps must be >= 1, got {args.timesteps}")
+    if args.n_envs < 1:
+        raise UsageError(f"--n-envs must be >= 1, got {args.n_envs}")
+    if not 1 <= args.workers <= args.n_envs or (args.workers > 1 and args.vec != "native"):
+        raise UsageError(f"--workers must be in [1, --n-envs={args.n_envs}] and needs --vec native, got {args.workers}")
+    residual_settings(args)  # an unknown --residual agent or a bad --residual-scale
+
+
+def residual_settings(args: TrainArgs) -> dict | None:
+    """The run's residual settings from its arguments (None: a plain policy)."""
+    if not args.residual:
+        return None
+    return {
+        "agent": check_residual_agent(args.residual),
+        "scale": check_scale(args.residual_scale),
+        "base_in_obs": bool(args.residual_base_obs),
+        "rule": RULE,
+    }
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What a command does with its run directory."""
+
+    args: TrainArgs
+    #: the run files --overwrite (or a failed start's retry) replaces, once the new envs are made
+    replaced: tuple[str, ...] = ()
+    #: the run being resumed (None: a new run)
+    previous: RunConfig | None = None
+    #: the steps of the model a resumed run continues from
+    done: int = 0
+
+
+def plan(run: RunDir, args: TrainArgs) -> Plan:
+    """Refuse a used directory, or take a resumed run's arguments from its config.json."""
+    previous = run.read_config() if run.path.is_dir() else None
     if args.resume:
-        if not config:
-            raise ValueError(f"--resume: {out} holds no config.json of a run to continue")
-        if latest_checkpoint(out) is None:
-            raise ValueError(f"--resume: {out / 'checkpoints'} holds no model_<steps>_steps.zip to continue from")
-        saved = dict(config.get("args") or {})
-        keep = {
-            "timesteps": max(int(args.timesteps), int(saved.get("timesteps", 0))),
-            "resume": True,
-            "overwrite": False,
-            "no_progress_bar": args.no_progress_bar,
-            "trust_model_file": args.trust_model_file,
-            "out": args.out,
-            # the model was trained on this base agent (or none): never the new command's
-            "residual": saved.get("residual"),
-            "residual_scale": saved.get("residual_scale", DEFAULT_SCALE),
-            "residual_base_obs": saved.get("residual_base_obs", False),
-        }
-        merged = {**vars(args), **saved, **keep}
-        return argparse.Namespace(**merged), []
+        return _resume_plan(run, args, previous)
+    used = run.used()
     if used and not args.overwrite:
-        raise ValueError(
-            f"{out} already holds a run ({', '.join(used)}; status {config.get('status', 'unknown')!r}): "
-            f"pass --resume to continue it, --overwrite to replace it, or choose another --out"
+        if run.holds_results():
+            status = previous.status if previous else "unknown"
+            raise UsageError(
+                f"{run.path} already holds a run ({', '.join(used)}; status {status!r}): "
+                f"pass --resume to continue it, --overwrite to replace it, or choose another --out"
+            )
+        print(f"{run.path}: replacing {', '.join(used)} of a run that ended before its first model", flush=True)
+    return Plan(args, tuple(used))
+
+
+def _resume_plan(run: RunDir, args: TrainArgs, previous: RunConfig | None) -> Plan:
+    if previous is None:
+        raise UsageError(f"--resume: {run.path} holds no config.json of a run to continue")
+    points = run.resume_points()
+    if not points:
+        raise UsageError(
+            f"--resume: {run.checkpoint_dir} holds no model_<steps>_steps.zip and {run.path} no model.zip "
+            "to continue from"
         )
-    return args, used
-
-
-def _remove(out: Path, names: list[str]) -> None:
-    import shutil
-
-    for name in names:
-        path = out / name
-        shutil.rmtree(path) if path.is_dir() else path.unlink()
+    saved = previous.args or TrainArgs()
+    total = int(saved.timesteps or previous.timesteps_done or 0)
+    done = points[0][1]
+    target = total if args.timesteps is None else int(args.timesteps)
+    if target < done:
+        raise UsageError(
+            f"--timesteps {target}: the run in {run.path} has trained {done} steps already; give at least that "
+            f"(or leave --timesteps out to continue to the run's total, {total})"
+        )
+    if target < total:
+        print(f"--timesteps {target} lowers the run's total from {total} steps", flush=True)
+    merged = saved.replace(
+        out=args.out,
+        env=saved.env or previous.env_id or args.env,
+        timesteps=target,
+        resume=True,
+        overwrite=False,
+        no_progress_bar=args.no_progress_bar,
+        trust_model_file=args.trust_model_file,
+    )
+    if args.env is not None and merged.env != args.env:
+        raise UsageError(f"--resume --env {args.env}: the run in {run.path} is of {merged.env} (leave --env out)")
+    return Plan(merged, (), previous, done)
 
 
 def _versions() -> dict:
@@ -280,269 +285,316 @@ def _versions() -> dict:
     }
 
 
-def residual_settings(args: argparse.Namespace) -> dict | None:
-    """The run's residual settings from its arguments (None: a plain policy); a resumed run
-    written before the flag existed has none."""
-    name = getattr(args, "residual", None)
-    if not name:
-        return None
-    return {
-        "agent": check_residual_agent(name),
-        "scale": check_scale(getattr(args, "residual_scale", DEFAULT_SCALE)),
-        "base_in_obs": bool(getattr(args, "residual_base_obs", False)),
-        "rule": RULE,
-    }
-
-
-def _run_config(args: argparse.Namespace, out: Path) -> tuple[dict, dict, dict, dict, dict]:
-    """(config, env kwargs, eval env kwargs, algorithm kwargs, policy kwargs); the caller writes
-    the config once the envs and the model are made."""
+def run_config(args: TrainArgs, previous: RunConfig | None = None) -> RunConfig:
+    """The run's config with status "running" (a resumed run keeps the kwargs it was made with,
+    even where agents.train's defaults changed since); written once the envs and model are made."""
     from .features import HRIFeaturesExtractor
 
+    assert args.env is not None
     env_kwargs = env_kwargs_with_predictor(
         parse_json(args.env_kwargs, "--env-kwargs"),
         args.predictor,
         parse_json(args.predictor_kwargs, "--predictor-kwargs"),
     )
-    if getattr(args, "data_dir", None) and "data_dir" not in env_kwargs:
+    if args.data_dir and "data_dir" not in env_kwargs:
         env_kwargs["data_dir"] = args.data_dir
-    robot_model = getattr(args, "robot_model", None) or ("kinematic" if args.vec == "native" else None)
+    robot_model = args.robot_model or ("kinematic" if args.vec == "native" else None)
     if robot_model is not None and "robot_model" not in env_kwargs:
         env_kwargs["robot_model"] = robot_model
     # the evaluation env is the reference: PyBullet's motors, whatever the training envs use
     eval_env_kwargs = {**env_kwargs, "robot_model": "pybullet", **parse_json(args.eval_env_kwargs, "--eval-env-kwargs")}
-    algo_kwargs = {
-        **default_algo_kwargs(args.algo, bool(args.residual)),
-        **parse_json(args.algo_kwargs, "--algo-kwargs"),
-    }
+    algo_kwargs = algo_kwargs_for(
+        args.algo, args.n_envs, parse_json(args.algo_kwargs, "--algo-kwargs"), bool(args.residual)
+    )
     policy_kwargs = {**DEFAULT_POLICY_KWARGS[args.algo], **parse_json(args.policy_kwargs, "--policy-kwargs")}
     policy_kwargs.setdefault("features_extractor_class", HRIFeaturesExtractor)
-    policy_kwargs.setdefault("features_extractor_kwargs", {})
-    policy_kwargs["features_extractor_kwargs"] = {"encoder": args.encoder, **policy_kwargs["features_extractor_kwargs"]}
-    command = " ".join([sys.executable, "-m", "agents.train", *sys.argv[1:]]) if sys.argv else None
-    config = {
-        "command": command,
-        "args": vars(args),
-        "env_id": args.env,
-        "algo": args.algo,
-        "env_kwargs": env_kwargs,
-        "eval_env_kwargs": eval_env_kwargs,
-        "algo_kwargs": algo_kwargs,
-        "policy_kwargs": policy_kwargs,
-        "residual": residual_settings(args),
-        "seeds": {
+    policy_kwargs["features_extractor_kwargs"] = {
+        "encoder": args.encoder,
+        **policy_kwargs.get("features_extractor_kwargs", {}),
+    }
+    command = " ".join([sys.executable, "-m", "agents.train", *sys.argv[1:]]) if sys.argv else "agents.train"
+    config = RunConfig(
+        env_id=args.env,
+        algo=args.algo,
+        env_kwargs=env_kwargs,
+        eval_env_kwargs=eval_env_kwargs,
+        algo_kwargs=algo_kwargs,
+        policy_kwargs=policy_kwargs,
+        residual=residual_settings(args),
+        args=args,
+        status="running",
+        command=command,
+        seeds={
             "train_envs": [args.seed + i for i in range(args.n_envs)],
             "eval_env": args.seed + EVAL_SEED_OFFSET,
             "algo": args.seed,
         },
-        "versions": _versions(),
-        "status": "running",
-    }
-    if args.resume:
-        from .run_config import read_config
+        versions=_versions(),
+    )
+    if previous is None:
+        return config
+    return config.replace(
+        command=previous.command or command,
+        resumed=(*previous.resumed, command),
+        algo_kwargs=previous.algo_kwargs or algo_kwargs,
+        env_kwargs=previous.env_kwargs or env_kwargs,
+        eval_env_kwargs=previous.eval_env_kwargs or eval_env_kwargs,
+        extra=previous.extra,
+    )
 
-        previous = read_config(out)
-        config["command"] = previous.get("command", config["command"])
-        config["resumed"] = list(previous.get("resumed", [])) + [command or "resume"]
-        # the settings the run was made with, even where agents.train's defaults changed since
-        algo_kwargs = dict(previous.get("algo_kwargs") or algo_kwargs)
-        config["algo_kwargs"] = algo_kwargs
-    return config, env_kwargs, eval_env_kwargs, algo_kwargs, policy_kwargs
+
+def check_data(env_id: str, *kwargs_sets: dict[str, Any]) -> int:
+    """Every Human3.6M recording the envs made with ``kwargs_sets`` will read, parsed now
+    (:func:`hri_envs.motion.h36m.check_recordings`): a bad one is named (file, line) before the
+    run starts, not at whichever episode first draws it. Returns how many were checked."""
+    from hri_envs.motion.h36m import check_recordings
+    from hri_envs.motion.sources import H36MSource
+
+    from hri_envs import ENVIRONMENTS
+
+    from .envs import check_env_id
+
+    check_env_id(env_id)
+    if env_id not in ENVIRONMENTS:  # another suite's env: its data are its own
+        return 0
+    checked: set[str] = set()
+    for kwargs in kwargs_sets:
+        settings = env_settings(env_id, kwargs)
+        if settings.motion != "h36m":
+            continue
+        source = H36MSource(
+            settings.data_dir, settings.subjects, settings.actions if settings.actions is not None else "all"
+        )
+        new = [str(p) for p in source.dataset.paths.values() if str(p) not in checked]
+        check_recordings(new)
+        checked.update(new)
+    return len(checked)
 
 
-def _callbacks(args: argparse.Namespace, out: Path, eval_env) -> tuple[list, bool]:
-    """(the evaluation, checkpoint and progress callbacks, whether SB3 draws its own bar)."""
-    callbacks = []
+def _callbacks(args: TrainArgs, run: RunDir, eval_env, stop: StopOnSignal) -> tuple[list, Any, bool]:
+    """(the callbacks, the evaluation callback or None, whether SB3 draws its own bar)."""
+    from .callbacks import AtomicCheckpointCallback, StopWhenSignalled, eval_callback, progress_callback
+
+    assert args.timesteps is not None
+    callbacks: list = [StopWhenSignalled(stop)]
+    evaluation = None
     if eval_env is not None:
-        callbacks.append(
-            eval_callback(eval_env, out, args.eval_freq, args.n_envs, args.eval_episodes, args.seed + EVAL_SEED_OFFSET)
+        evaluation = eval_callback(
+            eval_env, run, args.eval_freq, args.n_envs, args.eval_episodes, args.seed + EVAL_SEED_OFFSET
         )
+        callbacks.append(evaluation)
     if args.checkpoint_freq > 0:
-        callbacks.append(
-            AtomicCheckpointCallback(
-                save_freq=max(args.checkpoint_freq // args.n_envs, 1),
-                save_path=out / "checkpoints",
-                save_replay_buffer=args.algo == "sac",
-            )
-        )
+        freq = max(args.checkpoint_freq // args.n_envs, 1)
+        callbacks.append(AtomicCheckpointCallback(freq, run, save_replay_buffer=args.algo == "sac"))
     progress = False
     if not args.no_progress_bar:
         cb, progress = progress_callback(args.timesteps)
         if cb is not None:
             callbacks.append(cb)
-    return callbacks, progress
+    return callbacks, evaluation, progress
 
 
-def _model(args: argparse.Namespace, out: Path, venv, callbacks: list, algo_kwargs: dict, policy_kwargs: dict):
-    """A new model, or the run's latest checkpoint (``--resume``, with its evaluations and buffer)."""
-    from stable_baselines3 import PPO, SAC
+def new_model(args: TrainArgs, run: RunDir, venv, config: RunConfig):
+    """A new model (a residual one starts with a correction of exactly 0: the script's score)."""
+    model = algo_class(args.algo)(
+        "MultiInputPolicy",
+        venv,
+        policy_kwargs=config.policy_kwargs,
+        tensorboard_log=str(run.tb_dir),
+        seed=args.seed,
+        device=args.device,
+        verbose=args.verbose,
+        **config.algo_kwargs,
+    )
+    if config.residual:
+        from .residual import zero_initial_correction
 
-    cls = {"ppo": PPO, "sac": SAC}[args.algo]
-    if not args.resume:
-        model = cls(
-            "MultiInputPolicy",
-            venv,
-            policy_kwargs=policy_kwargs,
-            tensorboard_log=str(out / "tb"),
-            seed=args.seed,
-            device=args.device,
-            verbose=args.verbose,
-            **algo_kwargs,
-        )
-        if residual_settings(args):
-            from .residual import zero_initial_correction
+        zero_initial_correction(model)
+    return model
 
-            zero_initial_correction(model)  # a deterministic correction of exactly 0: the script's score
-        return model
-    from .model_files import load_model, load_replay_buffer
-    from .run_config import read_config
 
-    config = read_config(out)
-    model = None
-    for ckpt, steps in checkpoints(out):
+def resumed_model(args: TrainArgs, run: RunDir, venv, config: RunConfig, evaluation):
+    """The run's most trained whole model file (a truncated one is skipped, said on stderr), with
+    its evaluation history and SAC's replay buffer."""
+    from .model_files import CorruptModelError, load_model, load_replay_buffer
+
+    for path, steps in run.resume_points():
         try:
             model = load_model(
-                cls,
-                ckpt,
+                algo_class(args.algo),
+                path,
                 venv,
                 config,
                 trust=args.trust_model_file,
                 device=args.device,
-                tensorboard_log=str(out / "tb"),
+                tensorboard_log=str(run.tb_dir),
             )
-        except CorruptModelError as exc:  # a kill while it was written by an older version: try the previous one
-            print(f"skipping {ckpt}: {exc}", file=sys.stderr, flush=True)
+        except CorruptModelError as exc:  # a kill while an older version wrote it: try the previous one
+            print(f"skipping {path}: {exc}", file=sys.stderr, flush=True)
             continue
-        buffer = ckpt.with_name(f"model_replay_buffer_{steps}_steps.npz")
-        break
-    if model is None:
-        raise ValueError(f"--resume: no whole checkpoint in {out / 'checkpoints'} to continue from")
-    if args.algo == "sac" and buffer.is_file():
-        load_replay_buffer(model, buffer)
-    if args.eval_freq > 0:
-        restore_evaluations(callbacks[0], out)
-    print(f"resumed {ckpt} at {model.num_timesteps} steps", flush=True)
-    return model
+        buffer = run.replay_buffer_path(steps)
+        if args.algo == "sac" and buffer.is_file():
+            from .model_files import load_replay_buffer
+
+            load_replay_buffer(model, buffer)
+        if evaluation is not None:
+            evaluation.restore(run.evaluations_path)
+        print(f"resumed {path} at {model.num_timesteps} steps", flush=True)
+        return model
+    raise UsageError(f"--resume: no whole model file in {run.path} to continue from")
 
 
-def _check_args(args: argparse.Namespace) -> None:
-    """Flag errors as ValueErrors, so the command line prints them as ``agents.train: error:``
-    lines with exit code 2."""
-    if args.timesteps < 1:
-        raise ValueError(f"--timesteps must be >= 1, got {args.timesteps}")
-    if args.n_envs < 1:
-        raise ValueError(f"--n-envs must be >= 1, got {args.n_envs}")
-    workers = getattr(args, "workers", 1)
-    if not 1 <= workers <= args.n_envs or (workers > 1 and args.vec != "native"):
-        raise ValueError(f"--workers must be in [1, --n-envs={args.n_envs}] and needs --vec native, got {workers}")
-    residual_settings(args)  # an unknown --residual agent or a bad --residual-scale
+def _save_checkpoint(model, run: RunDir, algo: str) -> Path:
+    from .model_files import save_model, save_replay_buffer
 
-
-def _save_checkpoint(model, out: Path, algo: str) -> Path:
-    ckpt = out / "checkpoints" / f"model_{model.num_timesteps}_steps.zip"
+    ckpt = run.checkpoint_path(model.num_timesteps)
     save_model(model, ckpt)
     if algo == "sac":
-        save_replay_buffer(model, ckpt.with_name(f"model_replay_buffer_{model.num_timesteps}_steps.npz"))
+        save_replay_buffer(model, run.replay_buffer_path(model.num_timesteps))
     return ckpt
 
 
-def train(args: argparse.Namespace) -> Path:
+def _learn(model, args: TrainArgs, callbacks: list, progress: bool, stop: StopOnSignal) -> str | None:
+    """``model.learn`` to ``--timesteps``; returns why it stopped early ("interrupted", a dead
+    worker's message) or None."""
     from stable_baselines3.common.callbacks import CallbackList
 
-    _check_args(args)
-    args, replaced = _prepare_directory(args)
-    out = Path(args.out)
-    limit_threads(args.threads)
-    config, env_kwargs, eval_env_kwargs, algo_kwargs, policy_kwargs = _run_config(args, out)
+    from .vec_env import WorkerDiedError
 
-    venv = make_vec_env(args.env, args.n_envs, args.seed, env_kwargs, vec=args.vec, workers=getattr(args, "workers", 1))
+    assert args.timesteps is not None
+    try:
+        with stop:
+            model.learn(
+                total_timesteps=max(args.timesteps - model.num_timesteps, 0),
+                callback=CallbackList(callbacks),
+                progress_bar=progress,
+                tb_log_name=args.algo,
+                reset_num_timesteps=not args.resume,
+            )
+    except KeyboardInterrupt:  # a signal before the handlers were in place
+        return "interrupted"
+    except WorkerDiedError as exc:
+        return str(exc)
+    return "interrupted" if stop.stopped else None
+
+
+def _continue_hint(run: RunDir) -> str:
+    return f"continue with python -m agents.train --out {run.path} --resume"
+
+
+def _failed(run: RunDir, config: RunConfig, message: str) -> None:
+    """The status "failed" with its error, written when it can be (a full disk may refuse it too)."""
+    try:
+        run.write_config(config.replace(status="failed", error=message))
+    except OSError:
+        pass
+
+
+def _train_in(run: RunDir, job: Plan) -> Path:
+    args = job.args
+    assert args.env is not None and args.timesteps is not None
+    limit_threads(args.threads)
+    config = run_config(args, job.previous)
+    check_data(args.env, config.env_kwargs, config.eval_env_kwargs or {})
+    venv = make_vec_env(args.env, args.n_envs, args.seed, config.env_kwargs, vec=args.vec, workers=args.workers)
     eval_env = None
-    failure = None
+    stop = StopOnSignal()
     try:
         # on top of every kind of VecEnv: the base actions of all envs in one batched call
-        venv = wrap_vec_env(venv, config["residual"])
+        venv = wrap_vec_env(venv, config.residual_settings())
         if args.eval_freq > 0:
-            eval_env = make_vec_env(args.env, 1, args.seed + EVAL_SEED_OFFSET, eval_env_kwargs, vec="dummy")
-            eval_env = wrap_vec_env(eval_env, config["residual"])
-        _remove(out, replaced)
-        out.mkdir(parents=True, exist_ok=True)
-        remove_stale_temporaries(out, out / "eval", out / "checkpoints")
-        callbacks, progress = _callbacks(args, out, eval_env)
-        model = _model(args, out, venv, callbacks, algo_kwargs, policy_kwargs)
+            eval_env = make_vec_env(args.env, 1, args.seed + EVAL_SEED_OFFSET, config.eval_env_kwargs, vec="dummy")
+            eval_env = wrap_vec_env(eval_env, config.residual_settings())
+        run.remove(list(job.replaced))
+        run.path.mkdir(parents=True, exist_ok=True)
+        from .model_files import remove_stale_temporaries
+
+        remove_stale_temporaries(run.path, run.eval_dir, run.checkpoint_dir)
+        callbacks, evaluation, progress = _callbacks(args, run, eval_env, stop)
+        if job.previous is None:
+            model = new_model(args, run, venv, config)
+        else:
+            model = resumed_model(args, run, venv, config, evaluation)
         # the run exists from here on: a bad flag, keyword or checkpoint above leaves no config.json
         # (a fresh run) or the previous one untouched (a resume)
-        config["observation_shapes"] = {k: list(v.shape) for k, v in venv.observation_space.spaces.items()}
-        write_json(out / "config.json", config)
-        steps_at_start = int(model.num_timesteps)
-        start = time.time()
-        interrupted = False
-        stop = StopOnSignal()
-        try:
-            with stop:
-                model.learn(
-                    total_timesteps=max(args.timesteps - model.num_timesteps, 0),
-                    callback=CallbackList([stop.callback(), *callbacks]),
-                    progress_bar=progress,
-                    tb_log_name=args.algo,
-                    reset_num_timesteps=not args.resume,
-                )
-            interrupted = stop.signum is not None
-        except KeyboardInterrupt:  # a signal before the handlers were in place
-            interrupted = True
-        except WorkerDiedError as exc:
-            failure = str(exc)
-        except Exception as exc:  # a fault in the learner: the run is not "running" any more
-            config.update(status="failed", error=f"{type(exc).__name__}: {' '.join(str(exc).split())[:300]}")
-            write_json(out / "config.json", config)
-            raise
-        wall = time.time() - start
-        if interrupted or failure:
-            ckpt = _save_checkpoint(model, out, args.algo)
-        else:
-            save_model(model, out / "model.zip")
+        shapes = {k: list(v.shape) for k, v in venv.observation_space.spaces.items()}
+        config = config.replace(observation_shapes=shapes)
+        run.write_config(config)
+        return _run(run, model, args, config, (callbacks, progress, stop))
+    except OSError as exc:  # a full disk: every file written before is whole (atomic writes)
+        message = f"{exc.strerror or exc} writing {exc.filename or run.path}"
+        _failed(run, config, message)
+        latest = run.latest_checkpoint()
+        kept = f"the latest checkpoint, {latest[0]}, is whole" if latest else "the files written before are whole"
+        raise RunError(f"{message}; {kept}: free some space and {_continue_hint(run)}") from None
     finally:
         venv.close()
         if eval_env is not None:
             eval_env.close()
+
+
+def _run(run: RunDir, model, args: TrainArgs, config: RunConfig, learning: tuple) -> Path:
+    """Learn, save (the final model, or a checkpoint when stopped) and write the final status."""
+    from .model_files import save_model
+
+    callbacks, progress, stop = learning
+    steps_at_start, start = int(model.num_timesteps), time.time()
+    try:
+        stopped = _learn(model, args, callbacks, progress, stop)
+    except OSError:
+        raise
+    except Exception as exc:  # a fault in the learner: the run is not "running" any more
+        _failed(run, config, f"{type(exc).__name__}: {' '.join(str(exc).split())[:300]}")
+        raise
+    wall = time.time() - start
+    saved = _save_checkpoint(model, run, args.algo) if stopped else save_model(model, run.model_path)
     steps_here = int(model.num_timesteps) - steps_at_start
-    config.update(
-        {
-            "status": "failed" if failure else "interrupted" if interrupted else "done",
-            "timesteps_done": int(model.num_timesteps),
-            "timesteps_this_process": steps_here,
-            "wall_s": round(wall, 1),
-            # only the steps this process stepped: a resumed run's earlier steps took no time here
-            "steps_per_s": round(steps_here / max(wall, 1e-9), 1),
-        }
+    failure = stopped if stopped not in (None, "interrupted") else None
+    config = config.replace(
+        status="failed" if failure else "interrupted" if stopped else "done",
+        error=failure,
+        timesteps_done=int(model.num_timesteps),
+        timesteps_this_process=steps_here,
+        wall_s=round(wall, 1),
+        # only the steps this process stepped: a resumed run's earlier steps took no time here
+        steps_per_s=round(steps_here / max(wall, 1e-9), 1),
     )
+    run.write_config(config)
     if failure:
-        config["error"] = failure
-    write_json(out / "config.json", config)
-    if failure:
-        raise SystemExit(
-            f"agents.train: error: {failure}; saved {ckpt} at {model.num_timesteps} steps; continue with "
-            f"python -m agents.train --out {out} --timesteps {args.timesteps} --env {args.env} --resume"
-        )
-    if interrupted:
-        print(
-            f"interrupted at {model.num_timesteps} steps: saved {ckpt}; continue with "
-            f"python -m agents.train --out {out} --timesteps {args.timesteps} --env {args.env} --resume",
-            flush=True,
-        )
-        raise SystemExit(130)
+        raise RunError(f"{failure}; saved {saved} at {model.num_timesteps} steps; {_continue_hint(run)}")
+    if stopped:
+        print(f"interrupted at {model.num_timesteps} steps: saved {saved}; {_continue_hint(run)}", flush=True)
+        raise Interrupted(str(saved))
     print(
-        f"saved {out / 'model.zip'} after {model.num_timesteps} steps in {wall:.0f} s "
+        f"saved {saved} after {model.num_timesteps} steps in {wall:.0f} s "
         f"({steps_here / max(wall, 1e-9):.0f} steps/s over the {steps_here} steps of this process)"
     )
-    return out / "model.zip"
+    return saved
+
+
+def train(args: TrainArgs) -> Path:
+    """Train (or resume) the run ``args`` describe; returns its ``model.zip``. Raises
+    :class:`predictors.cli.UsageError` (bad arguments, a busy or used directory, bad data),
+    :class:`predictors.cli.RunError` (a full disk, a dead worker: the files written before are
+    whole) and :class:`predictors.cli.Interrupted` (Ctrl-C or SIGTERM, after a checkpoint)."""
+    check_args(args)
+    run = RunDir(args.out or ".")
+    with run.lock("agents.train"):
+        job = plan(run, args)
+        target = job.args.timesteps
+        if job.previous is not None and target is not None and job.done >= target:
+            print(
+                f"{run.path}: the run has trained {job.done} steps, which --timesteps {target} does not exceed: "
+                "nothing to do (a larger --timesteps continues it)",
+                flush=True,
+            )
+            return run.model_path if run.model_path.is_file() else run.resume_points()[0][0]
+        return _train_in(run, job)
 
 
 def main(argv: list[str] | None = None) -> Path:
-    args = build_parser().parse_args(argv)
-    return train(args)
+    return train(parse_args(argv))
 
 
 if __name__ == "__main__":
-    from agents.common import run_cli
-
-    run_cli(main, "agents.train")
+    run_command(main, "agents.train")

@@ -108,9 +108,9 @@ def _worker(remote, parent_remote, env_id: str, n: int, env_kwargs: dict) -> Non
     # workers, so a worker must not die under it mid-step
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
-    from .common import _ensure_registered, limit_threads
+    from .envs import ensure_registered, limit_threads
 
-    _ensure_registered()
+    ensure_registered()
     limit_threads(1)
     venv = NativeVecEnv(
         gym.make_vec(
@@ -286,7 +286,7 @@ def make_native_vec_env(env_id: str, n_envs: int, seed: int | None, env_kwargs: 
     import gymnasium as gym
     from stable_baselines3.common.vec_env import VecMonitor
 
-    from .common import check_env_id, limit_threads
+    from .envs import check_env_id, limit_threads
 
     check_env_id(env_id)
     limit_threads(1)

@@ -9,6 +9,7 @@ for another configuration.
 
 from __future__ import annotations
 
+import io
 import os
 from pathlib import Path
 from typing import Any
@@ -31,7 +32,14 @@ def save_checkpoint(path: str | os.PathLike, payload: dict[str, Any], fmt: str =
     path = Path(path)
     data = dict(payload)
     data["format"] = fmt
-    return atomic_write(path, lambda fh: torch.save(data, fh))
+    # serialised in memory first: a full disk is then an OSError naming the file (torch's zip
+    # writer would turn it into a RuntimeError), and the previous file stays as it was
+    buffer = io.BytesIO()
+    torch.save(data, buffer)
+    try:
+        return atomic_write(path, lambda fh: fh.write(buffer.getbuffer()))
+    except OSError as exc:
+        raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
 
 
 def load_checkpoint(

@@ -70,8 +70,10 @@ from hri_envs.motion import (
     parse_actions,
     resolve_data_dir,
 )
+from hri_envs.motion.h36m import subject_recordings
 from hri_envs.motion.positions import body_frame_positions, complete_joints, mpjpe_mm, predicted_joints
 
+from .cli import HelpFormatter
 from .realism import realism_metrics
 from .results import (  # noqa: F401  (re-exported: the benchmark's results are part of its API)
     DEFAULT_ACTIONS,
@@ -100,8 +102,7 @@ def _predictor_name(predictor: Any) -> str:
 
 def _subject_dataset(data_dir, subject: int) -> H36MDataset:
     root = resolve_data_dir(data_dir)
-    folder = root / f"S{int(subject)}"
-    if not folder.is_dir() or not any(folder.glob("*.txt*")):
+    if not subject_recordings(root, subject):  # an unreadable folder is its own error, named
         hint = (
             " (subject 5, the test subject, is not in the shared copy; try --subject 11)" if int(subject) == 5 else ""
         )
@@ -184,6 +185,7 @@ def evaluate(
     horizon_ms: int = 1000,
     metrics: Sequence[str] = (),
     metric: str = "euler",
+    progress: bool = False,
 ) -> EvaluationResult:
     """Run the benchmark on one subject.
 
@@ -220,6 +222,7 @@ def evaluate(
             only. "mpjpe": the 3D protocol (``mpjpe_protocol.md``): the mean per-joint
             position error in mm over the 32 body-frame joints, for forecasters of either
             space (exp-map forecasts go through forward kinematics with the root removed).
+        progress: a progress bar on stderr, one tick an action.
 
     Returns:
         :class:`EvaluationResult` (``results`` {action: {ms: error}}, ``missing`` [actions]).
@@ -229,18 +232,8 @@ def evaluate(
         ValueError: an unknown action, a prediction of the wrong shape, or num_windows < 1.
     """
     t0 = time.perf_counter()
-    if metric not in ERROR_METRICS:
-        raise ValueError(f"unknown metric {metric!r}; known: {', '.join(ERROR_METRICS)}")
-    if num_windows is None:
-        num_windows = MPJPE_WINDOWS if metric == "mpjpe" else NUM_TEST_WINDOWS
-    if int(num_windows) < 1:
-        raise ValueError(f"num_windows must be >= 1, got {num_windows}")
+    num_windows, realism_wanted = _check_metrics(metric, num_windows, metrics)
     horizons, horizon = report_horizons(horizon_ms)
-    metrics = tuple(m for m in metrics if m not in ERROR_METRICS)  # "euler" in the list: the default error
-    unknown = sorted(set(metrics) - set(METRICS))
-    if unknown:
-        raise ValueError(f"unknown metrics {unknown}; known: {', '.join(METRICS)}")
-    realism_wanted = tuple(metrics)
     wanted = tuple(dict.fromkeys(parse_actions(actions)))  # in order, without repeats
     dataset = _subject_dataset(data_dir, subject)
     if isinstance(predictor, str):
@@ -253,7 +246,18 @@ def evaluate(
             "metric='mpjpe' (--metric mpjpe)"
         )
     scored = {}
-    for action in wanted:
+    from tqdm import tqdm
+
+    bar = tqdm(
+        wanted,
+        desc=f"{label} {metric}",
+        unit="action",
+        disable=not progress,
+        dynamic_ncols=True,
+        leave=False,
+        mininterval=1.0 if sys.stderr.isatty() else 30.0,
+    )
+    for action in bar:
         if dataset.has(subject, action, 1) and dataset.has(subject, action, 2):
             scored[action] = _score_action(
                 predictor,
@@ -285,6 +289,21 @@ def evaluate(
         {a: r[4] for a, r in scored.items() if r[4] is not None},
         metric,
     )
+
+
+def _check_metrics(metric: str, num_windows: int | None, metrics: Sequence[str]) -> tuple[int, tuple[str, ...]]:
+    """(the windows per action, the realism metrics wanted) of :func:`evaluate`'s arguments."""
+    if metric not in ERROR_METRICS:
+        raise ValueError(f"unknown metric {metric!r}; known: {', '.join(ERROR_METRICS)}")
+    if num_windows is None:
+        num_windows = MPJPE_WINDOWS if metric == "mpjpe" else NUM_TEST_WINDOWS
+    if int(num_windows) < 1:
+        raise ValueError(f"num_windows must be >= 1, got {num_windows}")
+    realism = tuple(m for m in metrics if m not in ERROR_METRICS)  # "euler" in the list: the default error
+    unknown = sorted(set(realism) - set(METRICS))
+    if unknown:
+        raise ValueError(f"unknown metrics {unknown}; known: {', '.join(METRICS)}")
+    return int(num_windows), realism
 
 
 def _score_action(
@@ -347,15 +366,16 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m predictors.evaluate",
         description="Human3.6M motion-prediction benchmarks: the Euler-angle error and the 3D MPJPE at 80-1000 ms.",
+        formatter_class=HelpFormatter,
     )
     p.add_argument("--data-dir", default=None, help="Human3.6M root holding S<n>/ (default: $HRI_H36M_DIR)")
-    p.add_argument("--subject", type=int, default=5, help="evaluated subject (default 5, the test subject)")
+    p.add_argument("--subject", type=int, default=5, help="evaluated subject (5: the test subject)")
     p.add_argument("--predictor", required=True, help="a registered forecaster name (hri_envs.forecasting.names())")
     p.add_argument("--checkpoint", default=None, help="passed to the predictor's factory as checkpoint=PATH")
     p.add_argument(
         "--actions",
         default=",".join(DEFAULT_ACTIONS),
-        help="comma-separated action names or 'all' (default: walking,eating,smoking,discussion)",
+        help="comma-separated action names or 'all'",
     )
     p.add_argument(
         "--windows",
@@ -369,7 +389,7 @@ def _parser() -> argparse.ArgumentParser:
         "--metric",
         default="euler",
         help="comma-separated errors: euler (the Euler-angle protocol, exp-map forecasters) and / or mpjpe "
-        "(the 3D protocol, mm, either kind of forecaster); default euler",
+        "(the 3D protocol, mm, either kind of forecaster)",
     )
     p.add_argument(
         "--no-labels", action="store_true", help="do not tell the predictor the action (predict(..., actions=None))"
@@ -387,6 +407,7 @@ def _parser() -> argparse.ArgumentParser:
         help="comma-separated: euler (always), npss, pskl (realism over the horizon and each second)",
     )
     p.add_argument("--json", dest="json_out", default=None, metavar="OUT.json", help="also write the results as JSON")
+    p.add_argument("--no-progress-bar", action="store_true", help="no progress bar (one tick an action) on stderr")
     return p
 
 
@@ -442,6 +463,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     horizon_ms=args.horizon_ms,
                     metrics=metrics,
                     metric=error,
+                    progress=not args.no_progress_bar,
                 )
             except (DataNotFoundError, ValueError) as exc:
                 raise _CliError(_one_line(exc)) from exc

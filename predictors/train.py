@@ -34,20 +34,18 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import sys
 from collections.abc import Sequence
 
 import torch
 
 from .architectures import MODEL_KINDS
 from .checkpoint import CheckpointError
+from .cli import HelpFormatter, RunError, UsageError, run_cli
 from .trainer import Trainer
 from .training_run import (  # noqa: F401  (re-exported: the run's pieces are part of this CLI's API)
     SCORE_MS,
     VAL_ACTIONS_MAIN,
     TrainingRun,
-    UsageError,
-    _StopFlag,
     score,
     validate,
 )
@@ -60,8 +58,17 @@ __all__ = ["Trainer", "TrainingRun", "main", "score", "validate"]
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m predictors.train", description=__doc__.split("\n\n")[0])
-    p.add_argument("--model", required=True, choices=MODEL_KINDS)
+    p = argparse.ArgumentParser(
+        prog="python -m predictors.train", description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter
+    )
+    _add_run_options(p)
+    _add_model_options(p)
+    return p
+
+
+def _add_run_options(p: argparse.ArgumentParser) -> None:
+    """The run: what, where, how long, seeds, validation and checkpoints."""
+    p.add_argument("--model", required=True, choices=MODEL_KINDS, help="the forecaster to train")
     p.add_argument("--data-dir", default=None, help="Human3.6M root (default: $HRI_H36M_DIR)")
     p.add_argument("--out", required=True, help="run directory (checkpoints, TensorBoard, validation logs)")
     p.add_argument(
@@ -70,15 +77,14 @@ def _parser() -> argparse.ArgumentParser:
         help="preset of the model's configuration (residual_sup/motion_gan: small, paper; dct_mlp: small, "
         "attention, positions: the 3D model of the MPJPE protocol)",
     )
-    p.add_argument("--iterations", type=int, default=40000)
-    p.add_argument("--val-subject", type=int, default=11)
+    p.add_argument("--iterations", type=int, default=40000, help="training iterations in all")
+    p.add_argument("--val-subject", type=int, default=11, help="the validation subject (left out of training)")
     p.add_argument("--resume", action="store_true", help="continue from RUN_DIR/checkpoint.pt")
     p.add_argument(
         "--overwrite", action="store_true", help="replace a run already in RUN_DIR (its checkpoints, logs, best.pt)"
     )
-    p.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"))
-    # run-level options: seeds, validation, checkpoints, the adversarial term, optimisation overrides
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"), help="where to train")
+    p.add_argument("--seed", type=int, default=0, help="seed of the networks and of the batches")
     p.add_argument("--val-every", type=int, default=1000, help="validate every K iterations (0: only at the end)")
     p.add_argument(
         "--val-windows",
@@ -95,6 +101,25 @@ def _parser() -> argparse.ArgumentParser:
         default=500,
         help="write RUN_DIR/checkpoint.pt every K iterations (0: only at the end; always on Ctrl-C or SIGTERM)",
     )
+    p.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        help="torch.set_num_threads (CPU; on a machine whose cores are busy, 2 threads measured "
+        "about 5x slower per iteration than 1; more help only where each thread has an idle core of its own)",
+    )
+    p.add_argument(
+        "--init",
+        default=None,
+        metavar="CHECKPOINT",
+        help="start a new run from this checkpoint's networks (fresh optimisers, iteration 0; "
+        "e.g. a lower-lr fine-tuning phase from RUN_DIR/best.pt)",
+    )
+    p.add_argument("--no-final-eval", action="store_true", help="skip the full evaluation of best.pt at the end")
+
+
+def _add_model_options(p: argparse.ArgumentParser) -> None:
+    """Overrides of the configuration: the adversarial term, long windows, the optimiser."""
     p.add_argument(
         "--lambda",
         dest="lam",
@@ -126,26 +151,10 @@ def _parser() -> argparse.ArgumentParser:
         help="dct_mlp: future frames per training window (25-100; the loss stays on the first 25). "
         "Give an L2 twin the adversarial run's value so both draw the same windows",
     )
-    p.add_argument("--optimizer", default=None, choices=("sgd", "adam"))
-    p.add_argument("--lr", type=float, default=None)
+    p.add_argument("--optimizer", default=None, choices=("sgd", "adam"), help="default: the config's")
+    p.add_argument("--lr", type=float, default=None, help="learning rate (default: the config's)")
     p.add_argument("--batch-size", type=int, default=None, help="windows per iteration (default: the config's)")
-    p.add_argument("--label-dropout", type=float, default=None)
-    p.add_argument(
-        "--threads",
-        type=int,
-        default=1,
-        help="torch.set_num_threads (CPU; default 1: on a machine whose cores are busy, 2 threads measured "
-        "about 5x slower per iteration than 1; more help only where each thread has an idle core of its own)",
-    )
-    p.add_argument(
-        "--init",
-        default=None,
-        metavar="CHECKPOINT",
-        help="start a new run from this checkpoint's networks (fresh optimisers, iteration 0; "
-        "e.g. a lower-lr fine-tuning phase from RUN_DIR/best.pt)",
-    )
-    p.add_argument("--no-final-eval", action="store_true", help="skip the full evaluation of best.pt at the end")
-    return p
+    p.add_argument("--label-dropout", type=float, default=None, help="default: the config's")
 
 
 def _device(name: str, local_rank: int) -> torch.device:
@@ -193,12 +202,17 @@ def main(argv: Sequence[str] | None = None) -> int:
             if device.type == "cuda":
                 torch.cuda.set_device(device)
         run.start()
-    except (UsageError, CheckpointError) as exc:
-        raise SystemExit(f"predictors.train: error: {exc}") from None
+    except CheckpointError as exc:
+        raise UsageError(str(exc)) from None
     try:
         finished = run.run()
         if finished and run.main_rank:
             finished = run.finish()
+    except OSError as exc:  # a full disk: the files written before are whole (atomic writes)
+        raise RunError(
+            f"{exc.strerror or exc} writing {exc.filename or args.out}; the files written before are whole: "
+            "free some space and continue with the same command and --resume"
+        ) from None
     finally:
         if run.main_rank:
             run.close()
@@ -217,4 +231,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_cli(main, "predictors.train")

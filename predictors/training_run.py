@@ -24,6 +24,7 @@ from hri_envs.motion import ACTIONS, TRAIN_SUBJECTS, H36MDataset, NormalizationS
 
 from .architectures import architecture
 from .checkpoint import check_config, load_checkpoint, save_checkpoint
+from .cli import StopOnSignal, UsageError
 from .trainer import Trainer
 from .windows import SOURCE_LEN, TARGET_LEN, TrainingWindows, position_stats, training_stats
 
@@ -83,37 +84,6 @@ def score(result, actions: Sequence[str] | None = None) -> float:
 
 def _log(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
-
-
-class UsageError(Exception):
-    """A bad argument or a run directory that does not fit: one line, exit code 2."""
-
-
-class _StopFlag:
-    """SIGINT / SIGTERM set a flag; the loop checks it between iterations, writes a checkpoint
-    and leaves cleanly (a second Ctrl-C while saving is ignored: the checkpoint comes first).
-    It stays in place until the run is closed, so a signal during the final validation,
-    checkpoint or evaluation is handled the same way."""
-
-    def __init__(self) -> None:
-        import signal
-
-        self.signum: int | None = None
-        self._previous = {}
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            try:
-                self._previous[sig] = signal.signal(sig, self._handle)
-            except ValueError:  # not the main thread (e.g. called from a test thread): no handler
-                pass
-
-    def _handle(self, signum, frame) -> None:
-        self.signum = signum
-
-    def restore(self) -> None:
-        import signal
-
-        for sig, handler in self._previous.items():
-            signal.signal(sig, handler)
 
 
 def _overrides(args: argparse.Namespace) -> dict[str, Any]:
@@ -177,7 +147,7 @@ class TrainingRun:
         self.train_seconds = 0.0
         self.writer: SummaryWriter | None = None
         self.resumed = False
-        self.stop: _StopFlag | None = None
+        self.stop: StopOnSignal | None = None
         #: the iteration of the latest validation record (the final one is skipped when it is there)
         self.last_validated = -1
         self.space = getattr(self.cfg, "space", "expmap")
@@ -234,7 +204,13 @@ class TrainingRun:
             self.dataset = H36MDataset(
                 self.args.data_dir, subjects=self.train_subjects, actions=ACTIONS, warn_missing=False
             )
-        except FileNotFoundError as exc:
+            # every recording the run reads, parsed now: a bad file is named (file, line) before the
+            # first iteration, not at whichever batch first draws it
+            self.dataset.check()
+            H36MDataset(
+                self.args.data_dir, subjects=[self.args.val_subject], actions=ACTIONS, warn_missing=False
+            ).check()
+        except (FileNotFoundError, ValueError) as exc:
             raise UsageError(str(exc)) from None
 
     def start(self) -> None:
@@ -428,7 +404,7 @@ class TrainingRun:
         )
 
     # -- the loop -----------------------------------------------------------------------------
-    def _stop_everywhere(self, stop: _StopFlag) -> bool:
+    def _stop_everywhere(self, stop: StopOnSignal) -> bool:
         local = stop.signum is not None
         if self.world_size == 1:
             return local
@@ -455,7 +431,7 @@ class TrainingRun:
         sums: dict[str, float] = {}
         count = 0
         if self.stop is None:
-            self.stop = _StopFlag()
+            self.stop = StopOnSignal().install()
         stop = self.stop
         try:
             t_last = time.perf_counter()
@@ -506,7 +482,7 @@ class TrainingRun:
         what is missing)."""
         args, trainer = self.args, self.trainer
         if self.stop is None:
-            self.stop = _StopFlag()
+            self.stop = StopOnSignal().install()
         if self.last_validated != trainer.iteration and not self._stopped():
             self.validate()
         self.save()

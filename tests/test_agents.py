@@ -680,6 +680,7 @@ def test_train_files_are_renamed_into_place_and_resume_skips_a_truncated_checkpo
     assert not [p for p in out.rglob("*") if ".tmp" in p.name]
     newest = out / "checkpoints" / "model_256_steps.zip"
     newest.write_bytes(newest.read_bytes()[: newest.stat().st_size // 2])  # a kill in the middle of a write
+    (out / "model.zip").unlink()  # as if the run had been killed there, before its final model
     capsys.readouterr()
     train_cli.main(_train_args(out, 384, "--resume"))
     captured = capsys.readouterr()

@@ -48,6 +48,7 @@ target and the reward still come from the true frames.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -99,14 +100,20 @@ class PepperHRIEnv(SettingsView, gym.Env):
     #: Steps before the episode is truncated, when ``episode_steps`` is not given.
     default_episode_steps: int = 200
 
-    def __init__(self, **kwargs: Any) -> None:
-        self.settings = settings = EnvSettings.from_keywords(
+    @classmethod
+    def settings_from(cls, kwargs: dict[str, Any], render_modes: Sequence[str] | None = None) -> EnvSettings:
+        """The settings of this env made with ``kwargs`` (the class's defaults where they say
+        nothing; ``render_modes``: the modes allowed, by default the class's own)."""
+        return EnvSettings.from_keywords(
             kwargs,
-            horizon_ms=self.default_horizon_ms,
-            observed_s=self.default_observed_s,
-            episode_steps=self.default_episode_steps,
-            render_modes=self.metadata["render_modes"],
+            horizon_ms=cls.default_horizon_ms,
+            observed_s=cls.default_observed_s,
+            episode_steps=cls.default_episode_steps,
+            render_modes=cls.metadata["render_modes"] if render_modes is None else render_modes,
         )
+
+    def __init__(self, **kwargs: Any) -> None:
+        self.settings = settings = self.settings_from(kwargs)
         self.render_mode = settings.render_mode
         motion = make_motion_source(
             settings.motion, data_dir=settings.data_dir, subjects=settings.subjects, actions=settings.actions

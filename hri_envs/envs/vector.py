@@ -45,7 +45,7 @@ from .base import PepperHRIEnv
 from .blind_mimic import PepperBlindMimicEnv
 from .engine import EpisodeEngine, check_action, check_seed
 from .mimic import PepperMimicEnv
-from .settings import EnvSettings, SettingsView
+from .settings import SettingsView
 
 
 class PepperHRIVectorEnv(SettingsView, VectorEnv):
@@ -65,13 +65,7 @@ class PepperHRIVectorEnv(SettingsView, VectorEnv):
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         mode = _autoreset_mode(autoreset_mode)
         cls = self.single_env_class
-        self.settings = settings = EnvSettings.from_keywords(
-            kwargs,
-            horizon_ms=cls.default_horizon_ms,
-            observed_s=cls.default_observed_s,
-            episode_steps=cls.default_episode_steps,
-            render_modes=("rgb_array",),
-        )
+        self.settings = settings = cls.settings_from(kwargs, render_modes=("rgb_array",))
         if settings.observation_source != "mocap":
             raise ValueError(
                 "observation_source='camera' is not batched: use gym.make_vec(..., "

@@ -59,6 +59,10 @@ class DataNotFoundError(FileNotFoundError):
     """The Human3.6M directory is missing or holds no recordings."""
 
 
+class DataUnreadableError(DataNotFoundError):
+    """The Human3.6M directory, or a subject folder in it, exists but cannot be read."""
+
+
 class MalformedRecordingError(ValueError):
     """A recording file could not be parsed; the message names the file and line."""
 
@@ -79,22 +83,65 @@ def resolve_data_dir(data_dir: str | os.PathLike | None = None) -> Path:
     if raw is None or str(raw) == "":
         raise DataNotFoundError(f"No Human3.6M directory given. {how}")
     root = Path(raw).expanduser()
-    if not root.is_dir():
+    if not _is_dir(root):
         raise DataNotFoundError(f"Human3.6M directory {str(root)!r} does not exist. {how}")
     for candidate in (root, root / "dataset"):
-        if any(candidate.glob("S[0-9]*")):
-            return candidate
+        if candidate is root or _is_dir(candidate):
+            if any(name.startswith("S") and name[1:2].isdigit() for name in _list_dir(candidate)):
+                return candidate
     raise DataNotFoundError(f"{str(root)!r} holds no S<n>/ subject folders. {how}")
+
+
+def _unreadable(path: Path, exc: OSError) -> DataUnreadableError:
+    return DataUnreadableError(
+        f"Human3.6M: {str(path)!r} exists but cannot be read ({exc.strerror or exc}): give this user read "
+        "and execute permission on it, or pass another data directory"
+    )
+
+
+def _is_dir(path: Path) -> bool:
+    try:
+        return path.is_dir()
+    except PermissionError as exc:  # a parent without execute permission
+        raise _unreadable(path, exc) from None
+
+
+def _list_dir(folder: Path) -> list[str]:
+    """The names in ``folder`` ([] when it is absent); :class:`DataUnreadableError` when it
+    exists but cannot be listed (a glob would quietly find nothing)."""
+    try:
+        return os.listdir(folder)
+    except (FileNotFoundError, NotADirectoryError):
+        return []
+    except PermissionError as exc:
+        raise _unreadable(folder, exc) from None
+
+
+def subject_recordings(root: Path, subject: int) -> list[str]:
+    """The recording files (``*.txt``, ``*.txt.gz``) of ``S<subject>`` under ``root``."""
+    return sorted(n for n in _list_dir(root / f"S{int(subject)}") if n.endswith((".txt", ".txt.gz")))
 
 
 def recording_path(root: Path, subject: int, action: str, subaction: int) -> Path | None:
     """The file of one recording (``.txt`` preferred over ``.txt.gz``), or None if absent."""
-    base = root / f"S{subject}" / f"{action}_{subaction}"
+    names = set(subject_recordings(root, subject))
     for suffix in (".txt", ".txt.gz"):
-        path = base.with_name(base.name + suffix)
-        if path.is_file():
-            return path
+        name = f"{action}_{subaction}{suffix}"
+        if name in names:
+            return root / f"S{subject}" / name
     return None
+
+
+def check_recordings(paths: Iterable[str | os.PathLike], use_cache: bool = True) -> int:
+    """Parse every recording in ``paths`` (through the ``.npy`` cache, so a file already checked
+    costs a load), before a run that will read them starts: a bad file is then found at the
+    door, as a :class:`MalformedRecordingError` naming the file and the line, rather than at
+    whichever episode or batch first draws it. Returns how many were checked."""
+    count = 0
+    for path in paths:
+        load_recording(path, use_cache=use_cache)
+        count += 1
+    return count
 
 
 def parse_recording(path: str | os.PathLike) -> np.ndarray:
@@ -146,7 +193,10 @@ def load_recording(path: str | os.PathLike, use_cache: bool = True) -> np.ndarra
     path = Path(path).resolve()
     if not use_cache:
         return parse_recording(path)
-    stat = path.stat()
+    try:
+        stat = path.stat()
+    except OSError as exc:
+        raise MalformedRecordingError(f"{path}: cannot read ({exc.strerror or exc})") from None
     key = hashlib.sha1(f"{path}|{stat.st_size}|{stat.st_mtime_ns}".encode()).hexdigest()[:16]
     cached = _cache_dir() / f"{path.parent.name}_{path.name.split('.')[0]}_{key}.npy"
     if cached.is_file():
@@ -253,6 +303,10 @@ class H36MDataset:
     def keys(self) -> list[tuple[int, str, int]]:
         """(subject, action, subaction) of every present recording."""
         return list(self.paths)
+
+    def check(self) -> int:
+        """Parse every recording of this dataset now (:func:`check_recordings`); returns how many."""
+        return check_recordings(self.paths.values(), self.use_cache)
 
     def has(self, subject: int, action: str, subaction: int) -> bool:
         return (subject, action, subaction) in self.paths
