@@ -246,12 +246,12 @@ def _resume_plan(run: RunDir, args: TrainArgs, previous: RunConfig | None) -> Pl
     total = int(saved.timesteps or previous.timesteps_done or 0)
     done = points[0][1]
     target = total if args.timesteps is None else int(args.timesteps)
-    if target < done:
+    if target < done and target < total:  # lowering the total below what is done (PPO's last rollout may overshoot it)
         raise UsageError(
             f"--timesteps {target}: the run in {run.path} has trained {done} steps already; give at least that "
             f"(or leave --timesteps out to continue to the run's total, {total})"
         )
-    if target < total:
+    elif target < total:
         print(f"--timesteps {target} lowers the run's total from {total} steps", flush=True)
     merged = saved.replace(
         out=args.out,

@@ -31,3 +31,19 @@ def plant(zip_path: Path, key: str, marker: Path) -> None:
     with zipfile.ZipFile(zip_path, "w") as archive:
         for name, content in entries.items():
             archive.writestr(name, content)
+
+
+def plant_weights(zip_path: Path, marker: Path, entry: str = "policy.pth") -> None:
+    """Rewrite a model zip's weights ``entry`` as a torch file whose unpickling would run code."""
+    import io
+
+    import torch
+
+    with zipfile.ZipFile(zip_path) as archive:
+        entries = {name: archive.read(name) for name in archive.namelist()}
+    buffer = io.BytesIO()
+    torch.save({"weights": _Payload(marker)}, buffer)
+    entries[entry] = buffer.getvalue()
+    with zipfile.ZipFile(zip_path, "w") as archive:
+        for name, content in entries.items():
+            archive.writestr(name, content)

@@ -12,3 +12,30 @@ def write_recording(path, frames, gz=False, decimals=6):
             f.write(text)
     else:
         path.write_text(text)
+
+
+def write_dataset(root, subjects=(1, 11), actions=("walking", "eating"), frames=600, seed=0):
+    """A small Human3.6M-layout directory of smooth random recordings (``S<n>/<action>_<sub>.txt``,
+    both sub-actions); returns the paths written."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    paths = []
+    for subject in subjects:
+        for action in actions:
+            for sub in (1, 2):
+                data = np.cumsum(rng.normal(0.0, 0.01, size=(frames, 99)), axis=0)
+                data[:, :6] = 0.0  # the root stays put
+                path = root / f"S{subject}" / f"{action}_{sub}.txt"
+                write_recording(path, data)
+                paths.append(path)
+    return paths
+
+
+def corrupt(path, line=5):
+    """Replace one value on ``line`` (1-based) of a recording with text that is not a number."""
+    lines = path.read_text().splitlines()
+    values = lines[line - 1].split(",")
+    values[3] = "oops"
+    lines[line - 1] = ",".join(values)
+    path.write_text("\n".join(lines) + "\n")

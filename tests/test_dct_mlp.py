@@ -12,6 +12,7 @@ torch = pytest.importorskip("torch")
 from hri_envs.motion import normalization_stats  # noqa: E402
 from predictors.architectures import architecture, frame_velocity_loss  # noqa: E402
 from predictors.checkpoint import load_checkpoint  # noqa: E402
+from predictors.cli import UsageError  # noqa: E402
 from predictors.dct_mlp.model import DCTMLPNetwork, MotionAttention, dct_matrix  # noqa: E402
 from predictors.motion_gan.forecaster import GeneratorForecaster  # noqa: E402
 from predictors.train import Trainer  # noqa: E402
@@ -165,7 +166,7 @@ def test_long_horizon_discriminator_judges_the_fed_back_rollout(stats):
 def test_cli_long_windows_only_for_dct_mlp(tmp_path):
     from predictors.train import main
 
-    with pytest.raises(SystemExit, match="--adv-horizon: only --model dct_mlp"):
+    with pytest.raises(UsageError, match="--adv-horizon: only --model dct_mlp"):
         main(["--model", "motion_gan", "--out", str(tmp_path / "x"), "--adv-horizon", "100"])
 
 
@@ -196,7 +197,7 @@ def test_cli_trains_resumes_and_the_checkpoint_loads_as_a_forecaster(h36m_dir, t
     assert a["model"] == "dct_mlp" and a["iteration"] == b["iteration"] == 4
     for k in a["generator"]:
         assert torch.equal(a["generator"][k], b["generator"][k]), k
-    with pytest.raises(SystemExit, match="--config"):
+    with pytest.raises(UsageError, match="--config"):
         main(common + ["--out", str(tmp_path / "c"), "--iterations", "2", "--config", "paper"])
     records = [json.loads(line) for line in (tmp_path / "b" / "val.jsonl").read_text().splitlines()]
     assert [r["iteration"] for r in records] == [2, 4]
@@ -353,9 +354,9 @@ def test_cli_sigint_writes_a_checkpoint_and_resume_never_restarts_silently(h36m_
     assert load_checkpoint(out / "checkpoint.pt")["iteration"] == ckpt["iteration"] + 2  # --ckpt-every 0: at the end
     # without its checkpoint, --resume is an error, and a fresh run refuses the directory
     (out / "checkpoint.pt").unlink()
-    with pytest.raises(SystemExit, match="--resume: no checkpoint at .*not restarting over them"):
+    with pytest.raises(UsageError, match="--resume: no checkpoint at .*not restarting over them"):
         main(common + ["--iterations", "10", "--resume"])
-    with pytest.raises(SystemExit, match="already holds a run \\(best.pt, val.jsonl\\)"):
+    with pytest.raises(UsageError, match="already holds a run \\(best.pt, val.jsonl\\)"):
         main(common + ["--iterations", "10"])
 
 
@@ -373,7 +374,7 @@ def test_cli_bad_arguments_are_one_line(h36m_dir, tmp_path, extra, words):
     from predictors.train import main
 
     args = ["--model", "dct_mlp", "--data-dir", str(h36m_dir), "--out", str(tmp_path / "r"), "--iterations", "2"]
-    with pytest.raises(SystemExit, match=words):
+    with pytest.raises(UsageError, match=words):
         main(args + extra)
 
 
@@ -392,9 +393,9 @@ def test_cli_resume_with_another_model_or_config_is_one_line(h36m_dir, tmp_path)
         "1",
     ]
     assert main(["--model", "dct_mlp", "--iterations", "1"] + common) == 0
-    with pytest.raises(SystemExit, match="holds a 'dct_mlp' run, not --model residual_sup"):
+    with pytest.raises(UsageError, match="holds a 'dct_mlp' run, not --model residual_sup"):
         main(["--model", "residual_sup", "--iterations", "2", "--resume"] + common)
-    with pytest.raises(SystemExit, match="another configuration .*attention"):
+    with pytest.raises(UsageError, match="another configuration .*attention"):
         main(["--model", "dct_mlp", "--config", "attention", "--iterations", "2", "--resume"] + common)
 
 
@@ -470,12 +471,12 @@ def test_cli_overwrite_replaces_a_run_and_excludes_resume(h36m_dir, tmp_path):
     argv = _train_cmd(h36m_dir, out, 2, "--val-every", "0", "--ckpt-every", "0")[3:]
     assert main(argv) == 0
     (out / "checkpoint.pt.tmp999").write_bytes(b"partial")
-    with pytest.raises(SystemExit, match="exists; pass --resume to continue it, --overwrite to replace it"):
+    with pytest.raises(UsageError, match="exists; pass --resume to continue it, --overwrite to replace it"):
         main(argv)
-    with pytest.raises(SystemExit, match="--resume and --overwrite exclude each other"):
+    with pytest.raises(UsageError, match="--resume and --overwrite exclude each other"):
         main(argv + ["--resume", "--overwrite"])
     (out / "checkpoint.pt").unlink()
-    with pytest.raises(SystemExit, match="already holds a run .*pass --overwrite"):
+    with pytest.raises(UsageError, match="already holds a run .*pass --overwrite"):
         main(argv)
     argv[argv.index("--iterations") + 1] = "1"
     assert main(argv + ["--overwrite"]) == 0

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from agents import demonstrate, train as train_cli
+from predictors.cli import UsageError
 
 from hostile_models import plant
 
@@ -223,7 +224,7 @@ def test_sources_that_cannot_be_read_are_one_line_errors(tmp_path):
 
     _needs_pose()
     base = ["--robot", "sim", "--agent", "retarget", "--predictor", "none", "--gif", "none"]
-    with pytest.raises(SystemExit, match="--source .*nothere.mp4: no such video file"):
+    with pytest.raises(UsageError, match="--source .*nothere.mp4: no such video file"):
         _demonstrate([*base, "--source", str(tmp_path / "nothere.mp4")])
     garbage = tmp_path / "garbage.mp4"
     garbage.write_bytes(b"not a video at all" * 100)
@@ -231,9 +232,9 @@ def test_sources_that_cannot_be_read_are_one_line_errors(tmp_path):
         _demonstrate([*base, "--source", str(garbage)])
     with pytest.raises(VideoSourceError, match="no webcam at index 97"):
         _demonstrate([*base, "--source", "97"])
-    with pytest.raises(SystemExit, match="--out-video shows the input image"):
+    with pytest.raises(UsageError, match="--out-video shows the input image"):
         _demonstrate([*base, "--out-video", str(tmp_path / "x.mp4")])
-    with pytest.raises(SystemExit, match="seen by --detector blazepose"):
+    with pytest.raises(UsageError, match="seen by --detector blazepose"):
         _demonstrate([*base, "--source", str(garbage), "--detector", "openpose"])
     # through the command line: one line on stderr, exit code 2
     proc = subprocess.run(

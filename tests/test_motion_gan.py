@@ -12,6 +12,7 @@ torch = pytest.importorskip("torch")
 
 from hri_envs.motion import normalization_stats  # noqa: E402
 from predictors.checkpoint import CheckpointError, load_checkpoint, save_checkpoint  # noqa: E402
+from predictors.cli import UsageError  # noqa: E402
 from predictors.motion_gan.forecaster import GeneratorForecaster, MotionGAN  # noqa: E402
 from predictors.motion_gan.model import build_generator, get_config  # noqa: E402
 from predictors.train import Trainer  # noqa: E402
@@ -225,9 +226,9 @@ def test_cli_resume_reproduces_the_straight_run(h36m_dir, tmp_path):
     ]
     assert main(common + ["--out", str(tmp_path / "a"), "--iterations", "4"]) == 0
     assert main(common + ["--out", str(tmp_path / "b"), "--iterations", "2"]) == 0
-    with pytest.raises(SystemExit, match="--resume"):
+    with pytest.raises(UsageError, match="--resume"):
         main(common + ["--out", str(tmp_path / "b"), "--iterations", "4"])
-    with pytest.raises(SystemExit, match="--val-windows"):
+    with pytest.raises(UsageError, match="--val-windows"):
         main(common + ["--out", str(tmp_path / "b"), "--iterations", "4", "--resume", "--val-windows", "0"])
     # validation (here on 16 windows per action) draws nothing from the training RNG
     assert main(common + ["--out", str(tmp_path / "b"), "--iterations", "4", "--resume", "--val-windows", "16"]) == 0
@@ -271,7 +272,7 @@ def test_cli_init_starts_the_adversarial_phase_from_an_l2_generator(h36m_dir, tm
     # started from the L2 weights and took one Adam step (at most lr = 1e-3 per weight), not a fresh init
     steps = [float((l2["generator"][k] - gan["generator"][k]).abs().max()) for k in l2["generator"]]
     assert 0 < max(steps) <= 1.1e-3, steps
-    with pytest.raises(SystemExit, match="another configuration .*hidden"):  # paper layout, small weights
+    with pytest.raises(UsageError, match="another configuration .*hidden"):  # paper layout, small weights
         main(
             [
                 "--model",

@@ -27,6 +27,7 @@ import pytest
 from hri_envs.robots import pepper_model as pm
 from hri_envs.robots.base import CONTROLLED_JOINTS
 from hri_envs.robots.naoqi_camera import K_BGR, K_DEPTH, K_RGB, decode_image, encode_image
+from predictors.cli import RunError, UsageError
 
 ROOT = Path(__file__).resolve().parents[1]
 from markers import HAVE_QI, needs_qi  # noqa: E402,F401
@@ -800,7 +801,7 @@ def test_demonstrate_stops_on_a_dropped_connection(fake):
     dropper.start()
     restore = _restore_sigterm()
     try:
-        with pytest.raises(SystemExit, match="lost the connection"):
+        with pytest.raises(RunError, match="lost the connection"):
             demonstrate.main(
                 [
                     "--robot",
@@ -841,7 +842,7 @@ def test_interrupted_wake_up_goes_back_to_rest(fake, monkeypatch):
 def test_demonstrate_refuses_random_agent_on_a_robot(fake):
     from agents import demonstrate
 
-    with pytest.raises(SystemExit, match="random"):
+    with pytest.raises(UsageError, match="random"):
         demonstrate.main(["--robot", fake.url, "--agent", "random", "--countdown", "0"])
     assert fake.calls == []
 
