@@ -449,12 +449,12 @@ def test_cli_ctrl_c_during_the_final_validation_writes_the_checkpoint_and_resume
 def test_cli_sigterm_during_the_final_save_leaves_a_whole_checkpoint_and_no_temporary(h36m_dir, tmp_path):
     out = tmp_path / "run"
     patch = (
-        "real_save = torch.save\n"
-        "def save(obj, f, *a, **k):\n"
-        "    real_save(obj, f, *a, **k)\n"
-        "    if 'checkpoint.pt.tmp' in str(getattr(f, 'name', f)):\n"
+        "real_fsync = os.fsync\n"
+        "def fsync(fd):\n"
+        "    real_fsync(fd)\n"
+        "    if 'checkpoint.pt.tmp' in os.readlink(f'/proc/self/fd/{fd}'):\n"
         "        os.kill(os.getpid(), signal.SIGTERM)  # between the temporary's write and its rename\n"
-        "torch.save = save\n"
+        "os.fsync = fsync\n"
     )
     proc = _run_with_a_signal_at_the_end(h36m_dir, out, patch)
     assert proc.returncode == 130, (proc.returncode, proc.stderr[-3000:])

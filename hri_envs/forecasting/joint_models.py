@@ -30,6 +30,11 @@ from hri_envs.motion.positions import PREDICTED_DIM, complete_joints, predicted_
 from .protocol import Forecaster, action_names, check_position_history
 
 
+class JointModelError(RuntimeError):
+    """The wrapped model raised; the message names the forecaster and the call, the cause is
+    the model's own exception."""
+
+
 class JointModelForecaster(Forecaster):
     """A 22-joint position model as a position-space forecaster.
 
@@ -67,18 +72,36 @@ class JointModelForecaster(Forecaster):
         x = self._fit(predicted_joints(history).astype(np.float32))
         chunks, made = [], 0
         while made < int(horizon):
-            y = np.asarray(self.model(np.ascontiguousarray(x)), dtype=np.float32)
+            y = self._call(x, made)
             if y.ndim != 3 or y.shape[0] != len(x) or y.shape[1] < 1 or y.shape[2] != PREDICTED_DIM:
                 raise ValueError(
                     f"{self.name}: the model returned shape {y.shape} for input {x.shape}; expected "
                     f"({len(x)}, k >= 1, {PREDICTED_DIM}): the next k frames of the 22 joints"
                 )
-            if not np.all(np.isfinite(y)):
-                raise ValueError(f"{self.name}: the model returned NaN or infinite positions")
+            bad = np.argwhere(~np.isfinite(y))
+            if len(bad):
+                window, frame, value = (int(v) for v in bad[0])
+                raise ValueError(
+                    f"{self.name}: the model returned NaN or infinite positions ({len(bad)} values), the first at "
+                    f"forecast frame {made + frame + 1} of {int(horizon)} (window {window}, joint {value // 3}, "
+                    f"coordinate {'xyz'[value % 3]}), from call {len(chunks) + 1} of the model (input {x.shape})"
+                )
             chunks.append(y)
             made += y.shape[1]
             x = np.concatenate([x, y], axis=1)[:, -self.input_len :]
         return complete_joints(np.concatenate(chunks, axis=1)[:, : int(horizon)])
+
+    def _call(self, x: np.ndarray, made: int) -> np.ndarray:
+        """The model on ``x``; an exception it raises becomes a :class:`JointModelError` naming
+        this forecaster, the input and the forecast frames asked for (the original is its cause)."""
+        try:
+            return np.asarray(self.model(np.ascontiguousarray(x)), dtype=np.float32)
+        except Exception as exc:
+            raise JointModelError(
+                f"{self.name}: the model raised {type(exc).__name__}: {' '.join(str(exc).split())[:300]} "
+                f"(input {x.shape} float32, the 22 joints of the last {self.input_len} frames; asked for the "
+                f"forecast from frame {made + 1})"
+            ) from exc
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.name!r}, input_len={self.input_len})"
