@@ -63,7 +63,8 @@ def _command(argv: list[str], capsys) -> tuple[int, list[str]]:
 
 
 def _resume_args(out: Path, *extra: str) -> list[str]:
-    return ["--out", str(out), "--resume", "--no-progress-bar", *extra]
+    # --env may be left out (the run's); given here, the same tests run on versions that needed it
+    return ["--env", "hri_envs/PepperMimic-v0", "--out", str(out), "--resume", "--no-progress-bar", *extra]
 
 
 @pytest.mark.slow
@@ -265,32 +266,30 @@ def test_the_default_ppo_batch_scales_with_n_envs_so_sb3_does_not_warn(tmp_path)
 @pytest.mark.slow
 def test_a_second_train_into_a_busy_out_is_refused_in_one_line(tmp_path):
     out = tmp_path / "run"
-    first = subprocess.Popen(
-        [sys.executable, "-m", "agents.train", *_args(out, 10**6, "--eval-freq", "0", "--checkpoint-freq", "0")],
-        cwd=ROOT,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    argv = [sys.executable, "-m", "agents.train", *_args(out, 10**6, "--eval-freq", "0", "--checkpoint-freq", "0")]
+    runs = []
     try:
-        deadline = time.time() + 120
-        while time.time() < deadline and not (out / "config.json").exists():  # training by now
-            time.sleep(0.1)
-        second = subprocess.run(
-            [sys.executable, "-m", "agents.train", *_args(out, 64)],
-            cwd=ROOT,
-            capture_output=True,
-            text=True,
-            timeout=120,
-        )
+        for _ in range(2):  # the same command twice, 0.2 s apart
+            runs.append(subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True))
+            time.sleep(0.2)
+        deadline = time.time() + 90
+        while time.time() < deadline and all(run.poll() is None for run in runs):
+            time.sleep(0.2)
+        refused = [run for run in runs if run.poll() is not None]
+        assert len(refused) == 1, "both runs went on training into one directory"
+        writer = next(run for run in runs if run is not refused[0])
+        while time.time() < deadline and not (out / "config.json").exists():
+            time.sleep(0.2)
+        time.sleep(1.0)  # stepping, with its signal handlers in place
     finally:
-        first.terminate()  # SIGTERM: it saves a checkpoint and ends
-        first.communicate(timeout=120)
-    lines = [line for line in second.stderr.splitlines() if line.strip() and "Warning" not in line]
-    assert second.returncode == 2 and len(lines) == 1, second.stderr
-    assert f"agents.train: error: {out} is being written by agents.train (pid {first.pid})" in lines[0]
-    assert first.returncode == 130
-    # the lock goes with its holder: resuming now is allowed
+        for run in runs:
+            if run.poll() is None:
+                run.terminate()  # SIGTERM: it saves a checkpoint and ends
+    errors = {run.pid: run.communicate(timeout=120)[1] for run in runs}
+    lines = [line for line in errors[refused[0].pid].splitlines() if line.strip() and "Warning" not in line]
+    assert refused[0].returncode == 2 and len(lines) == 1, lines
+    assert f"agents.train: error: {out} is being written by agents.train (pid {writer.pid})" in lines[0]
+    assert writer.returncode == 130, errors[writer.pid][-2000:]
     assert json.loads((out / "config.json").read_text())["status"] == "interrupted"
 
 
