@@ -70,7 +70,8 @@ class JointModelForecaster(Forecaster):
         history = check_position_history(history, horizon)
         action_names(actions, history.shape[0])
         x = self._fit(predicted_joints(history).astype(np.float32))
-        chunks, made = [], 0
+        chunks: list[np.ndarray] = []
+        made = 0
         while made < int(horizon):
             y = self._call(x, made)
             if y.ndim != 3 or y.shape[0] != len(x) or y.shape[1] < 1 or y.shape[2] != PREDICTED_DIM:
