@@ -175,7 +175,8 @@ def target(args: EvaluateArgs) -> Target:
     env_id = args.env or trained_on
     if env_id is None:
         raise UsageError(
-            "--env is needed: " + ("the model has no run config.json naming its env" if found else "which env?")
+            "--env is needed: "
+            + ("the model has no run config.json naming its env" if found else "--agent plays the env it is given")
         )
     if args.env and trained_on and args.env != trained_on:
         print(

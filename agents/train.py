@@ -339,6 +339,8 @@ def run_config(args: TrainArgs, previous: RunConfig | None = None) -> RunConfig:
         algo_kwargs=previous.algo_kwargs or algo_kwargs,
         env_kwargs=previous.env_kwargs or env_kwargs,
         eval_env_kwargs=previous.eval_env_kwargs or eval_env_kwargs,
+        # until this process saves more: what the run had done (a kill -9 leaves it as it is)
+        timesteps_done=previous.timesteps_done,
         extra=previous.extra,
     )
 

@@ -119,11 +119,17 @@ def _main(argv=None) -> int:
     import argparse
     import sys
 
-    p = argparse.ArgumentParser(prog="python -m predictors.checkpoint")
+    from .cli import HelpFormatter
+
+    p = argparse.ArgumentParser(prog="python -m predictors.checkpoint", formatter_class=HelpFormatter)
     sub = p.add_subparsers(dest="cmd", required=True)
-    e = sub.add_parser("export", help="training checkpoint -> shipped weights (generator, config, stats)")
-    e.add_argument("src")
-    e.add_argument("dst")
+    e = sub.add_parser(
+        "export",
+        help="training checkpoint -> shipped weights (generator, config, stats)",
+        formatter_class=HelpFormatter,
+    )
+    e.add_argument("src", help="a training checkpoint (RUN_DIR/best.pt)")
+    e.add_argument("dst", help="the weights file to write")
     args = p.parse_args(argv)
     try:
         path = export_weights(args.src, args.dst)

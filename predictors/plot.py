@@ -53,6 +53,7 @@ from hri_envs.motion import (
 from hri_envs.motion.kinematics import _SUITE_AXES
 from hri_envs.motion.positions import body_frame_positions, mpjpe_mm
 
+from .cli import HelpFormatter
 from .evaluate import (
     ERROR_METRICS,
     _CliError,
@@ -411,6 +412,7 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m predictors.plot",
         description="Figure-3 stick figures and error-vs-horizon plots of forecasters.",
+        formatter_class=HelpFormatter,
     )
     p.add_argument("--data-dir", default=None, help="Human3.6M root (default: $HRI_H36M_DIR)")
     p.add_argument("--predictor", action="append", required=True, help="a registered forecaster name (repeatable)")
@@ -421,16 +423,14 @@ def _parser() -> argparse.ArgumentParser:
         help="one per --predictor in order ('none' to skip), or NAME=PATH",
     )
     p.add_argument("--action", required=True, help="the action of the stick-figure window")
-    p.add_argument("--subject", type=int, default=11, help="subject (default 11)")
-    p.add_argument("--window", type=int, default=0, help="test window 0..7 of the seeded draw (default 0)")
+    p.add_argument("--subject", type=int, default=11, help="subject")
+    p.add_argument("--window", type=int, default=0, help="test window 0..7 of the seeded draw")
     p.add_argument("--out", required=True, help="stick-figure PNG")
     p.add_argument("--errors-out", default=None, help="error-vs-horizon PNG (default: <out>_errors.png)")
     p.add_argument(
         "--error-actions", default=None, help="actions of the error plot: comma list or 'all' (default: --action)"
     )
-    p.add_argument(
-        "--view", default="side", choices=("front", "side"), help="side (default: the person faces right) or front"
-    )
+    p.add_argument("--view", default="side", choices=("front", "side"), help="side (the person faces right) or front")
     p.add_argument("--every", type=int, default=None, help="draw every K-th frame instead of the benchmark horizons")
     p.add_argument("--horizon-ms", type=int, default=1000, help="predict this far (1000 to 4000 ms)")
     p.add_argument(

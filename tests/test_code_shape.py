@@ -165,3 +165,22 @@ def test_system_exit_only_in_the_cli_wrapper_and_main_guards():
                 if path != wrapper:
                     found.append(f"{path.relative_to(ROOT)}:{node.lineno}")
     assert found == []
+
+
+def test_every_command_line_shows_its_defaults_in_help():
+    import argparse
+    import importlib
+
+    for module, builder in (
+        ("agents.train", "build_parser"),
+        ("agents.evaluate", "build_parser"),
+        ("agents.demonstrate", "build_parser"),
+        ("predictors.train", "_parser"),
+        ("predictors.evaluate", "_parser"),
+        ("predictors.plot", "_parser"),
+    ):
+        parser = getattr(importlib.import_module(module), builder)()
+        assert issubclass(parser.formatter_class, argparse.ArgumentDefaultsHelpFormatter), module
+        text = parser.format_help()
+        assert "(default: " in text, module
+        assert "(default: None)" not in text, module  # a None default is said in the option's own words
