@@ -222,7 +222,7 @@ def evaluate(
             only. "mpjpe": the 3D protocol (``mpjpe_protocol.md``): the mean per-joint
             position error in mm over the 32 body-frame joints, for forecasters of either
             space (exp-map forecasts go through forward kinematics with the root removed).
-        progress: a progress bar on stderr, one tick an action.
+        progress: a progress bar on stderr, one tick an action (shown after the first second).
 
     Returns:
         :class:`EvaluationResult` (``results`` {action: {ms: error}}, ``missing`` [actions]).
@@ -255,7 +255,8 @@ def evaluate(
         disable=not progress,
         dynamic_ncols=True,
         leave=False,
-        mininterval=1.0 if sys.stderr.isatty() else 30.0,
+        delay=1.0,  # shown once an evaluation takes more than a second: a fast one (or its error) stays clean
+        mininterval=1.0,  # at most 15 ticks: a log gets a line a second at most
     )
     for action in bar:
         if dataset.has(subject, action, 1) and dataset.has(subject, action, 2):

@@ -6,7 +6,7 @@ bar."""
 from __future__ import annotations
 
 import errno
-import json
+import time
 from pathlib import Path
 
 import pytest
@@ -129,12 +129,25 @@ def test_evaluate_says_an_unreadable_subject_folder_is_unreadable(data, monkeypa
     assert "no recordings" not in err[0]
 
 
-def test_evaluate_shows_a_progress_bar_of_the_actions(data, capsys, tmp_path):
-    out = tmp_path / "e.json"
-    argv = ["--data-dir", str(data), "--subject", "11", "--predictor", "zero_velocity", "--actions", "walking,eating"]
-    assert bench.main([*argv, "--json", str(out)]) == 0
+def test_evaluate_shows_a_progress_bar_of_the_actions(data, capsys):
+    from hri_envs.forecasting import make
+
+    class Slow:
+        """zero_velocity at a second and a bit a call: a benchmark long enough for its bar."""
+
+        name = "slow_zero_velocity"
+
+        def __init__(self):
+            self.inner = make("zero_velocity")
+
+        def predict(self, history, horizon, actions=None):
+            time.sleep(1.1)
+            return self.inner.predict(history, horizon, actions=actions)
+
+    result = bench.evaluate(Slow(), data, subject=11, actions="walking,eating", progress=True)
     err = capsys.readouterr().err
-    assert "zero_velocity euler:" in err and "0/2 [" in err and "action/s" in err  # one tick an action
-    assert set(json.loads(out.read_text())["results"]) == {"walking", "eating"}
-    assert bench.main([*argv, "--no-progress-bar"]) == 0
-    assert "zero_velocity euler" not in capsys.readouterr().err
+    assert set(result.results) == {"walking", "eating"}
+    assert "slow_zero_velocity euler: 100%" in err and "2/2 [" in err and "s/action" in err  # one tick an action
+    bench.evaluate(Slow(), data, subject=11, actions="walking")  # the library's default: no bar
+    assert "slow_zero_velocity" not in capsys.readouterr().err
+    assert bench._parser().parse_args(["--predictor", "x", "--no-progress-bar"]).no_progress_bar
