@@ -7,6 +7,8 @@ pybullet nor torch; those come when an environment or a model is made.
     >>> env = gym.make("hri_envs/PepperMimic-v0", predictor="zero_velocity")
 """
 
+import numbers
+
 from gymnasium.envs.registration import register as _register
 
 __version__ = "0.1.0"
@@ -28,5 +30,19 @@ VECTOR_ENVIRONMENTS = {
     "hri_envs/PepperBlindMimic-v0": "hri_envs.envs.vector:PepperBlindMimicVectorEnv",
 }
 
+
+class _SpecKwargs(dict):
+    """The registered specs' (empty) keyword dict. ``gym.make_vec`` takes ``num_envs`` out of it
+    with ``pop`` before it builds any env: a count below 1 is then a ValueError saying so, for
+    every vectorization mode ("sync" and "async" would otherwise fail inside Gymnasium with an
+    IndexError on an empty list of envs)."""
+
+    def pop(self, key, *default):
+        value = super().pop(key, *default)
+        if key == "num_envs" and (isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1):
+            raise ValueError(f"num_envs must be a positive integer, got {value!r}")
+        return value
+
+
 for _id, _entry_point in ENVIRONMENTS.items():
-    _register(id=_id, entry_point=_entry_point, vector_entry_point=VECTOR_ENVIRONMENTS[_id])
+    _register(id=_id, entry_point=_entry_point, vector_entry_point=VECTOR_ENVIRONMENTS[_id], kwargs=_SpecKwargs())
