@@ -349,10 +349,9 @@ def check_data(env_id: str, *kwargs_sets: dict[str, Any]) -> int:
     """Every Human3.6M recording the envs made with ``kwargs_sets`` will read, parsed now
     (:func:`hri_envs.motion.h36m.check_recordings`): a bad one is named (file, line) before the
     run starts, not at whichever episode first draws it. Returns how many were checked."""
+    from hri_envs import ENVIRONMENTS
     from hri_envs.motion.h36m import check_recordings
     from hri_envs.motion.sources import H36MSource
-
-    from hri_envs import ENVIRONMENTS
 
     from .envs import check_env_id
 
@@ -436,9 +435,9 @@ def resumed_model(args: TrainArgs, run: RunDir, venv, config: RunConfig, evaluat
             continue
         buffer = run.replay_buffer_path(steps)
         if args.algo == "sac" and buffer.is_file():
-            from .model_files import load_replay_buffer
-
             load_replay_buffer(model, buffer)
+        elif args.algo == "sac":
+            print(f"no replay buffer {buffer.name}: SAC goes on with an empty one", file=sys.stderr, flush=True)
         if evaluation is not None:
             evaluation.restore(run.evaluations_path)
         print(f"resumed {path} at {model.num_timesteps} steps", flush=True)
@@ -549,7 +548,14 @@ def _run(run: RunDir, model, args: TrainArgs, config: RunConfig, learning: tuple
         _failed(run, config, f"{type(exc).__name__}: {' '.join(str(exc).split())[:300]}")
         raise
     wall = time.time() - start
-    saved = _save_checkpoint(model, run, args.algo) if stopped else save_model(model, run.model_path)
+    if stopped:
+        saved = _save_checkpoint(model, run, args.algo)
+    else:
+        saved = save_model(model, run.model_path)
+        if args.algo == "sac":  # what a resume from model.zip goes on with
+            from .model_files import save_replay_buffer
+
+            save_replay_buffer(model, run.replay_buffer_path(model.num_timesteps))
     steps_here = int(model.num_timesteps) - steps_at_start
     failure = stopped if stopped not in (None, "interrupted") else None
     config = config.replace(

@@ -131,7 +131,7 @@ def _code_lines(source: str, node: ast.AST) -> int:
 
 def long_functions(limit: int = MAX_LINES) -> list[str]:
     found = []
-    for name, path in _modules().items():
+    for path in _modules().values():
         source = path.read_text()
         for node in ast.walk(ast.parse(source)):
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
@@ -154,7 +154,7 @@ def test_the_line_counter_counts_code_not_docstrings_or_comments():
 def test_system_exit_only_in_the_cli_wrapper_and_main_guards():
     wrapper = ROOT / "predictors" / "cli.py"
     found = []
-    for name, path in _modules().items():
+    for path in _modules().values():
         tree = ast.parse(path.read_text())
         guarded: set[int] = set()
         for node in tree.body:
