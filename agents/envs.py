@@ -7,6 +7,8 @@ which :mod:`agents.common` builds on, can use it too.
 
 from __future__ import annotations
 
+from predictors.cli import UsageError
+
 
 def limit_threads(n: int = 1) -> None:
     """torch on ``n`` threads in this process (a forecaster's GRU otherwise oversubscribes the cores)."""
@@ -27,7 +29,7 @@ def ensure_registered() -> None:
 
 
 def check_env_id(env_id: str) -> None:
-    """A ValueError naming the registered ids when ``env_id`` is not one of them."""
+    """A :class:`predictors.cli.UsageError` naming the registered ids when ``env_id`` is not one of them."""
     import difflib
 
     import gymnasium as gym
@@ -36,7 +38,7 @@ def check_env_id(env_id: str) -> None:
     if env_id not in gym.registry:
         ids = sorted(k for k in gym.registry if k.startswith("hri_envs/"))
         close = difflib.get_close_matches(env_id, ids, n=1)
-        raise ValueError(
+        raise UsageError(
             f"unknown env id {env_id!r}"
             + (f"; did you mean {close[0]!r}?" if close else "")
             + f" (hri_envs ids: {', '.join(ids)})"

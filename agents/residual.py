@@ -44,6 +44,8 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
+from predictors.cli import UsageError
+
 #: Scripted agents a residual policy can start from: deterministic functions of the observation
 #: (``random`` is not, so a zero correction would not reproduce its score).
 RESIDUAL_AGENTS = ("retarget", "forecast_retarget")
@@ -57,14 +59,14 @@ def check_residual_agent(name: str) -> str:
     """``name`` if it is one of :data:`RESIDUAL_AGENTS`, else a ValueError listing them."""
     if name not in RESIDUAL_AGENTS:
         why = " (random is not a function of the observation)" if name == "random" else ""
-        raise ValueError(f"--residual {name!r}: unknown base agent{why}; known: {', '.join(RESIDUAL_AGENTS)}")
+        raise UsageError(f"--residual {name!r}: unknown base agent{why}; known: {', '.join(RESIDUAL_AGENTS)}")
     return name
 
 
 def check_scale(scale: float) -> float:
     scale = float(scale)
     if not 0.0 < scale <= 2.0:
-        raise ValueError(f"--residual-scale must be in (0, 2] (the action range is 2 wide), got {scale}")
+        raise UsageError(f"--residual-scale must be in (0, 2] (the action range is 2 wide), got {scale}")
     return scale
 
 
