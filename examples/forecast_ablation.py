@@ -475,9 +475,11 @@ def _ppo_rows(args, blind: bool, curves: dict) -> list[dict]:
 def _algo_overrides(config: dict) -> dict:
     """The PPO and policy settings of a run (its config.json) that differ from agents.train's
     defaults."""
-    from agents.train import DEFAULT_POLICY_KWARGS, default_algo_kwargs
+    from agents.train import DEFAULT_POLICY_KWARGS, algo_kwargs_for
 
-    defaults = default_algo_kwargs("ppo", residual=bool(config.get("residual")))
+    # the defaults for the run's --n-envs (the PPO batch is a quarter of the rollout)
+    n_envs = int((config.get("args") or {}).get("n_envs", 32))
+    defaults = algo_kwargs_for("ppo", n_envs, {}, residual=bool(config.get("residual")))
     out = {k: v for k, v in (config.get("algo_kwargs") or {}).items() if k not in defaults or defaults[k] != v}
     policy = config.get("policy_kwargs") or {}
     out.update({k: policy[k] for k, v in DEFAULT_POLICY_KWARGS["ppo"].items() if k in policy and policy[k] != v})
