@@ -42,17 +42,20 @@ seconds the forecaster is fed what the robot sees; after it, its own first predi
   image with the detected skeleton beside Pepper (the sim's render, the person as perceived
   next to it; for a real robot a PyBullet Pepper at its measured angles).
 * ``--agent NAME`` (a scripted agent of :mod:`agents.scripted`; ``random`` only in sim or a
-  dry run) or ``--model DIR/model.zip`` (an SB3 PPO/SAC model; its ``config.json`` gives
-  the env settings it was trained with, so the observation matches). The zip is read without
+  dry run) or ``--model RUN`` (an SB3 PPO/SAC model: any model path of a run, as
+  :func:`agents.run_dir.find_model` reads it; its ``config.json`` gives the env settings it
+  was trained with, so the observation matches). The zip is read without
   unpickling anything, as ``agents.evaluate`` reads it (a zip that would need it is refused
   unless ``--trust-model-file``); a residual model (``agents.train --residual AGENT``) plays
   its correction added to the same base agent, as it was trained.
 
-The last line printed is ``steps=<n> observed_reward=<r|nan> blind_reward=<r|nan> command_hz=<x>``.
+The result line printed is ``steps=<n> observed_reward=<r|nan> blind_reward=<r|nan> command_hz=<x>``;
+a nan is explained on the line after it (a live person has no recorded motion to score the
+robot against; a phase that never came). Every refusal is one line with exit code 2.
 
-The person sources and robot backends are in :mod:`agents.demo_backends`; this module keeps the
-loop with the command line that configures it, whose real-robot checks guard it (about 600
-lines, most of them the CLI's options and refusals).
+The loop and the policy it plays are :mod:`agents.demonstration`'s, the person sources and
+robot backends :mod:`agents.demo_backends`'; this module is the command line, whose
+real-robot checks guard them.
 """
 
 from __future__ import annotations
@@ -62,14 +65,16 @@ import math
 import signal
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from hri_envs.motion import FPS
+from predictors.cli import HelpFormatter, Interrupted, RunError, UsageError
 
-from .common import NONE_WORDS
+from .common import NONE_WORDS, run_command
 from .demo_backends import (
     CameraPerson,
     ClipPerson,
@@ -77,10 +82,17 @@ from .demo_backends import (
     RealRobot,
     SimRobot,
     VideoSourcePerson,
-    show_perceived,
 )
-from .residual import BASE_KEY, settings_from_config
-from .run_config import CONFIG_NAME, RunConfigError, model_file, read_config
+from .demonstration import (
+    Demonstration,
+    ResidualPolicy,
+    build_settings,
+    load_model,
+    reward_note,
+    trained_settings,
+)
+from .residual import BASE_KEY
+from .run_dir import RunConfig, space_shapes
 
 __all__ = [
     "CameraPerson",
@@ -107,329 +119,88 @@ def source_kind(source: str) -> str:
     return "webcam" if source.isdigit() else "video"
 
 
-NEVER_BLIND_S = 1e7
+# ----------------------------------------------------------------------------- CLI
+@dataclass(frozen=True)
+class DemoArgs:
+    """``agents.demonstrate``'s arguments (the command line's defaults are these)."""
 
-
-# ----------------------------------------------------------------------------- agent / model
-#: The env a config.json without ``env_id`` is taken to describe: the demonstration's own.
-DEMO_ENV = "hri_envs/PepperBlindMimic-v0"
-
-
-def trained_settings(config: dict[str, Any]):
-    """The settings of the env a run was trained on, from its config.json (env id, whose
-    defaults apply, and kwargs): what its observation and its residual base agent were."""
-    from gymnasium.envs.registration import load_env_creator
-
-    from hri_envs import ENVIRONMENTS
-    from hri_envs.envs.settings import EnvSettings
-
-    env_id = str(config.get("env_id") or DEMO_ENV)
-    if env_id not in ENVIRONMENTS:
-        raise RunConfigError(f"config.json: env_id {env_id!r} is not one of {', '.join(ENVIRONMENTS)}")
-    cls: Any = load_env_creator(ENVIRONMENTS[env_id])
-    kwargs = {k: v for k, v in dict(config.get("env_kwargs") or {}).items() if k != "render_mode"}
-    return EnvSettings.from_keywords(
-        kwargs,
-        horizon_ms=cls.default_horizon_ms,
-        observed_s=cls.default_observed_s,
-        episode_steps=cls.default_episode_steps,
-    )
-
-
-def trained_observation_space(config: dict[str, Any]):
-    """The observation a run's model was trained on, rebuilt from its config.json: the model
-    zip's own copy of the space is pickled, and is never read."""
-    import gymnasium as gym
-
-    settings = trained_settings(config)
-    space = settings.observation_space(settings.predictor is not None)
-    residual = settings_from_config(config)
-    if residual and residual["base_in_obs"]:
-        space = gym.spaces.Dict({**space.spaces, BASE_KEY: gym.spaces.Box(-1.0, 1.0, (12,), np.float32)})
-    return space
-
-
-class _SpacesOnly:
-    """What loading a model asks of its env: the spaces (the demonstration has no gym env)."""
-
-    def __init__(self, observation_space, action_space):
-        import gymnasium as gym
-
-        self.env = type("SpacesOnly", (gym.Env,), {})()
-        self.env.observation_space, self.env.action_space = observation_space, action_space
-
-    def vec_env(self):
-        from stable_baselines3.common.vec_env import DummyVecEnv
-
-        return DummyVecEnv([lambda: self.env])
-
-
-def load_model(path: str, trust: bool = False) -> tuple[Any, dict[str, Any]]:
-    """An SB3 model and its run config ({} without a config.json), read without unpickling
-    anything (:mod:`agents.model_files`; ``trust``: ``--trust-model-file``)."""
-    import gymnasium as gym
-
-    # agents.evaluate's loader: the same safe reading (model_files) and PPO-then-SAC choice
-    from .evaluate import _load as load_run_model
-
-    p = model_file(path)
-    config = read_config(p.parent)
-    space = trained_observation_space(config)
-    venv = _SpacesOnly(space, gym.spaces.Box(-1.0, 1.0, (12,), np.float32)).vec_env()
-    try:
-        model = load_run_model(p, config, None, venv, trust)
-    except RunConfigError as exc:  # weights of another shape: say which observation was assumed
-        shapes = _space_summary(space)
-        raise RunConfigError(
-            f"{exc} (on the observation {p.parent / CONFIG_NAME} describes, {shapes}: was the model trained on it?)"
-        ) from None
-    return model, config
-
-
-class ResidualPolicy:
-    """A residual model (``agents.train --residual AGENT``) as the loop's policy: its correction
-    added to the base agent's action by the rule it was trained with
-    (:func:`agents.residual.residual_action`), so a zero correction plays the base agent."""
-
-    def __init__(self, model, base, settings: dict, keys):
-        self.model, self.base = model, base
-        self.scale, self.base_in_obs = float(settings["scale"]), bool(settings["base_in_obs"])
-        self.keys = tuple(k for k in keys if k != BASE_KEY)
-
-    def predict(self, obs: dict, deterministic: bool = True):
-        from .residual import residual_action
-
-        base = np.asarray(self.base.predict(obs, deterministic=True)[0], dtype=np.float32)
-        seen = {k: obs[k] for k in self.keys}
-        if self.base_in_obs:
-            seen[BASE_KEY] = base
-        correction, _ = self.model.predict(seen, deterministic=deterministic)
-        return residual_action(base, correction, self.scale), None
-
-
-#: env kwargs that shape the observation or the blind belief (the rest of a training config
-#: does not matter here).
-_OBS_KWARGS = (
-    "history_len",
-    "forecast_len",
-    "representation",
-    "mirror",
-    "horizon_ms",
-    "predictor_history_len",
-    "predictor_kwargs",
-    "action_labels",
-    "blind_continuation",
-    "blind_clock",
-)
-
-
-def _space_summary(space) -> dict:
-    return {k: tuple(v.shape) for k, v in space.spaces.items()}
-
-
-def build_settings(
-    predictor: str | None,
-    blind_after: float | None,
-    steps: int,
-    env_kwargs: dict | None = None,
-    observed_key: bool = True,
-    model_space=None,
-):
-    """The env settings the loop runs with (PepperBlindMimic-v0's observation and belief), from a
-    model's training config and, where it says nothing, from the model's observation space."""
-    from hri_envs.envs.settings import EnvSettings
-
-    kwargs = {k: v for k, v in (env_kwargs or {}).items() if k in _OBS_KWARGS}
-    kwargs["predictor"] = predictor
-    kwargs["episode_steps"] = int(steps)
-    if model_space is not None:
-        from hri_envs.envs.representation import DIMENSIONS
-
-        spaces = model_space.spaces
-        if "history" in spaces and "history_len" not in kwargs:
-            n, d = spaces["history"].shape
-            kwargs["history_len"] = int(n)
-            by_dim = {dim: name for name, dim in DIMENSIONS.items()}
-            kwargs.setdefault("representation", by_dim.get(int(d), "pepper"))
-        if "forecast" in spaces and "forecast_len" not in kwargs:
-            kwargs["forecast_len"] = int(spaces["forecast"].shape[0])
-    # "never blind" is an observed prefix longer than any run (the settings want a finite one)
-    never = blind_after is None or not math.isfinite(blind_after)
-    observed_s = (NEVER_BLIND_S if never else blind_after) if observed_key else None
-    return EnvSettings.from_keywords(kwargs, observed_s=observed_s)
-
-
-# ----------------------------------------------------------------------------- the loop
-class Demonstration:
-    """PepperBlindMimic-v0's episode, in real time, on any robot backend and any person source.
-
-    The episode is the envs' own engine (:class:`hri_envs.envs.engine.EpisodeEngine`, one
-    episode): ``settings`` (:func:`build_settings`) fix the representation, the window sizes and
-    the blind phase; ``forecaster`` is the settings' forecaster (or None); the robot backend's
-    motors are its motors and the person (:mod:`agents.demo_backends`) its sight. This class
-    adds the real-time loop: the policy, the head held for the camera, the log, the GIF frames.
-    ``policy`` has SB3's ``predict(obs, deterministic=True)``; ``policy_keys`` are the
-    observation keys it takes."""
-
-    def __init__(
-        self,
-        settings,
-        forecaster,
-        policy,
-        robot,
-        person,
-        steps: int,
-        policy_keys=None,
-        settle_s: float = 1.0,
-        gif_every: int = 2,
-        render: bool = False,
-        head=None,
-        video=None,
-        view=None,
-    ):
-        from hri_envs.envs.engine import EpisodeEngine
-
-        from .demo_backends import HeldHead
-
-        self.settings, self.forecaster, self.policy, self.robot, self.person = (
-            settings,
-            forecaster,
-            policy,
-            robot,
-            person,
-        )
-        self.steps = int(steps)
-        self.policy_keys = tuple(policy_keys) if policy_keys is not None else None
-        self.gif_every, self.render = int(gif_every), bool(render)
-        # the side-by-side video (a VideoWriter): the person's input image beside Pepper, drawn
-        # by the sim itself or, for a real robot, by ``view`` (a PepperView)
-        self.video, self.view = video, view
-        if person.live and forecaster is not None and getattr(forecaster, "privileged", False):
-            raise SystemExit(
-                f"the forecaster {type(forecaster).__name__} is privileged (it reads the replayed "
-                "clip's future): it cannot forecast a live person"
-            )
-        motors = robot.motors(settle_s)
-        if head is not None:  # (HeadYaw, HeadPitch) held whatever the policy says: the camera's pose
-            motors = HeldHead(motors, head)
-        self.engine = EpisodeEngine(settings, 1, forecaster, sight=person)
-        self.engine.motors = motors
-        self.frames: list[np.ndarray] = []
-        self.log: dict[str, list] = {"observed": [], "commanded": [], "measured": [], "reward": [], "time": []}
-        self._next_tick: float | None = None
+    robot: str = "sim"
+    agent: str | None = None
+    model: str | None = None
+    predictor: str | None = None
+    source: str = "clip"
+    detector: str | None = None
+    out_video: str | None = None
+    keypoints_dir: str | None = None
+    stream_port: int = 8090
+    stream_host: str = "127.0.0.1"
+    move_head: bool = False
+    action: str = "waving"
+    blind_after: float = 2.0
+    duration: float = 6.0
+    speed_fraction: float = 0.2
+    dry_run: bool = False
+    connect_timeout: float = 5.0
+    countdown: float = 3.0
+    settle: float = 1.0
+    gif: str | None = None
+    gui: bool = False
+    record: str | None = None
+    seed: int = 0
+    trust_model_file: bool = False
 
     @property
-    def belief(self):
-        """The episode's :class:`~hri_envs.envs.episode.ForecastBelief`."""
-        return self.engine.belief
+    def real(self) -> bool:
+        return self.robot != "sim"
 
-    def _observation(self) -> dict:
-        obs = {k: v[0] for k, v in self.engine.observation().items()}
-        if self.policy_keys is not None:
-            obs = {k: obs[k] for k in self.policy_keys}
-        return obs
-
-    def _show(self) -> None:
-        scene = getattr(self.robot, "scene", None)
-        if scene is not None:
-            self.engine.show(scene)
-            show_perceived(scene, self.engine, self.person)
-
-    def _pace(self) -> None:
-        """A simulated robot at the real 25 Hz when it is watched (the GUI); a real robot's
-        bridge paces its own commands."""
-        if not getattr(self.robot, "realtime", False):
-            return
-        now = time.monotonic()
-        self._next_tick = now if self._next_tick is None else self._next_tick
-        if self._next_tick > now:
-            time.sleep(self._next_tick - now)
-        self._next_tick = max(self._next_tick + 1.0 / FPS, time.monotonic() - 1.0 / FPS)
-
-    def run(self) -> dict:
-        from hri_envs.envs.engine import check_action
-
-        engine = self.engine
-        engine.begin([0], [getattr(self.person, "clip", None)])
-        self._show()
-        if self.render:
-            self.frames.append(self.robot.render())
-        start = time.monotonic()
-        for step in range(self.steps):
-            if self.person.ended:  # the end of a video: what was seen is what is shown
-                if step == 0:
-                    raise ValueError(
-                        f"{getattr(self.person, 'name', 'the person')} ended within the "
-                        f"{self.settings.warmup} frames seen before the first step: a longer video is needed"
-                    )
-                break
-            observed = bool(engine.belief.is_observed()[0])
-            action, _ = self.policy.predict(self._observation(), deterministic=True)
-            action = check_action(np.asarray(action, np.float64).reshape(-1), (12,))
-            rewards, _ = engine.step(action[None])
-            for key, value in (
-                ("observed", observed),
-                ("commanded", engine.commanded[0].copy()),
-                ("measured", engine.angles[0].copy()),
-                ("reward", float(rewards[0])),
-                ("time", time.monotonic() - start),
-            ):
-                self.log[key].append(value)
-            self._show()
-            if self.render and (step + 1) % self.gif_every == 0:
-                self.frames.append(self.robot.render())
-            if self.video is not None:
-                self._write_video_frame()
-            self._pace()
-        return self.summary()
-
-    def _write_video_frame(self) -> None:
-        from hri_envs.perception.video import side_by_side
-
-        pepper = self.view.render(self.engine, self.person) if self.view is not None else self.robot.render()
-        person = self.person.image()
-        if person is None:  # no image yet (a camera's first): a grey pane
-            person = np.full((pepper.shape[0], pepper.shape[0] * 4 // 3, 3), 96, np.uint8)
-        self.video.write(side_by_side(person, pepper))
-
-    def summary(self) -> dict:
-        obs = np.asarray(self.log["observed"], dtype=bool)
-        rew = np.asarray(self.log["reward"], dtype=np.float64)
-
-        def mean(mask):
-            vals = rew[mask]
-            vals = vals[np.isfinite(vals)]
-            return float(vals.mean()) if len(vals) else float("nan")
-
-        return {
-            "steps": int(len(rew)),
-            "observed_steps": int(obs.sum()),
-            "observed_reward": mean(obs),
-            "blind_reward": mean(~obs),
-            "command_hz": float(self.robot.command_hz()),
-        }
+    @property
+    def kind(self) -> str:
+        return source_kind(self.source)
 
 
-# ----------------------------------------------------------------------------- CLI
+_D = DemoArgs()
+
+
 def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m agents.demonstrate", description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter
+    )
+    _add_who_options(p)
+    _add_source_options(p)
+    _add_robot_options(p)
+    return p
+
+
+def _add_who_options(p: argparse.ArgumentParser) -> None:
     from agents.scripted import AGENTS
 
-    p = argparse.ArgumentParser(
-        prog="python -m agents.demonstrate",
-        description=__doc__.split("\n\n")[0],
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    p.add_argument("--robot", default="sim", help="'sim' (PyBullet) or a NAOqi URL tcp://HOST:9559 (default sim)")
+    p.add_argument("--robot", default=_D.robot, help="'sim' (PyBullet) or a NAOqi URL tcp://HOST:9559")
     who = p.add_mutually_exclusive_group(required=True)
     who.add_argument("--agent", choices=tuple(AGENTS), help="a scripted agent (forecast_retarget: the paper's)")
-    who.add_argument("--model", help="an SB3 model (DIR/model.zip, or DIR)")
+    who.add_argument("--model", help="an SB3 model: a run directory, its model.zip or best_model.zip, a checkpoint")
     p.add_argument(
         "--predictor", default=None, help="forecaster name, or 'none' (default: the model's, else motion_gan)"
     )
     p.add_argument(
+        "--trust-model-file",
+        action="store_true",
+        help="--model: let Stable-Baselines3 unpickle what the zip holds (it can run code: only for your own files)",
+    )
+    p.add_argument(
+        "--blind-after",
+        type=float,
+        default=_D.blind_after,
+        help="seconds of observation before the robot is blinded (2: PepperBlindMimic-v0's; inf: never)",
+    )
+    p.add_argument("--duration", type=float, default=_D.duration, help="seconds of demonstration")
+    p.add_argument("--record", default=None, help="also save the run (commanded/measured angles, rewards) to this .npz")
+
+
+def _add_source_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
         "--source",
-        default="clip",
-        help="the person: 'clip' (a generated motion replayed, the default), 'camera' (the robot's), "
+        default=_D.source,
+        help="the person: 'clip' (a generated motion replayed), 'camera' (the robot's), "
         "a video file, or a webcam index (0, 1, ...)",
     )
     p.add_argument(
@@ -450,12 +221,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--stream-port",
         type=int,
-        default=8090,
-        help="--source camera: port of the MJPEG stream of the top camera for OpenPose (default 8090)",
+        default=_D.stream_port,
+        help="--source camera: port of the MJPEG stream of the top camera for OpenPose",
     )
     p.add_argument(
         "--stream-host",
-        default="127.0.0.1",
+        default=_D.stream_host,
         help="--source camera: address the stream binds (0.0.0.0 for an OpenPose on another machine)",
     )
     p.add_argument(
@@ -463,44 +234,32 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="--source camera: let the agent move the head (default: held at the perception pose)",
     )
-    p.add_argument("--action", default="waving", help="--source clip: the synthetic action (default waving)")
-    p.add_argument(
-        "--blind-after",
-        type=float,
-        default=2.0,
-        help="seconds of observation before the robot is blinded (default 2, as PepperBlindMimic-v0; inf: never)",
-    )
-    p.add_argument("--duration", type=float, default=6.0, help="seconds of demonstration (default 6)")
+    p.add_argument("--action", default=_D.action, help="--source clip: the synthetic action")
+    p.add_argument("--seed", type=int, default=_D.seed, help="--source clip: the clip's seed")
+
+
+def _add_robot_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--speed-fraction",
         type=float,
-        default=0.2,
-        help="real robot: fraction of each joint's maximum speed, in (0, 1] (default 0.2)",
+        default=_D.speed_fraction,
+        help="real robot: fraction of each joint's maximum speed, in (0, 1]",
     )
     p.add_argument("--dry-run", action="store_true", help="real robot: log the commands instead of sending them")
-    p.add_argument("--connect-timeout", type=float, default=5.0, help="real robot: seconds to wait for the connection")
     p.add_argument(
-        "--countdown",
+        "--connect-timeout",
         type=float,
-        default=3.0,
-        help="real robot: seconds of warning before the robot starts moving (default 3)",
+        default=_D.connect_timeout,
+        help="real robot: seconds to wait for the connection",
     )
     p.add_argument(
-        "--settle",
-        type=float,
-        default=1.0,
-        help="real robot: seconds to move to the first pose before the clip starts (default 1)",
+        "--countdown", type=float, default=_D.countdown, help="real robot: seconds of warning before the robot moves"
+    )
+    p.add_argument(
+        "--settle", type=float, default=_D.settle, help="real robot: seconds to move to the first pose before the clip"
     )
     p.add_argument("--gif", default=None, help=f"sim: the GIF to write (default {DEFAULT_GIF}; 'none' for no GIF)")
     p.add_argument("--gui", action="store_true", help="sim: the PyBullet GUI, at real time")
-    p.add_argument("--record", default=None, help="also save the run (commanded/measured angles, rewards) to this .npz")
-    p.add_argument("--seed", type=int, default=0, help="--source clip: the clip's seed")
-    p.add_argument(
-        "--trust-model-file",
-        action="store_true",
-        help="--model: let Stable-Baselines3 unpickle what the zip holds (it can run code: only for your own files)",
-    )
-    return p
 
 
 def _stop_on_sigterm() -> None:
@@ -513,12 +272,25 @@ def _stop_on_sigterm() -> None:
         pass
 
 
-def _check_args(args: argparse.Namespace) -> None:
-    """Refuse what cannot or must not run, before anything connects or moves."""
-    real = args.robot != "sim"
-    kind = source_kind(args.source)
+def _source_refusal(args: DemoArgs) -> str | None:
+    """What is wrong with ``--source`` as a file or a webcam index (None: nothing)."""
+    if args.source.lstrip("-").isdigit() and args.source.startswith("-"):
+        return f"--source {args.source}: a webcam index is 0, 1, ... (or give 'clip', 'camera' or a video file)"
+    if args.kind != "video":
+        return None
+    path = Path(args.source)
+    if path.is_dir():
+        return f"--source {args.source}: a directory, not a video file"
+    if not path.is_file():
+        return f"--source {args.source}: no such video file (or 'clip', 'camera', a webcam index)"
+    return None
+
+
+def _refusals(args: DemoArgs) -> list[tuple[bool, str]]:
+    kind, real = args.kind, args.real
     detector = args.detector or ("openpose" if kind == "camera" else "blazepose")
-    refusals = [
+    source = _source_refusal(args)
+    return [
         (
             not real and args.dry_run,
             "--dry-run is for a real robot (--robot tcp://HOST:9559); the sim moves nothing real",
@@ -549,10 +321,7 @@ def _check_args(args: argparse.Namespace) -> None:
             f"--source {args.source}: a video or a webcam is seen by --detector blazepose here (OpenPose's JSON "
             "files are for --source camera)",
         ),
-        (
-            kind == "video" and not Path(args.source).is_file(),
-            f"--source {args.source}: no such video file (or 'clip', 'camera', a webcam index)",
-        ),
+        (source is not None, source or ""),
         (
             args.out_video is not None and kind == "clip",
             "--out-video shows the input image beside Pepper: it needs --source camera, a video or a webcam "
@@ -563,95 +332,95 @@ def _check_args(args: argparse.Namespace) -> None:
             f"--out-video {args.out_video}: expected a video file name ({', '.join(VIDEO_SUFFIXES)})",
         ),
     ]
-    for refused, message in refusals:
+
+
+def check_args(args: DemoArgs) -> None:
+    """Refuse what cannot or must not run, before anything connects or moves (a
+    :class:`predictors.cli.UsageError`: one line, exit code 2)."""
+    for refused, message in _refusals(args):
         if refused:
-            raise SystemExit(message)
-    if kind != "clip" and detector == "blazepose":
+            raise UsageError(message)
+    detector = args.detector or ("openpose" if args.kind == "camera" else "blazepose")
+    if args.kind != "clip" and detector == "blazepose":
         from hri_envs.perception.blazepose import import_mediapipe
 
         try:
             import_mediapipe()  # the extra's one-line error now, not after the robot has woken up
         except ImportError as exc:
-            raise SystemExit(f"error: {exc}") from None
+            raise UsageError(str(exc)) from None
     if args.gui:
         from hri_envs.sim.display import NoDisplayError, require_display
 
         try:
             require_display("--gui", "drop --gui (the run writes a GIF instead)")
         except NoDisplayError as exc:
-            raise ValueError(str(exc)) from None  # one line and exit code 2 (run_cli)
+            raise UsageError(str(exc)) from None
 
 
-def _policy_and_settings(args: argparse.Namespace):
-    """(settings, forecaster, policy, its observation keys or None) for the model or the agent."""
-    import hri_envs  # noqa: F401
-
-    try:
-        import predictors  # noqa: F401  (registers the trained forecasters)
-    except ImportError:  # pragma: no cover
-        pass
-    model, config = load_model(args.model, args.trust_model_file) if args.model else (None, {})
-    model_kwargs = dict(config.get("env_kwargs") or {})
+def _predictor(args: DemoArgs, config: RunConfig) -> str | None:
     predictor = args.predictor
     if predictor is None:
-        predictor = model_kwargs.get("predictor", "motion_gan") if args.model else "motion_gan"
-    elif predictor.lower() in NONE_WORDS:
-        predictor = None
-    if "torch" in sys.modules:  # one small forecast per tick: extra threads only contend (2 cores: x8 slower)
-        import torch
+        return config.env_kwargs.get("predictor", "motion_gan") if args.model else "motion_gan"
+    return None if predictor.lower() in NONE_WORDS else predictor
 
-        torch.set_num_threads(1)
+
+def policy_and_settings(args: DemoArgs):
+    """(settings, forecaster, policy, its observation keys or None) for the model or the agent."""
+    from .envs import ensure_registered, limit_threads
+
+    ensure_registered()
+    model, config = load_model(args.model, args.trust_model_file) if args.model else (None, RunConfig())
+    predictor = _predictor(args, config)
+    if "torch" in sys.modules:  # one small forecast per tick: extra threads only contend (2 cores: x8 slower)
+        limit_threads(1)
     if args.agent == "forecast_retarget" and predictor is None:
-        raise SystemExit("--agent forecast_retarget plays the forecast: it needs a --predictor")
+        raise UsageError("--agent forecast_retarget plays the forecast: it needs a --predictor")
     model_space = model.observation_space if model is not None else None
     observed_key = model_space is None or "observed" in model_space.spaces
-    settings = build_settings(
-        predictor,
-        args.blind_after,
-        int(round(args.duration * FPS)),
-        model_kwargs,
-        observed_key=observed_key,
-        model_space=model_space,
-    )
+    steps = int(round(args.duration * FPS))
+    settings = build_settings(predictor, args.blind_after, steps, config.env_kwargs, observed_key, model_space)
     forecaster = settings.make_forecaster()
     from agents.scripted import make_agent
 
     if model is None:
+        assert args.agent is not None  # --agent or --model: the parser asks for one
         return settings, forecaster, make_agent(args.agent, settings), None
+    return (settings, forecaster, *_model_policy(args, model, config, settings, forecaster))
+
+
+def _model_policy(args: DemoArgs, model, config: RunConfig, settings, forecaster) -> tuple[Any, Any]:
+    """(the model's policy, its observation keys or None): a residual model over its base agent."""
+    from agents.scripted import make_agent
+
     # The policy's keys must be there with its shapes (the base action a residual policy may
     # observe is made here); extra streams (a forecast the policy does not read, still used for
     # the blind belief) are left out of its observation.
-    want = {k: v for k, v in _space_summary(model_space).items() if k != BASE_KEY}
-    have = _space_summary(settings.observation_space(forecaster is not None))
+    want = {k: v for k, v in space_shapes(model.observation_space).items() if k != BASE_KEY}
+    have = space_shapes(settings.observation_space(forecaster is not None))
     if any(have.get(k) != shape for k, shape in want.items()):
-        raise SystemExit(
+        raise UsageError(
             f"the model's observation {want} does not match this set-up's {have} "
             "(check --predictor and the model's config.json)"
         )
     keys = tuple(model.observation_space.spaces)
-    residual = settings_from_config(config)
+    residual = config.residual_settings()
     if residual is None:
-        return settings, forecaster, model, keys
+        return model, keys
     # a residual model outputs corrections, played alone they would be raw actions; its base
     # agent is the one it was trained over (the training env's horizon, not the loop's)
     if residual["agent"] == "forecast_retarget" and forecaster is None:
-        raise SystemExit(f"{args.model} is a residual policy over forecast_retarget: it needs a --predictor")
+        raise UsageError(f"{args.model} is a residual policy over forecast_retarget: it needs a --predictor")
     print(
         f"residual policy over {residual['agent']} (scale {residual['scale']}"
         f"{', base action observed' if residual['base_in_obs'] else ''}), from the run's config.json",
         flush=True,
     )
-    return (
-        settings,
-        forecaster,
-        ResidualPolicy(model, make_agent(residual["agent"], trained_settings(config)), residual, keys),
-        None,
-    )
+    return ResidualPolicy(model, make_agent(residual["agent"], trained_settings(config)), residual, keys), None
 
 
-def _connect(args: argparse.Namespace, forecaster):
+def _connect(args: DemoArgs, forecaster):
     """The robot backend: a real Pepper (after the warning and countdown) or the sim."""
-    if args.robot == "sim":
+    if not args.real:
         return SimRobot(gui=args.gui, ghost=forecaster is not None)
     robot = RealRobot(args.robot, args.speed_fraction, args.dry_run, args.connect_timeout)
     mode = "DRY RUN: nothing is sent" if args.dry_run else f"speed fraction {args.speed_fraction:g}"
@@ -667,8 +436,8 @@ def _connect(args: argparse.Namespace, forecaster):
     return robot
 
 
-def _person(args: argparse.Namespace, settings, robot):
-    kind = source_kind(args.source)
+def _person(args: DemoArgs, settings, robot):
+    kind = args.kind
     if kind == "clip":
         from hri_envs.motion import synthetic_clip
 
@@ -693,7 +462,17 @@ def _person(args: argparse.Namespace, settings, robot):
     return person
 
 
-def _save(args: argparse.Namespace, demo: Demonstration, gif: Path | None) -> None:
+def _gif(args: DemoArgs) -> Path | None:
+    """The GIF to write: none for a real robot; the side-by-side video takes the GIF's place
+    unless a GIF is asked for too."""
+    if args.real:
+        return None
+    if args.gif is None:
+        return None if args.out_video else DEFAULT_GIF
+    return None if args.gif.lower() in NONE_WORDS else Path(args.gif)
+
+
+def _save(args: DemoArgs, demo: Demonstration, gif: Path | None) -> None:
     if gif is not None and demo.frames:
         import imageio.v2 as imageio
 
@@ -708,99 +487,120 @@ def _save(args: argparse.Namespace, demo: Demonstration, gif: Path | None) -> No
         print(f"wrote {rec}")
 
 
-def main(argv: list[str] | None = None) -> dict:
-    args = build_parser().parse_args(argv)
-    _check_args(args)
-    real = args.robot != "sim"
+class _Backends:
+    """The person, the robot and the video of one demonstration, closed whatever stops it."""
+
+    def __init__(self) -> None:
+        self.person: Any = None
+        self.robot: Any = None
+        self.video: Any = None
+        self.view: Any = None
+
+    def close(self) -> None:
+        if self.video is not None:  # what was written stays a playable video, whatever stopped the run
+            self.video.close()
+            if self.video.frames:
+                w, h = self.video.size
+                print(f"wrote {self.video.path} ({self.video.frames} frames, {w}x{h})", flush=True)
+        for backend in (self.person, self.view, self.robot):
+            if backend is not None:
+                backend.close()
+
+
+def _demonstration(args: DemoArgs, parts: tuple, backends: _Backends, gif: Path | None) -> Demonstration:
+    """Connect the robot and the person (a video or webcam that fails, fails before the robot
+    wakes up) and set up the loop."""
+    settings, forecaster, policy, keys = parts
+    if args.kind in ("video", "webcam"):
+        backends.person = _person(args, settings, None)
+    backends.robot = _connect(args, forecaster)
+    if backends.person is None:
+        backends.person = _person(args, settings, backends.robot)
+    if args.out_video:
+        from hri_envs.perception.video import VideoWriter
+
+        backends.video = VideoWriter(args.out_video)
+        backends.view = PepperView() if args.real else None
+    head = None
+    if args.source == "camera" and not args.move_head:
+        from hri_envs.perception import PERCEPTION_HEAD
+
+        head = PERCEPTION_HEAD
+    return Demonstration(
+        settings,
+        forecaster,
+        policy,
+        backends.robot,
+        backends.person,
+        settings.episode_steps,
+        policy_keys=keys,
+        settle_s=args.settle if args.real else 0.0,
+        render=gif is not None and not args.gui,
+        head=head,
+        video=backends.video,
+        view=backends.view,
+    )
+
+
+def _run(args: DemoArgs, parts: tuple) -> tuple[dict, bool]:
+    """(the summary, whether Ctrl-C or SIGTERM stopped it)."""
+    from hri_envs.robots.naoqi import NaoqiError
+
+    backends, gif, result = _Backends(), _gif(args), {}
+    try:
+        demo = _demonstration(args, parts, backends, gif)
+        try:
+            result = demo.run()
+        except KeyboardInterrupt:
+            rest = " and putting the robot to rest" if args.real and not args.dry_run else ""
+            print(f"\ninterrupted: stopping{rest}", flush=True)
+            _save(args, demo, gif)
+            return demo.summary(), True
+        _save(args, demo, gif)
+    except KeyboardInterrupt:
+        print("\ninterrupted", flush=True)
+        return result, True
+    except ImportError as exc:
+        raise UsageError(str(exc)) from None
+    except NaoqiError as exc:  # unreachable, not awake, connection lost: said plainly
+        raise RunError(str(exc)) from None
+    finally:
+        backends.close()
+    return result, False
+
+
+def demonstrate(args: DemoArgs) -> dict:
+    """Run the demonstration ``args`` describe; returns its summary (see :meth:`Demonstration.summary`).
+    Raises :class:`predictors.cli.Interrupted` after Ctrl-C or SIGTERM (the summary printed)."""
+    check_args(args)
     _stop_on_sigterm()
-    if real:  # the bridge's log: connection, wake-up, rest (and every command in a dry run)
+    if args.real:  # the bridge's log: connection, wake-up, rest (and every command in a dry run)
         import logging
 
         logging.basicConfig(level=logging.INFO, format="%(message)s")
         logging.getLogger("hri_envs.robots.naoqi").setLevel(logging.INFO)
-    settings, forecaster, policy, keys = _policy_and_settings(args)
-    robot = person = video = view = None
-    interrupted = False
-    result: dict = {}
-    try:
-        if source_kind(args.source) in ("video", "webcam"):  # a file or webcam that fails, fails before
-            person = _person(args, settings, None)  # the robot wakes up
-        robot = _connect(args, forecaster)
-        if person is None:
-            person = _person(args, settings, robot)
-        # the side-by-side video takes the GIF's place unless a GIF is asked for too
-        default_gif = None if args.out_video else DEFAULT_GIF
-        gif = (
-            None
-            if real
-            else (default_gif if args.gif is None else (None if args.gif.lower() in NONE_WORDS else Path(args.gif)))
-        )
-        if args.out_video:
-            from hri_envs.perception.video import VideoWriter
-
-            video = VideoWriter(args.out_video)
-            view = PepperView() if real else None
-        head = None
-        if args.source == "camera" and not args.move_head:
-            from hri_envs.perception import PERCEPTION_HEAD
-
-            head = PERCEPTION_HEAD
-        demo = Demonstration(
-            settings,
-            forecaster,
-            policy,
-            robot,
-            person,
-            settings.episode_steps,
-            policy_keys=keys,
-            settle_s=args.settle if real else 0.0,
-            render=gif is not None and not args.gui,
-            head=head,
-            video=video,
-            view=view,
-        )
-        try:
-            result = demo.run()
-        except KeyboardInterrupt:
-            interrupted = True
-            print(
-                "\ninterrupted: stopping" + (" and putting the robot to rest" if real and not args.dry_run else ""),
-                flush=True,
-            )
-            result = demo.summary()
-        _save(args, demo, gif)
-    except KeyboardInterrupt:
-        interrupted = True
-        print("\ninterrupted", flush=True)
-    except ImportError as e:
-        raise SystemExit(f"error: {e}") from e
-    except Exception as e:
-        from hri_envs.robots.naoqi import NaoqiError
-
-        if isinstance(e, NaoqiError):  # unreachable, not awake, connection lost: say it plainly
-            raise SystemExit(f"error: {e}") from e
-        raise
-    finally:
-        if video is not None:  # what was written stays a playable video, whatever stopped the run
-            video.close()
-            if video.frames:
-                w, h = video.size
-                print(f"wrote {video.path} ({video.frames} frames, {w}x{h})", flush=True)
-        for backend in (person, view, robot):
-            if backend is not None:
-                backend.close()
+    result, interrupted = _run(args, policy_and_settings(args))
     if result:
         print(
             f"steps={result['steps']} observed_reward={result['observed_reward']:.3f} "
             f"blind_reward={result['blind_reward']:.3f} command_hz={result['command_hz']:.1f}",
             flush=True,
         )
+        note = reward_note(result)
+        if note:
+            print(note, flush=True)
     if interrupted:
-        raise SystemExit(130)
+        raise Interrupted("the demonstration was stopped")
     return result
 
 
-if __name__ == "__main__":
-    from agents.common import run_cli
+def parse_args(argv: list[str] | None = None) -> DemoArgs:
+    return DemoArgs(**vars(build_parser().parse_args(argv)))
 
-    run_cli(lambda: main(sys.argv[1:]), "agents.demonstrate")
+
+def main(argv: list[str] | None = None) -> dict:
+    return demonstrate(parse_args(argv))
+
+
+if __name__ == "__main__":
+    run_command(main, "agents.demonstrate")

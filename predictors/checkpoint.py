@@ -9,6 +9,7 @@ for another configuration.
 
 from __future__ import annotations
 
+import io
 import os
 from pathlib import Path
 from typing import Any
@@ -31,7 +32,14 @@ def save_checkpoint(path: str | os.PathLike, payload: dict[str, Any], fmt: str =
     path = Path(path)
     data = dict(payload)
     data["format"] = fmt
-    return atomic_write(path, lambda fh: torch.save(data, fh))
+    # serialised in memory first: a full disk is then an OSError naming the file (torch's zip
+    # writer would turn it into a RuntimeError), and the previous file stays as it was
+    buffer = io.BytesIO()
+    torch.save(data, buffer)
+    try:
+        return atomic_write(path, lambda fh: fh.write(buffer.getbuffer()))
+    except OSError as exc:
+        raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
 
 
 def load_checkpoint(
@@ -111,11 +119,17 @@ def _main(argv=None) -> int:
     import argparse
     import sys
 
-    p = argparse.ArgumentParser(prog="python -m predictors.checkpoint")
+    from .cli import HelpFormatter
+
+    p = argparse.ArgumentParser(prog="python -m predictors.checkpoint", formatter_class=HelpFormatter)
     sub = p.add_subparsers(dest="cmd", required=True)
-    e = sub.add_parser("export", help="training checkpoint -> shipped weights (generator, config, stats)")
-    e.add_argument("src")
-    e.add_argument("dst")
+    e = sub.add_parser(
+        "export",
+        help="training checkpoint -> shipped weights (generator, config, stats)",
+        formatter_class=HelpFormatter,
+    )
+    e.add_argument("src", help="a training checkpoint (RUN_DIR/best.pt)")
+    e.add_argument("dst", help="the weights file to write")
     args = p.parse_args(argv)
     try:
         path = export_weights(args.src, args.dst)
