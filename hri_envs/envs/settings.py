@@ -97,7 +97,7 @@ def _check_types(kw: dict[str, Any]) -> None:
     for name in ("horizon_ms", "observed_s"):
         if kw[name] is not None and _finite(kw[name], name) < 0:
             raise ValueError(f"{name} must be >= 0, got {kw[name]!r}")
-    if _finite(kw["distance"], "distance") <= 0:
+    if kw["distance"] is not None and _finite(kw["distance"], "distance") <= 0:
         raise ValueError(f"distance must be > 0 (metres between robot and person), got {kw['distance']!r}")
     size = kw["render_size"]
     if not (
@@ -112,6 +112,22 @@ def _check_types(kw: dict[str, Any]) -> None:
         raise ValueError(
             f"data_dir={str(kw['data_dir'])!r} is only read with motion='h36m' or 'video' (motion={kw['motion']!r})"
         )
+
+
+#: The distance (m) between the robot and the person in mocap mode.
+MOCAP_DISTANCE = 2.0
+
+
+def default_distance(observation_source: str, distance: float | None = None) -> float:
+    """``distance``, or where the person stands by default: 2.0 m, or in the camera's framing
+    (:data:`~hri_envs.perception.camera.PERCEPTION_DISTANCE`) with ``observation_source="camera"``."""
+    if distance is not None:
+        return distance
+    if observation_source == "camera":
+        from ..perception.camera import PERCEPTION_DISTANCE
+
+        return PERCEPTION_DISTANCE
+    return MOCAP_DISTANCE
 
 
 def _finite(value: Any, name: str) -> float:
@@ -145,7 +161,10 @@ class EnvSettings:
     representation: str = "pepper"
     mirror: bool = True
     horizon_ms: float = 0.0
-    distance: float = 2.0
+    #: Metres between the robot and the person; None (default): 2.0, or with
+    #: ``observation_source="camera"`` the framing the camera needs
+    #: (:data:`hri_envs.perception.camera.PERCEPTION_DISTANCE`, 3.25 m: the whole body in view).
+    distance: float | None = None
     episode_steps: int = 200
     predictor_history_len: int = 50
     action_labels: bool = False
@@ -187,7 +206,7 @@ class EnvSettings:
             put(self, name, int(getattr(self, name)))
         for name in FLAGS:
             put(self, name, bool(getattr(self, name)))
-        put(self, "distance", _finite(self.distance, "distance"))
+        put(self, "distance", _finite(default_distance(self.observation_source, self.distance), "distance"))
         put(self, "horizon_ms", _finite(self.horizon_ms, "horizon_ms"))
         if self.observed_s is not None:
             put(self, "observed_s", _finite(self.observed_s, "observed_s"))

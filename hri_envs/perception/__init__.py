@@ -19,11 +19,12 @@ numpy only; pybullet is imported inside the functions that render.
     >>> result.frame            # (99,) exp-map frame for a forecaster
 """
 
-from .camera import PERCEPTION_CAMERA, PERCEPTION_HEAD, PinholeCamera, render_rgbd
+from .camera import PERCEPTION_CAMERA, PERCEPTION_DISTANCE, PERCEPTION_HEAD, PinholeCamera, render_rgbd
 from .conversion import NEUTRAL_FRAME, ConversionResult, ExpmapConverter, body25_to_h36m
 from .depth_registration import RGBDFrame, pepper_camera, register_depth, register_rgbd
 from .detector import SimulatedDetector
 from .draw import draw_keypoints
+from .filtering import OneEuroFilter
 from .keypoints import (
     BODY25_LIMBS,
     BODY25_NAMES,
@@ -59,8 +60,10 @@ __all__ = [
     "Keypoints3D",
     "NEUTRAL_FRAME",
     "OpenPoseDirectory",
+    "OneEuroFilter",
     "OpenPoseFormatError",
     "PERCEPTION_CAMERA",
+    "PERCEPTION_DISTANCE",
     "PERCEPTION_HEAD",
     "PerceptionPipeline",
     "PerceptionResult",

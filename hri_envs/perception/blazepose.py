@@ -41,11 +41,25 @@ BODY_25        BlazePose                   BODY_25        BlazePose
 * The pixel position is ``(x W - 0.5, y H - 0.5)`` for BlazePose's normalised ``(x, y)``:
   mediapipe measures from the image's top-left corner, OpenPose from the top-left pixel's
   centre.
+* Facing (``facing="camera"``). BlazePose reads a person facing the camera as seen from
+  behind now and then (on the simulated actor, about one frame in ten), which swaps every
+  left and right label. A person mimicking the robot faces it, so with ``facing="camera"``
+  a frame whose trunk has the person's left on the image's left (shoulders and hips summed)
+  has its labels swapped back and its world landmarks mirrored front to back
+  (:func:`face_camera`). Off (None) for videos of people who may turn away.
+
+Logs. mediapipe's C++ side (TensorFlow Lite, absl) writes to the process's stderr when a
+graph starts and at its first images, beneath Python. Those writes are sent to
+``/dev/null`` while a :class:`BlazePoseDetector` builds or runs its graph
+(:func:`quiet_native_stderr`), unless the environment variable :data:`LOGS_ENV`
+(``HRI_ENVS_DETECTOR_LOGS=1``) asks for them.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
 import warnings
 from dataclasses import dataclass
 
@@ -55,6 +69,12 @@ from .keypoints import NUM_KEYPOINTS, Keypoints2D
 
 #: The extra that installs mediapipe.
 EXTRA = "pose"
+#: The person detector's threshold: low, since the actor (and a person crouching) is found
+#: with confidences of 0.1 to 0.5; a frame without anyone still finds nobody.
+DETECTION_CONFIDENCE = 0.1
+#: Under this landmark confidence the tracker hands back to the person detector.
+TRACKING_CONFIDENCE = 0.5
+_BLANK = np.zeros((64, 64, 3), np.uint8)
 BLAZEPOSE_NAMES: tuple[str, ...] = (
     "nose",
     "left_eye_inner",
@@ -119,6 +139,44 @@ BODY25_FROM_BLAZEPOSE: dict[int, tuple[int, ...]] = {
 }
 
 
+#: The landmark pairs (left, right) that :func:`face_camera` swaps.
+MIRROR_PAIRS: tuple[tuple[int, int], ...] = tuple(
+    (i, BLAZEPOSE_NAMES.index(n.replace("left", "right"))) for i, n in enumerate(BLAZEPOSE_NAMES) if "left" in n
+)
+_MIRROR = np.arange(33)
+for _l, _r in MIRROR_PAIRS:
+    _MIRROR[_l], _MIRROR[_r] = _r, _l
+#: The environment variable that lets mediapipe's and OpenCV's own log lines through ("1").
+LOGS_ENV = "HRI_ENVS_DETECTOR_LOGS"
+
+
+def native_logs_wanted() -> bool:
+    """Whether :data:`LOGS_ENV` asks for the third-party log lines."""
+    return os.environ.get(LOGS_ENV, "").strip().lower() in ("1", "true", "yes", "on")
+
+
+@contextlib.contextmanager
+def quiet_native_stderr():
+    """File descriptor 2 sent to /dev/null for the block (what C++ libraries write there),
+    unless :func:`native_logs_wanted`; Python's own ``sys.stderr`` is flushed first."""
+    if native_logs_wanted():
+        yield
+        return
+    try:
+        sys.stderr.flush()
+    except (AttributeError, ValueError):
+        pass
+    saved = os.dup(2)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
+
+
 def blazepose_to_body25(points: np.ndarray, visibility: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """BlazePose landmarks (..., 33, D) with their visibilities (..., 33) -> BODY_25 points
     (..., 25, D) (NaN where BlazePose has no landmark) and confidences (..., 25) (see the
@@ -136,6 +194,20 @@ def blazepose_to_body25(points: np.ndarray, visibility: np.ndarray) -> tuple[np.
     return out, conf
 
 
+def face_camera(landmarks: BlazePoseLandmarks) -> tuple[BlazePoseLandmarks, bool]:
+    """The landmarks of a person facing the camera (see the module doc): unchanged when the
+    trunk's person-left is on the image's right (as it is for a person facing the camera),
+    else with left and right swapped and the world landmarks mirrored in depth; and whether
+    they were swapped."""
+    img = landmarks.image
+    side = (img[11, 0] - img[12, 0]) + (img[23, 0] - img[24, 0])  # left minus right: > 0 facing
+    if not np.isfinite(side) or side >= 0:
+        return landmarks, False
+    world = landmarks.world[_MIRROR].copy()
+    world[:, 2] *= -1.0
+    return BlazePoseLandmarks(img[_MIRROR].copy(), landmarks.visibility[_MIRROR].copy(), world), True
+
+
 class PoseExtraMissing(ImportError):
     """mediapipe is not installed (the ``pose`` extra)."""
 
@@ -147,7 +219,7 @@ def import_mediapipe():
     # mediapipe 0.10.14 calls an API protobuf 4.25 deprecates, once per processed image.
     warnings.filterwarnings("ignore", message=r"SymbolDatabase\.GetPrototype", category=UserWarning)
     try:
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), quiet_native_stderr():
             warnings.simplefilter("ignore")
             from mediapipe.python.solutions import pose as mp_pose
     except ImportError as e:
@@ -178,7 +250,13 @@ class BlazePoseDetector:
             landmarks are smoothed over frames). False: every image on its own (photos).
         min_detection_confidence: of the person detector.
         min_tracking_confidence: under it, tracking is lost and the person detector runs.
-        smooth: mediapipe's landmark filter across frames (tracking only).
+        smooth: mediapipe's own landmark filter across frames (tracking only). Off by
+            default: the pipeline filters the 3D keypoints once
+            (:class:`~.filtering.OneEuroFilter`).
+        facing: ``"camera"``: the person faces the camera (:func:`face_camera`); None: any.
+
+    :meth:`reset` starts a new stream without restarting mediapipe's graph: the graph (and
+    its models) is built once per detector.
     """
 
     name = "blazepose"
@@ -188,32 +266,50 @@ class BlazePoseDetector:
     def __init__(
         self,
         tracking: bool = True,
-        min_detection_confidence: float = 0.5,
-        min_tracking_confidence: float = 0.5,
-        smooth: bool = True,
+        min_detection_confidence: float = DETECTION_CONFIDENCE,
+        min_tracking_confidence: float = TRACKING_CONFIDENCE,
+        smooth: bool = False,
+        facing: str | None = None,
     ):
+        if facing not in (None, "camera"):
+            raise ValueError(f"facing={facing!r}: expected None or 'camera'")
         mp_pose = import_mediapipe()
-        self.tracking = bool(tracking)
-        self._pose = mp_pose.Pose(
+        self.tracking, self.smooth, self.facing = bool(tracking), bool(smooth), facing
+        #: how many frames :func:`face_camera` swapped
+        self.swapped = 0
+        #: how many times mediapipe's graph was built (once per detector)
+        self.builds = 1
+        with quiet_native_stderr():
+            self._pose = mp_pose.Pose(
             static_image_mode=not self.tracking,
             model_complexity=1,  # the only landmark model inside the wheel
             smooth_landmarks=bool(smooth),
             enable_segmentation=False,
             min_detection_confidence=float(min_detection_confidence),
-            min_tracking_confidence=float(min_tracking_confidence),
-        )
+                min_tracking_confidence=float(min_tracking_confidence),
+            )
         self.last: BlazePoseLandmarks | None = None
 
     def reset(self) -> None:
-        """A new stream: forget the tracked region and the landmark filter."""
-        self._pose.reset()
+        """A new stream: forget the tracked region (one blank image: the tracker loses the
+        person, and the next image runs the person detector afresh) and, with ``smooth``,
+        mediapipe's landmark filter (only a graph restart clears it)."""
         self.last = None
+        if self._pose is None:
+            return
+        with quiet_native_stderr():
+            if self.smooth:
+                self._pose.reset()
+                self.builds += 1
+            elif self.tracking:
+                self._pose.process(_BLANK)
 
     def close(self) -> None:
         # Explicit only: closing mediapipe's graph from a finaliser (garbage collection,
         # interpreter exit) can block forever on the graph's worker threads.
         if self._pose is not None:
-            self._pose.close()
+            with quiet_native_stderr():
+                self._pose.close()
             self._pose = None
 
     def landmarks(self, rgb: np.ndarray) -> BlazePoseLandmarks | None:
@@ -223,7 +319,8 @@ class BlazePoseDetector:
             raise ValueError(f"BlazePose takes an RGB uint8 image (H, W, 3), got {img.dtype} {img.shape}")
         if self._pose is None:
             raise RuntimeError("the BlazePose detector was closed")
-        out = self._pose.process(np.ascontiguousarray(img))
+        with quiet_native_stderr():
+            out = self._pose.process(np.ascontiguousarray(img))
         if out.pose_landmarks is None:
             self.last = None
             return None
@@ -234,6 +331,9 @@ class BlazePoseDetector:
         wl = out.pose_world_landmarks.landmark
         world = np.array([(p.x, p.y, p.z) for p in wl], dtype=np.float64)
         self.last = BlazePoseLandmarks(image, np.clip(vis, 0.0, 1.0), world)
+        if self.facing == "camera":
+            self.last, swapped = face_camera(self.last)
+            self.swapped += swapped
         return self.last
 
     def detect_image(self, rgb: np.ndarray, name: str = "") -> Keypoints2D:
@@ -257,5 +357,7 @@ __all__ = [
     "BlazePoseLandmarks",
     "PoseExtraMissing",
     "blazepose_to_body25",
+    "face_camera",
     "import_mediapipe",
+    "quiet_native_stderr",
 ]

@@ -14,9 +14,15 @@ The envs' perception camera (:func:`PinholeCamera.from_pepper`) is a head camera
 the policy commands HeadYaw/HeadPitch for mimicry, and a camera that followed them would
 lose the person's feet whenever the head mirrored a person looking straight ahead (at
 HeadPitch 0 every frame of the generated motion has an ankle below the image at 2 m).
-HeadPitch 0.17 rad (9.7 deg down) is what keeps a standing person's 14 evaluated joints
-in CameraDepth's 58 x 45 deg view at the default 2.0 m, more than 10 px inside a 320 x 240
-image (tested in ``tests/test_perception.py``).
+Framing (:data:`PERCEPTION_DISTANCE`, :data:`PERCEPTION_HEAD`), chosen by measurement
+over every frame of 100-frame segments of subject 11's 14 actions (``docs/results/perception.md``):
+a detector of the whole body (BlazePose) needs the whole body in view, head and feet
+included. At 2.0 m no head pitch keeps it in CameraDepth's 45 deg vertical view (the
+person spans 240 px of a 240-px image); at 3.25 m and HeadPitch 0.10 rad (5.7 deg down,
+inside the real head's -0.71 .. 0.45 rad) all 32 joints of every frame stay 12 px (5 %)
+inside a 320 x 240 image, the person about 138 px tall (tested in
+``tests/test_perception_framing.py``). CameraTop (44 deg vertical) keeps fewer frames
+whole at every distance and pitch tried.
 """
 
 from __future__ import annotations
@@ -30,7 +36,10 @@ import numpy as np
 OPTICAL_AXES = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 #: The envs' perception camera and its fixed (HeadYaw, HeadPitch) in radians.
 PERCEPTION_CAMERA = "CameraDepth"
-PERCEPTION_HEAD = (0.0, 0.17)
+PERCEPTION_HEAD = (0.0, 0.10)
+#: Where the person stands in front of the robot when the robot perceives them through its
+#: camera (m, base to the person's pelvis): the envs' camera mode and the demonstrations.
+PERCEPTION_DISTANCE = 3.25
 DEFAULT_SIZE = (320, 240)
 
 

@@ -35,8 +35,19 @@ import numpy as np
 from .camera import DEFAULT_SIZE, PERCEPTION_CAMERA, PERCEPTION_HEAD, PinholeCamera, person_roi, render_rgbd
 from .conversion import ConversionResult, ExpmapConverter
 from .detector import SimulatedDetector
+from .filtering import OneEuroFilter
 from .keypoints import NUM_KEYPOINTS, Keypoints2D, Keypoints3D, h36m_to_body25
 from .lifting import DEFAULT_BAND, DEFAULT_MIN_CONFIDENCE, DEFAULT_WINDOW, lift
+
+def make_filter(one_euro) -> OneEuroFilter | None:
+    """The pipeline's temporal filter from its ``one_euro`` argument (see
+    :class:`PerceptionPipeline`)."""
+    if isinstance(one_euro, OneEuroFilter):
+        return one_euro
+    if isinstance(one_euro, (bool, np.bool_)):
+        return OneEuroFilter() if one_euro else None
+    raise TypeError(f"one_euro must be True, False or a OneEuroFilter, got {one_euro!r}")
+
 
 #: The detectors :func:`make_detector` builds by name.
 DETECTORS = ("simulated", "blazepose")
@@ -53,7 +64,7 @@ def make_detector(detector="simulated"):
         if detector == "blazepose":
             from .blazepose import BlazePoseDetector
 
-            return BlazePoseDetector()
+            return BlazePoseDetector(facing="camera")  # the person faces the robot
         raise ValueError(f"detector={detector!r}: expected one of {DETECTORS} or a detector object")
     if not (callable(getattr(detector, "detect", None)) or callable(getattr(detector, "detect_image", None))):
         raise TypeError(
@@ -84,8 +95,10 @@ class PerceptionResult:
 class PerceptionPipeline:
     """BODY_25 keypoints + registered depth -> exp-map frames, for one ``camera``.
 
-    Per-frame keypoint noise becomes exp-map noise that velocity-based forecasters amplify;
-    some ``smoothing`` trades it for lag.
+    Per-frame keypoint noise becomes exp-map noise that velocity-based forecasters amplify:
+    the 3D keypoints go through a One Euro filter (``one_euro``) once, between the lifting
+    and the conversion; a keypoint lost for a frame is reported lost (never a guess) and the
+    converter holds its joints.
 
     Args:
         camera: the camera the keypoints and the depth image are in.
@@ -94,9 +107,10 @@ class PerceptionPipeline:
         band: the lifting's depth-cluster gap.
         min_confidence: the lifting's confidence threshold.
         max_hold: the converter's (:class:`~.conversion.ExpmapConverter`).
-        smoothing: in [0, 1): weight of the previous estimate in an exponential moving
-            average of each 3D keypoint (0, the default, is off: no lag; a keypoint that
-            was missing restarts its average).
+        one_euro: the temporal filter of the 3D keypoints: True (default:
+            :class:`~.filtering.OneEuroFilter` with its defaults, at 25 Hz), a
+            :class:`~.filtering.OneEuroFilter` (tuned: ``min_cutoff``, ``beta``), or
+            False (off: no lag, all the jitter).
     """
 
     def __init__(
@@ -107,35 +121,28 @@ class PerceptionPipeline:
         band: float = DEFAULT_BAND,
         min_confidence: float = DEFAULT_MIN_CONFIDENCE,
         max_hold: int = 25,
-        smoothing: float = 0.0,
+        one_euro: bool | OneEuroFilter = True,
     ):
-        if not 0.0 <= smoothing < 1.0:
-            raise ValueError(f"smoothing must be in [0, 1), got {smoothing}")
         self.camera = camera
         self.surface_offset = surface_offset
         self.window, self.band, self.min_confidence = int(window), float(band), float(min_confidence)
-        self.smoothing = float(smoothing)
+        self.filter = make_filter(one_euro)
         self.converter = ExpmapConverter(max_hold=max_hold)
         self.last: PerceptionResult | None = None
-        self._smoothed: np.ndarray | None = None
 
     def reset(self) -> None:
         """Start a new stream (a new person or episode): forget held joints and the root."""
         self.converter.reset()
         self.last = None
-        self._smoothed = None
+        if self.filter is not None:
+            self.filter.reset()
 
     def _smooth(self, k3: Keypoints3D) -> Keypoints3D:
-        found = k3.found()
-        if self.smoothing <= 0.0:
+        if self.filter is None:
             return k3
-        prev = self._smoothed
-        points = k3.points.copy()
-        if prev is not None:
-            both = found & np.all(np.isfinite(prev), axis=1)
-            points[both] = self.smoothing * prev[both] + (1.0 - self.smoothing) * k3.points[both]
-        self._smoothed = np.where(found[:, None], points, np.nan)
-        return Keypoints3D(points, k3.confidence, k3.person, k3.name)
+        found = k3.found()
+        points = self.filter(np.where(found[:, None], k3.points, np.nan))
+        return Keypoints3D(points, np.where(found, k3.confidence, 0.0), k3.person, k3.name)
 
     def process(self, keypoints: Keypoints2D, depth: np.ndarray) -> PerceptionResult:
         t0 = time.perf_counter()
