@@ -148,3 +148,33 @@ def test_unreadable_sources_are_one_line_errors(tmp_path):
         gym.make("hri_envs/PepperMimic-v0", motion="video")
     with pytest.raises(FileNotFoundError, match="missing.mp4"):
         gym.make("hri_envs/PepperMimic-v0", motion="video", data_dir=str(tmp_path / "missing.mp4"))
+
+
+def test_a_directory_and_an_empty_file_each_have_their_own_message(tmp_path):
+    from hri_envs.perception.video import VideoMotion, VideoSourceError, open_video
+
+    folder = tmp_path / "clips"
+    folder.mkdir()
+    with pytest.raises(VideoSourceError, match=r"^video '.*clips' is a directory, not a video file$"):
+        VideoMotion(folder)
+    with pytest.raises(VideoSourceError, match="is a directory"):
+        open_video(folder)
+    empty = tmp_path / "empty.mp4"
+    empty.write_bytes(b"")
+    with pytest.raises(VideoSourceError, match=r"^video '.*empty.mp4' is an empty file \(0 bytes\)$"):
+        VideoMotion(empty)
+    with pytest.raises(VideoSourceError, match="empty file"):
+        open_video(empty)
+
+
+def test_a_missing_webcam_prints_only_the_projects_line():
+    import subprocess
+    import sys
+
+    code = (
+        "from hri_envs.perception.video import open_video, VideoSourceError\n"
+        "try:\n    open_video(7)\nexcept VideoSourceError as e:\n    print(e)\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    lines = [ln for ln in (proc.stdout + proc.stderr).splitlines() if ln.strip()]
+    assert lines == ["no webcam at index 7 (OpenCV could not open /dev/video7)"], lines

@@ -32,6 +32,7 @@ OpenCV (``cv2``, which mediapipe installs) reads and writes the videos.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -39,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from ..motion.clip import FPS, MotionClip
-from .blazepose import BlazePoseDetector, BlazePoseLandmarks, blazepose_to_body25
+from .blazepose import BlazePoseDetector, BlazePoseLandmarks, blazepose_to_body25, quiet_native_stderr
 from .camera import OPTICAL_AXES
 from .conversion import ExpmapConverter
 from .keypoints import Keypoints2D, Keypoints3D
@@ -57,6 +58,14 @@ class NoPersonError(ValueError):
 
 
 def _cv2():
+    # OpenCV's own logging (a missing webcam, a codec it lacks) would print its lines before
+    # the project's one-line error; it reads these when it loads.
+    from .blazepose import native_logs_wanted
+
+    if not native_logs_wanted():
+        os.environ.setdefault("OPENCV_LOG_LEVEL", "OFF")
+        os.environ.setdefault("OPENCV_VIDEOIO_DEBUG", "0")
+        os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
     try:
         import cv2
     except ImportError:
@@ -73,35 +82,54 @@ def describe_source(source) -> str:
     return f"webcam {source}" if isinstance(source, int) else f"video {str(source)!r}"
 
 
+def check_video_path(source) -> Path:
+    """``source`` as the path of a video file, or a one-line error saying what it is instead:
+    missing (:class:`FileNotFoundError`), a directory or an empty file (:class:`VideoSourceError`)."""
+    path = Path(source)
+    if path.is_dir():
+        raise VideoSourceError(f"video {str(source)!r} is a directory, not a video file")
+    if not path.exists():
+        raise FileNotFoundError(f"video {str(source)!r} does not exist")
+    if path.is_file() and path.stat().st_size == 0:
+        raise VideoSourceError(f"video {str(source)!r} is an empty file (0 bytes)")
+    return path
+
+
+def _capture(cv2, target):
+    """``cv2.VideoCapture(target)`` with OpenCV's native stderr silenced (see :func:`_cv2`)."""
+    with quiet_native_stderr():
+        return cv2.VideoCapture(target)
+
+
 def open_video(source):
     """An opened ``cv2.VideoCapture`` for a video file path or a webcam index (int, or a
-    string of digits), or a one-line :class:`VideoSourceError` (:class:`FileNotFoundError`
-    for a missing file)."""
+    string of digits), or a one-line error: :class:`FileNotFoundError` for a missing file,
+    :class:`VideoSourceError` for a directory, an empty file, one OpenCV cannot decode, or an
+    absent webcam."""
     cv2 = _cv2()
     if isinstance(source, str) and source.isdigit():
         source = int(source)
     if isinstance(source, bool) or not isinstance(source, (int, str, Path)):
         raise TypeError(f"a video source is a file path or a webcam index, got {source!r}")
     if isinstance(source, int):
-        cap = cv2.VideoCapture(source)
+        cap = _capture(cv2, source)
         if not cap.isOpened():
             cap.release()
             raise VideoSourceError(f"no webcam at index {source} (OpenCV could not open /dev/video{source})")
     else:
-        path = Path(source)
-        if not path.is_file():
-            raise FileNotFoundError(f"video {str(source)!r} does not exist")
-        cap = cv2.VideoCapture(str(path))
+        path = check_video_path(source)
+        cap = _capture(cv2, str(path))
         if not cap.isOpened():
             cap.release()
             raise VideoSourceError(f"cannot open video {str(source)!r}: not a video OpenCV can decode")
-    ok, frame = cap.read()
+    with quiet_native_stderr():
+        ok, frame = cap.read()
     if not ok or frame is None:  # opened, but nothing decodes (a truncated file, a busy webcam)
         cap.release()
         raise VideoSourceError(f"{describe_source(source)} gives no frames")
     if not isinstance(source, int):  # start again at the first frame
         cap.release()
-        cap = cv2.VideoCapture(str(source))
+        cap = _capture(cv2, str(source))
     return cap
 
 
@@ -205,8 +233,8 @@ class VideoMotion:
             raise ValueError(f"VideoMotion of webcam {self.source} needs max_frames (a webcam does not end)")
         if self.max_frames is not None and (isinstance(self.max_frames, bool) or int(self.max_frames) < 1):
             raise ValueError(f"max_frames must be a positive integer, got {self.max_frames!r}")
-        if isinstance(self.source, (str, Path)) and not str(self.source).isdigit() and not Path(self.source).is_file():
-            raise FileNotFoundError(f"video {str(self.source)!r} does not exist")
+        if isinstance(self.source, (str, Path)) and not str(self.source).isdigit():
+            check_video_path(self.source)
 
     @property
     def clip(self) -> MotionClip:
@@ -315,6 +343,7 @@ __all__ = [
     "VideoPerson",
     "VideoSourceError",
     "VideoWriter",
+    "check_video_path",
     "open_video",
     "read_frames",
     "side_by_side",
