@@ -72,6 +72,8 @@ EXTRA = "pose"
 #: The person detector's threshold: low, since the actor (and a person crouching) is found
 #: with confidences of 0.1 to 0.5; a frame without anyone still finds nobody.
 DETECTION_CONFIDENCE = 0.1
+#: Landmarks less visible than this are not found (see :class:`BlazePoseDetector`).
+MIN_VISIBILITY = 0.5
 #: Under this landmark confidence the tracker hands back to the person detector.
 TRACKING_CONFIDENCE = 0.5
 _BLANK = np.zeros((64, 64, 3), np.uint8)
@@ -155,6 +157,15 @@ def native_logs_wanted() -> bool:
     return os.environ.get(LOGS_ENV, "").strip().lower() in ("1", "true", "yes", "on")
 
 
+def _flush_c_streams() -> None:
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):  # no C library to ask (not a POSIX system)
+        pass
+
+
 @contextlib.contextmanager
 def quiet_native_stderr():
     """File descriptor 2 sent to /dev/null for the block (what C++ libraries write there),
@@ -172,6 +183,7 @@ def quiet_native_stderr():
         os.dup2(devnull, 2)
         yield
     finally:
+        _flush_c_streams()  # what C++ buffered during the block goes to /dev/null too
         os.dup2(saved, 2)
         os.close(saved)
         os.close(devnull)
@@ -254,6 +266,10 @@ class BlazePoseDetector:
             default: the pipeline filters the 3D keypoints once
             (:class:`~.filtering.OneEuroFilter`).
         facing: ``"camera"``: the person faces the camera (:func:`face_camera`); None: any.
+        min_visibility: a landmark BlazePose is less sure of is "not found" (confidence 0):
+            its position is a guess (on the S11 closed loop the keypoints under 0.5 are
+            off by 0.7 m on average, those over it by 0.1 m), and the pipeline holds the
+            joint instead.
 
     :meth:`reset` starts a new stream without restarting mediapipe's graph: the graph (and
     its models) is built once per detector.
@@ -270,7 +286,11 @@ class BlazePoseDetector:
         min_tracking_confidence: float = TRACKING_CONFIDENCE,
         smooth: bool = False,
         facing: str | None = None,
+        min_visibility: float = MIN_VISIBILITY,
     ):
+        if not 0.0 <= min_visibility <= 1.0:
+            raise ValueError(f"min_visibility must be in [0, 1], got {min_visibility!r}")
+        self.min_visibility = float(min_visibility)
         if facing not in (None, "camera"):
             raise ValueError(f"facing={facing!r}: expected None or 'camera'")
         mp_pose = import_mediapipe()
@@ -288,6 +308,9 @@ class BlazePoseDetector:
             min_detection_confidence=float(min_detection_confidence),
                 min_tracking_confidence=float(min_tracking_confidence),
             )
+            # The graph opens its models on worker threads, which log as they do: one image
+            # now waits for them inside the silenced block.
+            self._pose.process(_BLANK)
         self.last: BlazePoseLandmarks | None = None
 
     def reset(self) -> None:
@@ -345,7 +368,7 @@ class BlazePoseDetector:
         xy, conf = blazepose_to_body25(found.image, found.visibility)
         h, w = np.asarray(rgb).shape[:2]
         inside = (xy[:, 0] >= 0) & (xy[:, 0] <= w - 1) & (xy[:, 1] >= 0) & (xy[:, 1] <= h - 1)
-        conf = np.where(inside, conf, 0.0)
+        conf = np.where(inside & (conf >= self.min_visibility), conf, 0.0)
         xy = np.where(conf[:, None] > 0, xy, 0.0)
         return Keypoints2D(xy, conf, person=bool(np.any(conf > 0)), name=name, meta={"blazepose": found})
 
