@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from hri_envs.motion import FPS
+from hri_envs.perception.camera import PERCEPTION_DISTANCE
 from hri_envs.robots.base import Motors
 
 if TYPE_CHECKING:
@@ -361,12 +362,15 @@ class HeldHead(Motors):
 
 
 class SimRobot:
-    """The PyBullet scene: Pepper, the replayed person and the forecast ghost. With ``realtime``
+    """The PyBullet scene: Pepper, the replayed person (at the camera framing's distance, as in the
+    camera-sourced envs) and the forecast ghost. With ``realtime``
     (default: with the GUI) the demonstration runs at the real 25 Hz."""
 
     kind = "sim"
 
-    def __init__(self, gui: bool = False, ghost: bool = True, distance: float = 2.0, realtime: bool | None = None):
+    def __init__(
+        self, gui: bool = False, ghost: bool = True, distance: float = PERCEPTION_DISTANCE, realtime: bool | None = None
+    ):
         from hri_envs.sim.scene import Scene
 
         self.scene = Scene(distance=distance, gui=gui, ghost=ghost)

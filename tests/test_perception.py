@@ -22,6 +22,7 @@ from hri_envs.perception import (
     EVALUATED_H36M,
     NEUTRAL_FRAME,
     PERCEPTION_CAMERA,
+    PERCEPTION_DISTANCE,
     PERCEPTION_HEAD,
     ExpmapConverter,
     Keypoints2D,
@@ -44,15 +45,10 @@ from hri_envs.perception.keypoints import BODY25_TO_H36M, NUM_KEYPOINTS
 
 
 def _default_distance() -> float:
-    """The envs' default person distance, from whichever signature declares the keyword
-    (``PepperHRIEnv.__init__``, or the settings object it forwards its keywords to)."""
-    from hri_envs.envs import base
+    """Where the camera-sourced envs place the person by default (their settings decide)."""
+    from hri_envs.envs.settings import EnvSettings
 
-    for init in (PepperHRIEnv.__init__, getattr(getattr(base, "EnvSettings", None), "__init__", None)):
-        params = inspect.signature(init).parameters if init is not None else {}
-        if "distance" in params:
-            return params["distance"].default
-    raise LookupError("no env signature declares a 'distance' keyword")
+    return EnvSettings(observation_source="camera").distance
 
 
 DEFAULT_DISTANCE = _default_distance()
@@ -271,7 +267,7 @@ def test_every_evaluated_joint_is_in_view_at_the_defaults(scene):
     poses = standing_poses()
     np.testing.assert_allclose(to_world(poses[0]), scene.to_world(poses[0]), atol=1e-12)
     uv, z = cam.project(to_world(poses)[:, list(EVALUATED_H36M)])
-    assert DEFAULT_DISTANCE == 2.0
+    assert DEFAULT_DISTANCE == PERCEPTION_DISTANCE == 3.25
     assert np.all(z > 1.0)
     assert cam.in_image(uv, margin=10).all(), "a standing person's joints must be 10 px inside the image"
     # ... and the rendered, detected, lifted reconstruction finds all 14, within 30 mm.

@@ -46,7 +46,8 @@ BODY_25        BlazePose                   BODY_25        BlazePose
   left and right label. A person mimicking the robot faces it, so with ``facing="camera"``
   a frame whose trunk has the person's left on the image's left (shoulders and hips summed)
   has its labels swapped back and its world landmarks mirrored front to back
-  (:func:`face_camera`). Off (None) for videos of people who may turn away.
+  (:func:`face_camera`). Off (None) for videos of people who may turn away
+  (:mod:`.video`).
 
 Logs. mediapipe's C++ side (TensorFlow Lite, absl) writes to the process's stderr when a
 graph starts and at its first images, beneath Python. Those writes are sent to
@@ -265,7 +266,8 @@ class BlazePoseDetector:
         smooth: mediapipe's own landmark filter across frames (tracking only). Off by
             default: the pipeline filters the 3D keypoints once
             (:class:`~.filtering.OneEuroFilter`).
-        facing: ``"camera"``: the person faces the camera (:func:`face_camera`); None: any.
+        facing: ``"camera"`` (default: the robot's camera, which the person faces): see
+            :func:`face_camera`; None: any (videos, :mod:`.video`).
         min_visibility: a landmark BlazePose is less sure of is "not found" (confidence 0):
             its position is a guess (on the S11 closed loop the keypoints under 0.5 are
             off by 0.7 m on average, those over it by 0.1 m), and the pipeline holds the
@@ -285,7 +287,7 @@ class BlazePoseDetector:
         min_detection_confidence: float = DETECTION_CONFIDENCE,
         min_tracking_confidence: float = TRACKING_CONFIDENCE,
         smooth: bool = False,
-        facing: str | None = None,
+        facing: str | None = "camera",
         min_visibility: float = MIN_VISIBILITY,
     ):
         if not 0.0 <= min_visibility <= 1.0:

@@ -64,7 +64,7 @@ def make_detector(detector="simulated"):
         if detector == "blazepose":
             from .blazepose import BlazePoseDetector
 
-            return BlazePoseDetector(facing="camera")  # the person faces the robot
+            return BlazePoseDetector()
         raise ValueError(f"detector={detector!r}: expected one of {DETECTORS} or a detector object")
     if not (callable(getattr(detector, "detect", None)) or callable(getattr(detector, "detect_image", None))):
         raise TypeError(

@@ -43,7 +43,9 @@ from ..motion.clip import FPS, MotionClip
 from .blazepose import BlazePoseDetector, BlazePoseLandmarks, blazepose_to_body25, quiet_native_stderr
 from .camera import OPTICAL_AXES
 from .conversion import ExpmapConverter
+from .filtering import OneEuroFilter
 from .keypoints import Keypoints2D, Keypoints3D
+from .pipeline import make_filter
 
 #: Landmarks BlazePose is less sure of than this are left out of the conversion.
 MIN_VISIBILITY = 0.5
@@ -177,18 +179,28 @@ class PersonFrame:
 
 class VideoPerson:
     """Images of a person -> exp-map frames, one at a time (a stream: :meth:`reset` between
-    people). ``detector``: a :class:`~.blazepose.BlazePoseDetector` (default: tracking)."""
+    people). ``detector``: a :class:`~.blazepose.BlazePoseDetector` (default: tracking, any
+    facing); ``one_euro``: the 3D keypoints' temporal filter, as in
+    :class:`~.pipeline.PerceptionPipeline` (the same filter, applied once)."""
 
-    def __init__(self, detector: BlazePoseDetector | None = None, min_visibility: float = MIN_VISIBILITY):
+    def __init__(
+        self,
+        detector: BlazePoseDetector | None = None,
+        min_visibility: float = MIN_VISIBILITY,
+        one_euro: bool | OneEuroFilter = True,
+    ):
         if not 0.0 <= min_visibility <= 1.0:
             raise ValueError(f"min_visibility must be in [0, 1], got {min_visibility!r}")
-        self.detector = BlazePoseDetector() if detector is None else detector
+        self.detector = BlazePoseDetector(facing=None) if detector is None else detector
         self.min_visibility = float(min_visibility)
+        self.filter = make_filter(one_euro)
         self.converter = ExpmapConverter()
 
     def reset(self) -> None:
         self.detector.reset()
         self.converter.reset()
+        if self.filter is not None:
+            self.filter.reset()
 
     def __call__(self, rgb: np.ndarray, keep_image: bool = False) -> PersonFrame:
         k2 = self.detector.detect_image(rgb)
@@ -197,6 +209,8 @@ class VideoPerson:
             k3 = Keypoints3D(np.full((25, 3), np.nan), np.zeros(25), person=False)
         else:
             k3 = world_keypoints(landmarks, self.min_visibility)
+            if self.filter is not None:
+                k3 = Keypoints3D(self.filter(k3.points), k3.confidence, k3.person)
         frame = self.converter(k3).frame
         return PersonFrame(frame, k2, landmarks, rgb if keep_image else None)
 
@@ -243,7 +257,7 @@ class VideoMotion:
         return self._clip
 
     def _read(self) -> MotionClip:
-        person = VideoPerson(BlazePoseDetector(tracking=True), self.min_visibility)
+        person = VideoPerson(BlazePoseDetector(tracking=True, facing=None), self.min_visibility)
         frames, found, kps = [], [], []
         try:
             for rgb in read_frames(self.source, self.max_frames):
