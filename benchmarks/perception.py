@@ -78,7 +78,10 @@ def run_pipeline(scene, poses, detector, seed=0, roi_margin=None):
     from hri_envs.perception.conversion import root_rotation_data
     from hri_envs.perception.keypoints import EVALUATED_H36M
 
-    per = SimulatedPerception(scene, detector=detector, seed=seed, keep_images=False, roi_margin=roi_margin)
+    # the frames are every n-th of many clips, not a stream: no temporal filter
+    per = SimulatedPerception(
+        scene, detector=detector, seed=seed, keep_images=False, roi_margin=roi_margin, one_euro=False
+    )
     idx = list(EVALUATED_H36M)
     errors, fk_errors, wall, cpu, parts, in_view = [], [], [], [], [], []
     for joints in poses:
@@ -117,7 +120,8 @@ GROUPS = {
 
 
 def h36m_segments(frames: int, seed: int = 0):
-    """(action, (frames, 32, 3) in-place joints) for subaction 1 of each of subject 11's actions."""
+    """(action, (frames, 32, 3) in-place joints, (frames, 99) exp-map frames) for subaction 1 of
+    each of subject 11's actions."""
     from hri_envs.motion import in_place_joints
     from hri_envs.motion.h36m import H36MDataset
 
@@ -127,18 +131,20 @@ def h36m_segments(frames: int, seed: int = 0):
     for key in sorted(k for k in ds.keys() if k[2] == 1):
         angles = ds.clip(*key).angles
         start = int(rng.integers(0, len(angles) - frames + 1))
-        out.append((key[1], in_place_joints(angles[start : start + frames])))
+        segment = angles[start : start + frames]
+        out.append((key[1], in_place_joints(segment), segment))
     return out
 
 
-def closed_loop(scene, segments, detector: str) -> dict:
-    """Each segment through :class:`SimulatedPerception` with ``detector`` on full frames."""
+def closed_loop(scene, segments, detector: str, roi_margin="auto") -> dict:
+    """Each segment through :class:`SimulatedPerception` with ``detector``, rendered as the envs
+    do (``roi_margin="auto"``: for BlazePose, the window its tracker looks at; None: full frames)."""
     from hri_envs.perception import SimulatedPerception, reconstruction_errors
 
-    per = SimulatedPerception(scene, detector=detector, seed=0, keep_images=False, roi_margin=None)
+    per = SimulatedPerception(scene, detector=detector, seed=0, keep_images=False, roi_margin=roi_margin)
     errors, person, wall, cpu, render = [], [], [], [], []
     per_action = {}
-    for action, poses in segments:
+    for action, poses, _ in segments:
         per.reset(seed=0)
         first = len(errors)
         for joints in poses:
@@ -183,11 +189,76 @@ def report_closed_loop(name: str, r: dict) -> dict:
         )
     )
     print(
-        f"[h36m {name}] whole camera path, one core: {r['wall_ms'].mean():.1f} ms = {fps:.1f} frames/s wall "
+        f"[h36m {name}] whole camera path, one core: {r['wall_ms'].mean():.1f} ms a frame wall "
         f"(CPU {r['cpu_ms'].mean():.1f} ms) with the 320 x 240 render ({r['render_ms'].mean():.1f} ms); "
-        f"{no_render.mean():.1f} ms = {fps_nr:.1f} frames/s without it"
+        f"{no_render.mean():.1f} ms without it"
     )
+    print(f"[h36m {name}] fps with render: {fps:.1f}")
+    print(f"[h36m {name}] fps without render: {fps_nr:.1f}")
     return {"mpjpe_mm": float(np.nanmean(e)), "fps": fps, "fps_no_render": fps_nr}
+
+
+#: The camera person's framing of the video row: 3 m in front of the person, 1.0 m up, level,
+#: CameraTop's 56 x 44 deg lens at 640 x 480 (the whole body in view with a margin).
+VIDEO_CAMERA_BACK_M, VIDEO_CAMERA_HEIGHT_M, VIDEO_SIZE = 3.0, 1.0, (640, 480)
+
+
+def video_camera(scene):
+    """The camera person's :class:`PinholeCamera`, facing the scene's person."""
+    from hri_envs.perception import PinholeCamera
+    from hri_envs.robots.pepper_model import camera_intrinsics
+
+    w, h = VIDEO_SIZE
+    position = (scene.distance - VIDEO_CAMERA_BACK_M, 0.0, VIDEO_CAMERA_HEIGHT_M)
+    return PinholeCamera._at("CameraTop", w, h, position, np.eye(3), camera_intrinsics("CameraTop", w, h))
+
+
+def video_row(scene, segments, folder) -> dict:
+    """Each segment rendered to an MP4 at the camera person's framing, replayed with
+    ``motion="video"``'s source (:class:`VideoMotion`), and its 3D scored against the truth,
+    root-relative (pelvis at the origin; both through :func:`in_place_joints`, which stands a
+    clip upright and takes out its heading), over the 14 evaluated joints."""
+    from hri_envs.motion import in_place_joints, skeleton as sk
+    from hri_envs.perception import render_rgbd
+    from hri_envs.perception.keypoints import EVALUATED_H36M
+    from hri_envs.perception.video import VideoMotion, VideoWriter
+
+    cam = video_camera(scene)
+    idx = list(EVALUATED_H36M)
+    errors, found, per_action = [], [], {}
+    for action, poses, angles in segments:
+        path = os.path.join(folder, f"s11_{action}.mp4")
+        writer = VideoWriter(path)
+        for joints in poses:
+            scene.set_person(joints)
+            writer.write(render_rgbd(scene.client, cam)[0])
+        writer.close()
+        source = VideoMotion(path)
+        clip = source.clip
+        first = int(np.argmax(source.found))  # the clip starts where the person is first seen
+        got = in_place_joints(clip.angles)
+        truth = in_place_joints(angles[first : first + len(clip)])
+        got, truth = got - got[:, sk.PELVIS : sk.PELVIS + 1], truth - truth[:, sk.PELVIS : sk.PELVIS + 1]
+        e = np.linalg.norm(got[:, idx] - truth[:, idx], axis=-1) * 1000.0
+        errors.append(e)
+        found.append(source.found)
+        per_action[action] = e
+    e = np.concatenate(errors)
+    return dict(errors=e, found=np.concatenate(found), per_action=per_action)
+
+
+def report_video_row(r: dict) -> float:
+    from hri_envs.perception.keypoints import EVALUATED_NAMES
+
+    e = r["errors"]
+    groups = {g: np.mean(e[:, [EVALUATED_NAMES.index(n) for n in names]]) for g, names in GROUPS.items()}
+    print(
+        f"[video blazepose] root-relative 3D error {e.mean():.1f} mm (median {np.median(e):.1f}); "
+        + ", ".join(f"{g} {v:.1f}" for g, v in groups.items())
+        + f"; frames with a person {r['found'].mean():.3f} (a frame without one holds the last pose)"
+    )
+    print("[video blazepose] per action (mm): " + ", ".join(f"{a} {v.mean():.0f}" for a, v in r["per_action"].items()))
+    return float(e.mean())
 
 
 def tracking_reward(source: str, episodes: int, steps: int, **env_kwargs) -> tuple[float, float]:
@@ -212,11 +283,44 @@ def tracking_reward(source: str, episodes: int, steps: int, **env_kwargs) -> tup
     return float(np.mean(per_episode)), time.perf_counter() - t0
 
 
+def h36m_rows(scene, detectors, args) -> dict[str, dict]:
+    """The Human3.6M closed loop per detector and, with BlazePose, the video row."""
+    import tempfile
+
+    segments = h36m_segments(args.h36m_frames)
+    print(
+        f"Human3.6M closed loop: subject 11, {len(segments)} actions x {args.h36m_frames} consecutive frames, "
+        "full 320 x 240 frames"
+    )
+    out: dict[str, dict] = {}
+    for det in detectors:
+        closed_loop(scene, segments[:1], det)  # warm up (graph start, first detection)
+        out[det] = report_closed_loop(det, closed_loop(scene, segments, det))
+        if args.profile and det == "blazepose":
+            prof = cProfile.Profile()
+            prof.enable()
+            closed_loop(scene, segments[:3], det)
+            prof.disable()
+            pstats.Stats(prof).sort_stats("tottime").print_stats(12)
+    if "blazepose" in detectors:
+        n = args.video_frames or args.h36m_frames
+        print(
+            f"video row: the same S11 segments ({n} frames) as MP4s, {VIDEO_SIZE[0]} x {VIDEO_SIZE[1]}, camera "
+            f"{VIDEO_CAMERA_BACK_M} m in front of the person at {VIDEO_CAMERA_HEIGHT_M} m, level; motion='video'"
+        )
+        with tempfile.TemporaryDirectory() as folder:
+            out["blazepose"]["video_mm"] = report_video_row(video_row(scene, h36m_segments(n), folder))
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--stride", type=int, default=5, help="every n-th frame of each generated clip (200 frames)")
     parser.add_argument("--episodes", type=int, default=3, help="episodes per observation source for the reward")
-    parser.add_argument("--episode-steps", type=int, default=200)
+    parser.add_argument("--episode-steps", type=int, default=100)
+    parser.add_argument(
+        "--video-frames", type=int, default=None, help="frames per action of the video row (default: --h36m-frames)"
+    )
     parser.add_argument("--png", default=None, help="save one camera image with the detected keypoints drawn")
     parser.add_argument("--profile", action="store_true", help="print where a frame's time goes")
     parser.add_argument(
@@ -229,15 +333,18 @@ def main() -> None:
     detectors = [d for d in args.detectors.split(",") if d and d != "none"]
 
     print(pin_to_one_core(), "| load average", " ".join(f"{x:.2f}" for x in os.getloadavg()))
-    from hri_envs.perception import PERCEPTION_CAMERA, PERCEPTION_HEAD, SimulatedDetector
+    from hri_envs.perception import PERCEPTION_CAMERA, PERCEPTION_DISTANCE, PERCEPTION_HEAD, SimulatedDetector
     from hri_envs.perception.keypoints import EVALUATED_NAMES
     from hri_envs.perception.pipeline import ROI_MARGIN
     from hri_envs.sim.scene import Scene
 
-    scene = Scene(distance=2.0)
+    scene = Scene(distance=PERCEPTION_DISTANCE)
     poses = frames(args.stride)
     run_pipeline(scene, poses[:5], SimulatedDetector.clean())  # warm up
-    print(f"{len(poses)} frames, {PERCEPTION_CAMERA} at HeadPitch {PERCEPTION_HEAD[1]} rad, 320 x 240, distance 2.0 m")
+    print(
+        f"{len(poses)} frames, {PERCEPTION_CAMERA} at HeadPitch {PERCEPTION_HEAD[1]} rad, 320 x 240, "
+        f"distance {PERCEPTION_DISTANCE} m"
+    )
     results = {}
     for name, det in (("clean", SimulatedDetector.clean()), ("noisy", SimulatedDetector())):
         results[name] = r = run_pipeline(scene, poses, det)
@@ -290,24 +397,19 @@ def main() -> None:
         run_pipeline(scene, poses[:60], SimulatedDetector())
         prof.disable()
         pstats.Stats(prof).sort_stats("tottime").print_stats(15)
-    h36m: dict[str, dict] = {}
     have_h36m = bool(os.environ.get("HRI_H36M_DIR")) and os.path.isdir(os.environ.get("HRI_H36M_DIR", ""))
+    h36m: dict[str, dict] = {}
     if detectors and not have_h36m:
         print("HRI_H36M_DIR is not set: the Human3.6M closed loop is skipped")
     elif detectors:
-        segments = h36m_segments(args.h36m_frames)
-        print(
-            f"Human3.6M closed loop: subject 11, {len(segments)} actions x {args.h36m_frames} consecutive frames, "
-            "full 320 x 240 frames"
-        )
-        for det in detectors:
-            closed_loop(scene, segments[:1], det)  # warm up (graph start, first detection)
-            h36m[det] = report_closed_loop(det, closed_loop(scene, segments, det))
+        h36m = h36m_rows(scene, detectors, args)
     scene.close()
     settings: list[tuple[str, dict]] = [("mocap", {})] + [
         ("camera", {} if d == "simulated" else {"detector": d}) for d in detectors
     ]
     motions = [("generated", {})] + ([("h36m S11", {"motion": "h36m", "subjects": [11]})] if have_h36m else [])
+    if args.episodes < 1:
+        motions = []  # --episodes 0: no rewards
     for motion, mkw in motions:
         for source, kw in settings:
             reward, took = tracking_reward(source, args.episodes, args.episode_steps, **mkw, **kw)
@@ -322,6 +424,7 @@ def main() -> None:
         f"mpjpe_mm_noisy={np.nanmean(results['noisy']['errors']):.1f}"
         + "".join(
             f" {d}_mpjpe_mm={v['mpjpe_mm']:.1f} {d}_fps={v['fps']:.1f} {d}_fps_no_render={v['fps_no_render']:.1f}"
+            + (f" video_mpjpe_mm={v['video_mm']:.1f}" if "video_mm" in v else "")
             for d, v in h36m.items()
         )
     )

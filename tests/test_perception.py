@@ -5,7 +5,6 @@ warmups (``history_len=predictor_history_len=4``) because a camera-sourced reset
 warmup frame (50 by default).
 """
 
-import inspect
 import json
 import os
 import time
@@ -15,7 +14,6 @@ import numpy as np
 import pytest
 
 import hri_envs  # noqa: F401
-from hri_envs.envs.base import PepperHRIEnv
 from hri_envs.motion import forward_kinematics, in_place_joints, integrate_root, skeleton as sk, synthetic_clip
 from hri_envs.perception import (
     EVALUATED,

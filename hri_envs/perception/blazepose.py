@@ -303,11 +303,11 @@ class BlazePoseDetector:
         self.builds = 1
         with quiet_native_stderr():
             self._pose = mp_pose.Pose(
-            static_image_mode=not self.tracking,
-            model_complexity=1,  # the only landmark model inside the wheel
-            smooth_landmarks=bool(smooth),
-            enable_segmentation=False,
-            min_detection_confidence=float(min_detection_confidence),
+                static_image_mode=not self.tracking,
+                model_complexity=1,  # the only landmark model inside the wheel
+                smooth_landmarks=bool(smooth),
+                enable_segmentation=False,
+                min_detection_confidence=float(min_detection_confidence),
                 min_tracking_confidence=float(min_tracking_confidence),
             )
             # The graph opens its models on worker threads, which log as they do: one image

@@ -37,9 +37,18 @@ take part in step 4):
 
 Confidence is carried through: the 3D confidence is the 2D one times the share of the
 patch that supported the depth (an edge keypoint, half on the background, gets half).
+
+Without a depth image (a video, a webcam), :func:`lift_with_bones` lifts the image keypoints
+with known bone lengths instead: the trunk's distance from its size in the image (its
+keypoints at that one depth), each keypoint on its own viewing ray, a limb's keypoint at the
+bone's length from the previous one, and which of the two such points (nearer or farther) from a detector's relative depths
+(BlazePose's world landmarks), which order the joints in depth well even where their
+metric shape is off.
 """
 
 from __future__ import annotations
+
+import functools
 
 import numpy as np
 
@@ -144,6 +153,17 @@ def sample_depth(
     return out, support
 
 
+def _ray_roots(camera: PinholeCamera, uv: np.ndarray, anchor: np.ndarray, length: float):
+    """The unit world direction of pixel ``uv``'s viewing ray and the two ranges along it at
+    ``length`` from ``anchor`` (both the closest approach when the ray passes further away)."""
+    d = camera.rays(uv) @ camera.optical_rotation.T
+    d = d / np.linalg.norm(d)
+    a = anchor - camera.position
+    b = float(d @ a)
+    disc = b * b - (float(a @ a) - length * length)
+    return d, ((b - np.sqrt(disc), b + np.sqrt(disc)) if disc > 0 else (b, b))
+
+
 def _on_ray_at(
     camera: PinholeCamera,
     uv: np.ndarray,
@@ -159,12 +179,7 @@ def _on_ray_at(
     front of the ``measured`` range along the ray (the occluder's surface); for a seen one whose depth was implausible, the one nearest the
     measured range unless that lies behind both (the background); else the one nearer the
     camera."""
-    d = camera.rays(uv) @ camera.optical_rotation.T
-    d = d / np.linalg.norm(d)
-    a = anchor - camera.position
-    b = float(d @ a)
-    disc = b * b - (float(a @ a) - length * length)
-    roots = (b - np.sqrt(disc), b + np.sqrt(disc)) if disc > 0 else (b, b)
+    d, roots = _ray_roots(camera, uv, anchor, length)
     t = roots[0]
     if np.isfinite(measured):
         if hidden:
@@ -210,6 +225,62 @@ def check_plausibility(
                 conf[kp] = COMPLETED_CONFIDENCE_SCALE * keypoints.confidence[kp]
             else:
                 points[kp], conf[kp] = np.nan, 0.0
+
+
+#: The trunk's segments (keypoint pairs) whose image size gives its distance, and their
+#: Human3.6M lengths (m): the shoulder and hip widths and the two sides.
+TRUNK_SEGMENTS = ((L_SHOULDER, R_SHOULDER), (L_HIP, R_HIP), (L_SHOULDER, L_HIP), (R_SHOULDER, R_HIP))
+
+
+@functools.cache
+def trunk_segment_lengths() -> np.ndarray:
+    """(4,) lengths (m) of :data:`TRUNK_SEGMENTS` in the dataset's skeleton, standing."""
+    from ..motion.kinematics import forward_kinematics
+    from .conversion import NEUTRAL_FRAME
+
+    j = forward_kinematics(NEUTRAL_FRAME[None])[0]
+    return np.array([np.linalg.norm(j[BODY25_TO_H36M[a]] - j[BODY25_TO_H36M[b]]) for a, b in TRUNK_SEGMENTS])
+
+
+def lift_with_bones(keypoints: Keypoints2D, relative_depth: np.ndarray, camera: PinholeCamera) -> Keypoints3D:
+    """BODY_25 image keypoints + (25,) relative depths (m along the optical axis, any origin;
+    NaN unknown) -> 3D keypoints in ``camera``'s world frame, from bone lengths (see the
+    module doc). Needs both shoulders and both hips; without them nobody is placed."""
+    conf = np.where(keypoints.person, keypoints.confidence, 0.0)
+    rel = np.asarray(relative_depth, dtype=np.float64)
+    points = np.full((NUM_KEYPOINTS, 3), np.nan)
+    out_conf = np.zeros(NUM_KEYPOINTS)
+    trunk = [L_SHOULDER, R_SHOULDER, L_HIP, R_HIP]
+    if not (np.all(conf[trunk] > 0) and np.all(np.isfinite(rel[trunk]))):
+        return Keypoints3D(points, out_conf, person=False, name=keypoints.name)
+    rays = camera.rays(keypoints.xy)  # optical, z = 1
+    # distance of the trunk: its segments' image lengths against their metric lengths,
+    # each corrected for how much of it points along the optical axis (relative depths)
+    f = 0.5 * (camera.fx + camera.fy)
+    px = np.array([np.linalg.norm(keypoints.xy[a] - keypoints.xy[b]) for a, b in TRUNK_SEGMENTS])
+    dz = np.array([rel[a] - rel[b] for a, b in TRUNK_SEGMENTS])
+    metric = trunk_segment_lengths()
+    across = np.sqrt(np.maximum(metric**2 - dz**2, (0.3 * metric) ** 2))
+    z_trunk = f * across.sum() / max(px.sum(), 1e-6)
+    z_ref = float(np.mean(rel[[L_HIP, R_HIP]]))
+    # The trunk keypoints at one depth (a person facing the camera): on the S11 video row the
+    # world landmarks' trunk depths tilted the trunk by 15-20 deg, and that flat trunk halves
+    # the error of the neck and shoulders.
+    for k in (*trunk, NECK, MID_HIP):
+        if conf[k] > 0:
+            o = rays[k] * z_trunk
+            points[k] = o @ camera.optical_rotation.T + camera.position
+            out_conf[k] = conf[k]
+    for chain in LIMBS:
+        for parent, kp in zip(chain[:-1], chain[1:]):
+            if out_conf[parent] <= 0 or conf[kp] <= 0:
+                continue
+            guess = z_trunk + (rel[kp] if np.isfinite(rel[kp]) else rel[parent]) - z_ref
+            d, roots = _ray_roots(camera, keypoints.xy[kp], points[parent], LIMB_BONE_M[kp])
+            t = min(roots, key=lambda r: abs(r - guess * float(np.linalg.norm(rays[kp]))))
+            points[kp] = camera.position + max(t, camera.near) * d
+            out_conf[kp] = conf[kp]
+    return Keypoints3D(points, out_conf, person=bool(np.any(out_conf > 0)), name=keypoints.name)
 
 
 def lift(

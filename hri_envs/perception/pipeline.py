@@ -39,6 +39,7 @@ from .filtering import OneEuroFilter
 from .keypoints import NUM_KEYPOINTS, Keypoints2D, Keypoints3D, h36m_to_body25
 from .lifting import DEFAULT_BAND, DEFAULT_MIN_CONFIDENCE, DEFAULT_WINDOW, lift
 
+
 def make_filter(one_euro) -> OneEuroFilter | None:
     """The pipeline's temporal filter from its ``one_euro`` argument (see
     :class:`PerceptionPipeline`)."""
@@ -212,6 +213,10 @@ def measure_surface_offsets(perception: SimulatedPerception, frames_actor) -> np
 
 #: Pixels around the person's projected joints that :class:`SimulatedPerception` renders.
 ROI_MARGIN = 24
+#: The square window rendered for a tracking detector: this many times the longer side of its
+#: last landmarks' box, plus :data:`ROI_MARGIN` (BlazePose's tracker crops about 1.25 times
+#: the box around the same landmarks, so the pixels it reads are rendered).
+TRACK_WINDOW_SCALE = 1.6
 
 
 class SimulatedPerception(PerceptionPipeline):
@@ -235,8 +240,11 @@ class SimulatedPerception(PerceptionPipeline):
             measures it), and the rest of the image stays black and at the far plane, where
             neither the simulated detector nor the lifting looks. None renders full frames.
             ``"auto"`` (default): :data:`ROI_MARGIN` for a detector that does not read
-            pixels, full frames for one that does (a window cut around the true joints
-            would tell a real detector where the person is).
+            pixels; for one that does, a window cut around the true joints would tell it
+            where the person is, so it gets full frames, except that a tracking detector
+            (BlazePose's video mode), which looks only around its own last landmarks, gets
+            the window around those (:data:`TRACK_WINDOW_SCALE`; full frames while it tracks
+            nobody).
         **kwargs: passed on to :class:`PerceptionPipeline` (``surface_offset`` defaults to
             :data:`ACTOR_SURFACE_TO_CENTRE_M`).
     """
@@ -261,6 +269,8 @@ class SimulatedPerception(PerceptionPipeline):
         self.detector = make_detector(detector)
         self.rng = np.random.default_rng(seed)
         self.keep_images = bool(keep_images)
+        #: render only the window the tracking detector looks at next (see ``roi_margin``)
+        self.track_window = roi_margin == "auto" and reads_pixels(self.detector)
         if roi_margin == "auto":
             roi_margin = None if reads_pixels(self.detector) else ROI_MARGIN
         if roi_margin is not None and (isinstance(roi_margin, (str, bool)) or int(roi_margin) != roi_margin):
@@ -279,7 +289,22 @@ class SimulatedPerception(PerceptionPipeline):
         roi = None
         if joints_world is not None and self.roi_margin is not None:
             roi = person_roi(self.camera, joints_world, self.roi_margin)
+        elif joints_world is not None and self.track_window:
+            roi = self._tracked_window()
         return render_rgbd(self.scene.client, self.camera, segmentation=segmentation, roi=roi)
+
+    def _tracked_window(self) -> tuple[int, int, int, int] | None:
+        """The window around the tracking detector's last landmarks (its own output, not the
+        truth), :data:`TRACK_WINDOW_SCALE` times their box; None (full frame) while it tracks
+        nobody."""
+        last = getattr(self.detector, "last", None)
+        if last is None or not getattr(self.detector, "tracking", False):
+            return None
+        lo, hi = np.nanmin(last.image, axis=0), np.nanmax(last.image, axis=0)
+        half = 0.5 * TRACK_WINDOW_SCALE * np.max(hi - lo) + ROI_MARGIN
+        centre = 0.5 * (lo + hi)
+        a, b = np.floor(centre - half).astype(int), np.ceil(centre + half).astype(int)
+        return (int(a[0]), int(a[1]), int(b[0] - a[0]), int(b[1] - a[1]))
 
     def __call__(self, joints_actor: np.ndarray) -> PerceptionResult:
         """Pose the person at ``joints_actor`` (32, 3) (the actor's frame), perceive it."""

@@ -41,10 +41,11 @@ import numpy as np
 
 from ..motion.clip import FPS, MotionClip
 from .blazepose import BlazePoseDetector, BlazePoseLandmarks, blazepose_to_body25, quiet_native_stderr
-from .camera import OPTICAL_AXES
+from .camera import OPTICAL_AXES, PinholeCamera
 from .conversion import ExpmapConverter
 from .filtering import OneEuroFilter
 from .keypoints import Keypoints2D, Keypoints3D
+from .lifting import TRUNK_SEGMENTS, lift_with_bones, trunk_segment_lengths
 from .pipeline import make_filter
 
 #: Landmarks BlazePose is less sure of than this are left out of the conversion.
@@ -158,6 +159,30 @@ def read_frames(source, max_frames: int | None = None, fps: float = FPS):
         cap.release()
 
 
+#: The horizontal field of view (deg) assumed for a video's camera: a webcam's or a phone's
+#: main camera is 55-70 deg; the root-relative pose depends on it only weakly.
+VIDEO_HFOV_DEG = 56.3
+#: How :class:`VideoPerson` places the body: ``"bones"`` (the image keypoints lifted with bone
+#: lengths, BlazePose's world landmarks ordering them in depth: :func:`~.lifting.lift_with_bones`)
+#: or ``"world"`` (the world landmarks as they are).
+LIFTINGS = ("bones", "world")
+
+
+def video_camera(width: int, height: int, hfov_deg: float = VIDEO_HFOV_DEG) -> PinholeCamera:
+    """A video's camera: at the origin looking along +x (the suite's frame), square pixels."""
+    fx = 0.5 * width / np.tan(np.radians(hfov_deg) / 2.0)
+    return PinholeCamera(fx, fx, 0.5 * (width - 1), 0.5 * (height - 1), width, height, np.zeros(3), np.eye(3))
+
+
+def bone_keypoints(keypoints: Keypoints2D, landmarks: BlazePoseLandmarks, camera: PinholeCamera) -> Keypoints3D:
+    """3D keypoints from the image keypoints and bone lengths (:func:`~.lifting.lift_with_bones`),
+    the world landmarks' depths (scaled to the dataset's trunk) ordering each limb."""
+    world, _ = blazepose_to_body25(landmarks.world, landmarks.visibility)
+    sizes = [np.linalg.norm(world[a] - world[b]) for a, b in TRUNK_SEGMENTS]
+    scale = trunk_segment_lengths().sum() / max(float(np.sum(sizes)), 1e-6)
+    return lift_with_bones(keypoints, world[:, 2] * scale, camera)
+
+
 def world_keypoints(landmarks: BlazePoseLandmarks, min_visibility: float = MIN_VISIBILITY) -> Keypoints3D:
     """BODY_25 3D keypoints in the suite's frame (see the module doc) from BlazePose's world
     landmarks; landmarks under ``min_visibility`` are not found."""
@@ -188,13 +213,19 @@ class VideoPerson:
         detector: BlazePoseDetector | None = None,
         min_visibility: float = MIN_VISIBILITY,
         one_euro: bool | OneEuroFilter = True,
+        lifting: str = "bones",
+        hfov_deg: float = VIDEO_HFOV_DEG,
     ):
         if not 0.0 <= min_visibility <= 1.0:
             raise ValueError(f"min_visibility must be in [0, 1], got {min_visibility!r}")
         self.detector = BlazePoseDetector(facing=None) if detector is None else detector
         self.min_visibility = float(min_visibility)
+        if lifting not in LIFTINGS:
+            raise ValueError(f"lifting={lifting!r}: expected one of {LIFTINGS}")
+        self.lifting, self.hfov_deg = lifting, float(hfov_deg)
         self.filter = make_filter(one_euro)
         self.converter = ExpmapConverter()
+        self._camera: PinholeCamera | None = None
 
     def reset(self) -> None:
         self.detector.reset()
@@ -208,11 +239,20 @@ class VideoPerson:
         if landmarks is None:  # nobody: the converter holds what it last saw
             k3 = Keypoints3D(np.full((25, 3), np.nan), np.zeros(25), person=False)
         else:
-            k3 = world_keypoints(landmarks, self.min_visibility)
+            k3 = self._lift(k2, landmarks, np.asarray(rgb).shape)
             if self.filter is not None:
                 k3 = Keypoints3D(self.filter(k3.points), k3.confidence, k3.person)
         frame = self.converter(k3).frame
         return PersonFrame(frame, k2, landmarks, rgb if keep_image else None)
+
+    def _lift(self, k2: Keypoints2D, landmarks: BlazePoseLandmarks, shape) -> Keypoints3D:
+        if self.lifting == "world":
+            return world_keypoints(landmarks, self.min_visibility)
+        h, w = shape[:2]
+        if self._camera is None or (self._camera.width, self._camera.height) != (w, h):
+            self._camera = video_camera(w, h, self.hfov_deg)
+        gated = Keypoints2D(k2.xy, np.where(k2.confidence >= self.min_visibility, k2.confidence, 0.0), k2.person)
+        return bone_keypoints(gated, landmarks, self._camera)
 
     def close(self) -> None:
         self.detector.close()
@@ -357,7 +397,9 @@ __all__ = [
     "VideoPerson",
     "VideoSourceError",
     "VideoWriter",
+    "bone_keypoints",
     "check_video_path",
+    "video_camera",
     "open_video",
     "read_frames",
     "side_by_side",
