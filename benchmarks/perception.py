@@ -1,13 +1,15 @@
 """The perception path (hri_envs.perception): latency, 3D error, and what it costs the retarget agent.
 
     python benchmarks/perception.py [--stride N] [--episodes E] [--episode-steps S] [--png PATH] [--profile]
-        [--detectors simulated,blazepose] [--h36m-frames F]
+        [--detectors simulated,blazepose] [--h36m-frames F] [--video-frames V]
 
 Runs on one core (the process is pinned to one CPU and numpy's thread pools are set to
 one thread before numpy loads). For every 5th frame of the six generated actions (seeds
-0 and 1: 6 x 2 x 200 / 5 = 480 frames by default) the replayed person is posed in the scene at the default
-2.0 m, CameraDepth is rendered at 320 x 240 (TinyRenderer) and the frame goes through the
-simulated detector, the lifting and the conversion (:class:`SimulatedPerception`):
+0 and 1: 6 x 2 x 200 / 5 = 480 frames by default) the replayed person is posed in the scene
+at the camera framing (``PERCEPTION_DISTANCE``, 3.25 m; HeadPitch ``PERCEPTION_HEAD``),
+CameraDepth is rendered at 320 x 240 (TinyRenderer) and the frame goes through the
+simulated detector, the lifting and the conversion (:class:`SimulatedPerception`, no
+temporal filter: the frames are not a stream):
 
 * latency per frame, wall clock and CPU, without the render (detect + lift + convert) and
   with it (full 320 x 240 frames; and, on half the frames, rendering only the person's
@@ -17,27 +19,33 @@ simulated detector, the lifting and the conversion (:class:`SimulatedPerception`
   the mocap truth, over the joints that were reconstructed (their share is printed as
   coverage), with the clean detector (no pixel noise, no dropouts) and the noisy one (the
   env's default: 2 px noise, 2 % dropouts); also the error of the converted exp-map frame's
-  FK (bone lengths of the dataset's skeleton, placed at the estimated pelvis);
-* the tracking reward of the retarget agent (``agents.RetargetAgent``) on PepperMimic-v0
-  with ``observation_source="camera"`` against ``"mocap"``, same seeds.
+  FK (bone lengths of the dataset's skeleton, placed at the estimated pelvis).
 
 With Human3.6M (``$HRI_H36M_DIR``), the closed loop with each of ``--detectors``
 (``blazepose``: the real detector on the rendered pixels, the ``pose`` extra): an
 ``--h36m-frames``-frame segment (default 100, consecutive frames: a tracking detector sees
-a video) of subaction 1 of each of subject 11's 14 actions, rendered from Pepper's camera in
-full 320 x 240 frames, through the detector, the lifting and the conversion:
+a video) of subaction 1 of each of subject 11's 14 actions, rendered from Pepper's camera
+as the envs render it (BlazePose: the window its own tracker looks at, full frames while it
+tracks nobody), through the detector, the lifting, the One Euro filter and the conversion:
 
 * the 3D joint error (mm) per joint group (trunk: MidHip, hips, Neck, shoulders; arms:
   elbows, wrists; legs: knees, ankles) and per action, over the joints reconstructed;
 * the fraction of frames with a person found and of the 14 evaluated joints reconstructed;
 * frames per second of the whole camera path on one core, with the render (the simulated
-  camera) and without it (what a robot runs on its camera's frames: detect, lift, convert);
+  camera) and without it (what a robot runs on its camera's frames: detect, lift, convert),
+  each on its own line (``fps with render:``, ``fps without render:``);
+* with BlazePose, the video row: each segment rendered to an MP4 by a camera person
+  (:data:`VIDEO_CAMERA_BACK_M` in front, :data:`VIDEO_CAMERA_HEIGHT_M` up, level, 640 x
+  480), replayed by ``motion="video"``'s source with each of its liftings, and scored
+  root-relative against the truth over the same 14 joints;
 * then the retarget agent's reward on PepperMimic-v0 (generated motion and Human3.6M
-  subject 11) from mocap and through the camera with each detector.
+  subject 11; ``--episodes`` x ``--episode-steps``, default 3 x 100) from mocap and through
+  the camera with each detector.
 
 The last line is ``frame_ms=<a> mpjpe_mm_clean=<b> mpjpe_mm_noisy=<c>`` (``a``: the mean
 wall-clock latency per frame *including* the render), followed, with Human3.6M, by
-``<detector>_mpjpe_mm=<e> <detector>_fps=<f> <detector>_fps_no_render=<g>`` per detector.
+``<detector>_mpjpe_mm=<e> <detector>_fps=<f> <detector>_fps_no_render=<g>`` per detector
+and ``video_mpjpe_mm=<h>`` (the default lifting's).
 """
 
 from __future__ import annotations
@@ -213,7 +221,7 @@ def video_camera(scene):
     return PinholeCamera._at("CameraTop", w, h, position, np.eye(3), camera_intrinsics("CameraTop", w, h))
 
 
-def video_row(scene, segments, folder) -> dict:
+def video_row(scene, segments, folder, liftings=("world", "bones")) -> dict[str, dict]:
     """Each segment rendered to an MP4 at the camera person's framing, replayed with
     ``motion="video"``'s source (:class:`VideoMotion`), and its 3D scored against the truth,
     root-relative (pelvis at the origin; both through :func:`in_place_joints`, which stands a
@@ -225,7 +233,7 @@ def video_row(scene, segments, folder) -> dict:
 
     cam = video_camera(scene)
     idx = list(EVALUATED_H36M)
-    errors, found, per_action = [], [], {}
+    out: dict[str, dict] = {k: dict(errors=[], found=[], per_action={}) for k in liftings}
     for action, poses, angles in segments:
         path = os.path.join(folder, f"s11_{action}.mp4")
         writer = VideoWriter(path)
@@ -233,24 +241,27 @@ def video_row(scene, segments, folder) -> dict:
             scene.set_person(joints)
             writer.write(render_rgbd(scene.client, cam)[0])
         writer.close()
-        source = VideoMotion(path)
-        clip = source.clip
-        first = int(np.argmax(source.found))  # the clip starts where the person is first seen
-        got = in_place_joints(clip.angles)
-        truth = in_place_joints(angles[first : first + len(clip)])
-        got, truth = got - got[:, sk.PELVIS : sk.PELVIS + 1], truth - truth[:, sk.PELVIS : sk.PELVIS + 1]
-        e = np.linalg.norm(got[:, idx] - truth[:, idx], axis=-1) * 1000.0
-        errors.append(e)
-        found.append(source.found)
-        per_action[action] = e
-    e = np.concatenate(errors)
-    return dict(errors=e, found=np.concatenate(found), per_action=per_action)
+        for lifting in liftings:
+            source = VideoMotion(path, lifting=lifting)
+            clip = source.clip
+            first = int(np.argmax(source.found))  # the clip starts where the person is first seen
+            got = in_place_joints(clip.angles)
+            truth = in_place_joints(angles[first : first + len(clip)])
+            got, truth = got - got[:, sk.PELVIS : sk.PELVIS + 1], truth - truth[:, sk.PELVIS : sk.PELVIS + 1]
+            e = np.linalg.norm(got[:, idx] - truth[:, idx], axis=-1) * 1000.0
+            out[lifting]["errors"].append(e)
+            out[lifting]["found"].append(source.found)
+            out[lifting]["per_action"][action] = e
+    for r in out.values():
+        r["errors"], r["found"] = np.concatenate(r["errors"]), np.concatenate(r["found"])
+    return out
 
 
-def report_video_row(r: dict) -> float:
+def report_video_row(r: dict, lifting: str) -> float:
     from hri_envs.perception.keypoints import EVALUATED_NAMES
 
     e = r["errors"]
+    print(f"[video blazepose] lifting={lifting!r}:")
     groups = {g: np.mean(e[:, [EVALUATED_NAMES.index(n) for n in names]]) for g, names in GROUPS.items()}
     print(
         f"[video blazepose] root-relative 3D error {e.mean():.1f} mm (median {np.median(e):.1f}); "
@@ -287,10 +298,12 @@ def h36m_rows(scene, detectors, args) -> dict[str, dict]:
     """The Human3.6M closed loop per detector and, with BlazePose, the video row."""
     import tempfile
 
+    from hri_envs.perception import PERCEPTION_DISTANCE
+
     segments = h36m_segments(args.h36m_frames)
     print(
         f"Human3.6M closed loop: subject 11, {len(segments)} actions x {args.h36m_frames} consecutive frames, "
-        "full 320 x 240 frames"
+        f"320 x 240 at {PERCEPTION_DISTANCE} m (BlazePose: the window its tracker looks at, full frames when lost)"
     )
     out: dict[str, dict] = {}
     for det in detectors:
@@ -309,7 +322,11 @@ def h36m_rows(scene, detectors, args) -> dict[str, dict]:
             f"{VIDEO_CAMERA_BACK_M} m in front of the person at {VIDEO_CAMERA_HEIGHT_M} m, level; motion='video'"
         )
         with tempfile.TemporaryDirectory() as folder:
-            out["blazepose"]["video_mm"] = report_video_row(video_row(scene, h36m_segments(n), folder))
+            rows = video_row(scene, h36m_segments(n), folder)
+        for lifting, row in rows.items():
+            mm = report_video_row(row, lifting)
+            if lifting == "world":  # the default
+                out["blazepose"]["video_mm"] = mm
     return out
 
 

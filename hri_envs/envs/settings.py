@@ -10,7 +10,7 @@ wrappers and tests read ``env.unwrapped.horizon``...).
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from gymnasium import spaces
@@ -164,7 +164,8 @@ class EnvSettings:
     #: Metres between the robot and the person; None (default): 2.0, or with
     #: ``observation_source="camera"`` the framing the camera needs
     #: (:data:`hri_envs.perception.camera.PERCEPTION_DISTANCE`, 3.25 m: the whole body in view).
-    distance: float | None = None
+    # None until __post_init__ resolves it (the field is a float on every built settings)
+    distance: float = cast(float, None)
     episode_steps: int = 200
     predictor_history_len: int = 50
     action_labels: bool = False

@@ -162,9 +162,13 @@ def read_frames(source, max_frames: int | None = None, fps: float = FPS):
 #: The horizontal field of view (deg) assumed for a video's camera: a webcam's or a phone's
 #: main camera is 55-70 deg; the root-relative pose depends on it only weakly.
 VIDEO_HFOV_DEG = 56.3
-#: How :class:`VideoPerson` places the body: ``"bones"`` (the image keypoints lifted with bone
-#: lengths, BlazePose's world landmarks ordering them in depth: :func:`~.lifting.lift_with_bones`)
-#: or ``"world"`` (the world landmarks as they are).
+#: How :class:`VideoPerson` places the body: ``"world"`` (default: BlazePose's world landmarks
+#: as they are) or ``"bones"`` (the image keypoints lifted with bone lengths, the world
+#: landmarks ordering each limb in depth: :func:`~.lifting.lift_with_bones`, which assumes a
+#: level camera facing the person). Measured root-relative on S11 (``benchmarks/perception.py``
+#: and ``tests/test_video_motion.py``), neither wins everywhere: "bones" is better from a level
+#: camera, "world" from one looking down at the person, so the default is the one that
+#: assumes nothing about the camera.
 LIFTINGS = ("bones", "world")
 
 
@@ -213,7 +217,7 @@ class VideoPerson:
         detector: BlazePoseDetector | None = None,
         min_visibility: float = MIN_VISIBILITY,
         one_euro: bool | OneEuroFilter = True,
-        lifting: str = "bones",
+        lifting: str = "world",
         hfov_deg: float = VIDEO_HFOV_DEG,
     ):
         if not 0.0 <= min_visibility <= 1.0:
@@ -268,6 +272,7 @@ class VideoMotion:
         min_visibility: landmarks under it are left out (:data:`MIN_VISIBILITY`).
         hold: extend a video shorter than a requested clip by holding its last pose.
         action: the clip's action label.
+        lifting: how the body is placed (:data:`LIFTINGS`).
 
     The video is read and converted once, on first use (:attr:`clip`); ``found`` then holds
     the per-frame "person seen" flags and ``keypoints`` the image keypoints.
@@ -278,6 +283,7 @@ class VideoMotion:
     min_visibility: float = MIN_VISIBILITY
     hold: bool = True
     action: str = "video"
+    lifting: str = "world"
     found: np.ndarray | None = field(default=None, init=False, repr=False)
     keypoints: list = field(default_factory=list, init=False, repr=False)
     _clip: MotionClip | None = field(default=None, init=False, repr=False)
@@ -297,7 +303,7 @@ class VideoMotion:
         return self._clip
 
     def _read(self) -> MotionClip:
-        person = VideoPerson(BlazePoseDetector(tracking=True, facing=None), self.min_visibility)
+        person = VideoPerson(BlazePoseDetector(tracking=True, facing=None), self.min_visibility, lifting=self.lifting)
         frames, found, kps = [], [], []
         try:
             for rgb in read_frames(self.source, self.max_frames):
