@@ -22,7 +22,7 @@ person spans 240 px of a 240-px image); at 3.25 m and HeadPitch 0.10 rad (5.7 de
 inside the real head's -0.71 .. 0.45 rad) all 32 joints of every frame stay 12 px (5 %)
 inside a 320 x 240 image, the person about 138 px tall (tested in
 ``tests/test_perception_framing.py``). CameraTop (44 deg vertical) keeps fewer frames
-whole at every distance and pitch tried.
+whole up to 3.25 m.
 """
 
 from __future__ import annotations
