@@ -17,10 +17,15 @@ Camera choice. One RGB-D frame is rendered from **CameraDepth** (Pepper's 3D sen
 eyes, 58 x 45 deg) at the fixed head pose :data:`.camera.PERCEPTION_HEAD`: colour and
 depth on one pixel grid, as a depth sensor's colour stream registered to its depth (OpenNI
 "depth registration") delivers them. CameraTop (the forehead RGB camera OpenPose usually
-runs on) has a narrower 44 deg vertical view, which at 2 m loses the feet of a standing
-person more often (over the generated motion it keeps fewer of the evaluated joints and
-fewer whole frames in view; the measured shares are in docs/results/); registering
-CameraDepth into CameraTop would also cost a second render. On a real Pepper, run OpenPose
+runs on) has a narrower 44 deg vertical view, which keeps fewer whole frames of a person in
+view at the framing's distance (:data:`.camera.PERCEPTION_DISTANCE`; the measured shares
+are in docs/results/perception.md); registering CameraDepth into CameraTop would also cost
+a second render.
+
+Stages, each once: the detector (built once per pipeline; a tracking detector's
+:meth:`~.blazepose.BlazePoseDetector.reset` keeps its graph), the lifting (the depth camera
+places each keypoint), the One Euro filter (:mod:`.filtering`, on the 3D keypoints), the
+conversion (which holds a lost joint's last value, then the neutral pose). On a real Pepper, run OpenPose
 on the image the depth is registered to and pass that camera's
 :class:`~.camera.PinholeCamera`.
 """
