@@ -64,7 +64,9 @@ def main() -> None:
     parser.add_argument("--predictor", default="constant_velocity", help="a registered forecaster name")
     parser.add_argument("--horizon", type=int, default=10, help="forecast frames (10 = 400 ms)")
     parser.add_argument("--timeout", type=float, default=5.0, help="stop after this long without a new file")
-    parser.add_argument("--smoothing", type=float, default=0.6, help="EMA weight of the previous 3D keypoints")
+    parser.add_argument(
+        "--min-cutoff", type=float, default=3.0, help="the One Euro filter's cut-off (Hz) of a still keypoint"
+    )
     parser.add_argument("--intrinsics", type=float, nargs=4, metavar=("FX", "FY", "CX", "CY"), default=None)
     parser.add_argument("--size", type=int, nargs=2, metavar=("W", "H"), default=(320, 240))
     parser.add_argument("--demo", action="store_true", help="simulate the OpenPose side too")
@@ -73,7 +75,7 @@ def main() -> None:
 
     from hri_envs import forecasting
     from hri_envs.motion import forward_kinematics, skeleton as sk
-    from hri_envs.perception import EVALUATED_H36M, OpenPoseDirectory, PerceptionPipeline, PinholeCamera
+    from hri_envs.perception import EVALUATED_H36M, OneEuroFilter, OpenPoseDirectory, PerceptionPipeline, PinholeCamera
     from hri_envs.perception.pipeline import ACTOR_SURFACE_TO_CENTRE_M
 
     stop = threading.Event()
@@ -96,7 +98,9 @@ def main() -> None:
     # The demo's person is the simulated stick actor, whose surface offsets were measured;
     # a real person gets the default adult table.
     pipeline = PerceptionPipeline(
-        camera, surface_offset=ACTOR_SURFACE_TO_CENTRE_M if args.demo else None, smoothing=args.smoothing
+        camera,
+        surface_offset=ACTOR_SURFACE_TO_CENTRE_M if args.demo else None,
+        one_euro=OneEuroFilter(min_cutoff=args.min_cutoff),
     )
     forecaster = forecasting.make(args.predictor)
     forecaster.reset(1)

@@ -243,7 +243,8 @@ def test_rendering_the_persons_window_only_changes_nothing_the_pipeline_sees(sce
     rgb_w, depth_w, seg_w = render_rgbd(scene.client, cam, segmentation=True, roi=roi)
     win = (slice(r0, r0 + h), slice(c0, c0 + w))
     np.testing.assert_array_equal(rgb_w[win], rgb[win])
-    np.testing.assert_allclose(depth_w[win], depth[win], atol=1e-5)
+    # float32 z-buffer resolution at the backdrop (about 5 m away at the camera framing)
+    np.testing.assert_allclose(depth_w[win], depth[win], atol=5e-5)
     np.testing.assert_array_equal(seg_w[win], seg[win])
     assert np.all(depth_w[:, :c0] == cam.far) and np.all(rgb_w[:, :c0] == 0)
     frames = [SimulatedPerception(scene, seed=3, roi_margin=m)(pose).frame for m in (24, None)]
