@@ -330,6 +330,70 @@ def h36m_rows(scene, detectors, args) -> dict[str, dict]:
     return out
 
 
+def simulated_rows(scene, poses) -> dict[str, dict]:
+    """The generated frames through the clean and the noisy simulated detector."""
+    from hri_envs.perception import SimulatedDetector
+    from hri_envs.perception.keypoints import EVALUATED_NAMES
+
+    results = {}
+    for name, det in (("clean", SimulatedDetector.clean()), ("noisy", SimulatedDetector())):
+        results[name] = r = run_pipeline(scene, poses, det)
+        e = r["errors"]
+        print(
+            f"[{name}] MPJPE {np.nanmean(e):.1f} mm over the reconstructed joints (coverage "
+            f"{np.isfinite(e).mean():.3f}; median {np.nanmedian(e):.1f}, 90th pct {np.nanpercentile(e, 90):.1f}); "
+            f"the converted frame's FK: {np.nanmean(np.where(np.isfinite(e), r['fk_errors'], np.nan)):.1f} mm "
+            f"over the same joints, {np.mean(r['fk_errors']):.1f} mm over all 14 (unseen ones held)"
+        )
+        print(
+            f"[{name}] per joint (mm): " + ", ".join(f"{n} {v:.0f}" for n, v in zip(EVALUATED_NAMES, np.nanmean(e, 0)))
+        )
+    return results
+
+
+def extras(scene, poses, args) -> None:
+    """``--png``: one camera image with the detected keypoints; ``--profile``: the simulated path's cProfile."""
+    from hri_envs.perception import SimulatedDetector
+
+    if args.png:
+        import imageio.v3 as iio
+
+        from hri_envs.motion import in_place_joints, synthetic_clip
+        from hri_envs.perception import SimulatedPerception, draw_keypoints, h36m_to_body25
+
+        per = SimulatedPerception(scene, seed=0, roi_margin=None)
+        res = per(in_place_joints(synthetic_clip("reaching", seed=0).angles)[60])
+        uv, _ = per.camera.project(h36m_to_body25(res.truth_world))
+        img = draw_keypoints(res.rgb, res.keypoints2d, truth_uv=uv)
+        iio.imwrite(args.png, np.kron(img, np.ones((2, 2, 1), np.uint8)))
+        print(f"saved {args.png} (keypoints of the noisy detector; white crosses: the true keypoints)")
+    if args.profile:
+        prof = cProfile.Profile()
+        prof.enable()
+        run_pipeline(scene, poses[:60], SimulatedDetector())
+        prof.disable()
+        pstats.Stats(prof).sort_stats("tottime").print_stats(15)
+
+
+def rewards(detectors, have_h36m: bool, args) -> None:
+    """The retarget agent's reward on PepperMimic-v0 from mocap and through each detector."""
+    settings: list[tuple[str, dict]] = [("mocap", {})] + [
+        ("camera", {} if d == "simulated" else {"detector": d}) for d in detectors
+    ]
+    motions = [("generated", {})] + ([("h36m S11", {"motion": "h36m", "subjects": [11]})] if have_h36m else [])
+    if args.episodes < 1:
+        motions = []  # --episodes 0: no rewards
+    for motion, mkw in motions:
+        for source, kw in settings:
+            reward, took = tracking_reward(source, args.episodes, args.episode_steps, **mkw, **kw)
+            print(
+                f"retarget agent on PepperMimic-v0 ({motion} motion), observation_source={source!r}"
+                + (f" detector={kw.get('detector', 'simulated')!r}" if source == "camera" else "")
+                + f": mean reward {reward:.3f} ({args.episodes} episodes x {args.episode_steps} steps, "
+                f"seeds 0..{args.episodes - 1}; {took:.1f} s)"
+            )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--stride", type=int, default=5, help="every n-th frame of each generated clip (200 frames)")
@@ -351,7 +415,6 @@ def main() -> None:
 
     print(pin_to_one_core(), "| load average", " ".join(f"{x:.2f}" for x in os.getloadavg()))
     from hri_envs.perception import PERCEPTION_CAMERA, PERCEPTION_DISTANCE, PERCEPTION_HEAD, SimulatedDetector
-    from hri_envs.perception.keypoints import EVALUATED_NAMES
     from hri_envs.perception.pipeline import ROI_MARGIN
     from hri_envs.sim.scene import Scene
 
@@ -362,19 +425,7 @@ def main() -> None:
         f"{len(poses)} frames, {PERCEPTION_CAMERA} at HeadPitch {PERCEPTION_HEAD[1]} rad, 320 x 240, "
         f"distance {PERCEPTION_DISTANCE} m"
     )
-    results = {}
-    for name, det in (("clean", SimulatedDetector.clean()), ("noisy", SimulatedDetector())):
-        results[name] = r = run_pipeline(scene, poses, det)
-        e = r["errors"]
-        print(
-            f"[{name}] MPJPE {np.nanmean(e):.1f} mm over the reconstructed joints (coverage "
-            f"{np.isfinite(e).mean():.3f}; median {np.nanmedian(e):.1f}, 90th pct {np.nanpercentile(e, 90):.1f}); "
-            f"the converted frame's FK: {np.nanmean(np.where(np.isfinite(e), r['fk_errors'], np.nan)):.1f} mm "
-            f"over the same joints, {np.mean(r['fk_errors']):.1f} mm over all 14 (unseen ones held)"
-        )
-        print(
-            f"[{name}] per joint (mm): " + ", ".join(f"{n} {v:.0f}" for n, v in zip(EVALUATED_NAMES, np.nanmean(e, 0)))
-        )
+    results = simulated_rows(scene, poses)
     r = results["clean"]
     print(
         f"evaluated joints inside the image: {r['in_view'].mean():.3f} of joints, {r['in_view'].all(1).mean():.3f} "
@@ -396,24 +447,7 @@ def main() -> None:
         f"{1000.0 / roi['wall_ms'].mean():.1f} frames/s, CPU {roi['cpu_ms'].mean():.2f} = "
         f"{1000.0 / roi['cpu_ms'].mean():.1f} frames/s"
     )
-    if args.png:
-        import imageio.v3 as iio
-
-        from hri_envs.motion import in_place_joints, synthetic_clip
-        from hri_envs.perception import SimulatedPerception, draw_keypoints, h36m_to_body25
-
-        per = SimulatedPerception(scene, seed=0, roi_margin=None)
-        res = per(in_place_joints(synthetic_clip("reaching", seed=0).angles)[60])
-        uv, _ = per.camera.project(h36m_to_body25(res.truth_world))
-        img = draw_keypoints(res.rgb, res.keypoints2d, truth_uv=uv)
-        iio.imwrite(args.png, np.kron(img, np.ones((2, 2, 1), np.uint8)))
-        print(f"saved {args.png} (keypoints of the noisy detector; white crosses: the true keypoints)")
-    if args.profile:
-        prof = cProfile.Profile()
-        prof.enable()
-        run_pipeline(scene, poses[:60], SimulatedDetector())
-        prof.disable()
-        pstats.Stats(prof).sort_stats("tottime").print_stats(15)
+    extras(scene, poses, args)
     have_h36m = bool(os.environ.get("HRI_H36M_DIR")) and os.path.isdir(os.environ.get("HRI_H36M_DIR", ""))
     h36m: dict[str, dict] = {}
     if detectors and not have_h36m:
@@ -421,21 +455,7 @@ def main() -> None:
     elif detectors:
         h36m = h36m_rows(scene, detectors, args)
     scene.close()
-    settings: list[tuple[str, dict]] = [("mocap", {})] + [
-        ("camera", {} if d == "simulated" else {"detector": d}) for d in detectors
-    ]
-    motions = [("generated", {})] + ([("h36m S11", {"motion": "h36m", "subjects": [11]})] if have_h36m else [])
-    if args.episodes < 1:
-        motions = []  # --episodes 0: no rewards
-    for motion, mkw in motions:
-        for source, kw in settings:
-            reward, took = tracking_reward(source, args.episodes, args.episode_steps, **mkw, **kw)
-            print(
-                f"retarget agent on PepperMimic-v0 ({motion} motion), observation_source={source!r}"
-                + (f" detector={kw.get('detector', 'simulated')!r}" if source == "camera" else "")
-                + f": mean reward {reward:.3f} ({args.episodes} episodes x {args.episode_steps} steps, "
-                f"seeds 0..{args.episodes - 1}; {took:.1f} s)"
-            )
+    rewards(detectors, have_h36m, args)
     print(
         f"frame_ms={wall.mean():.2f} mpjpe_mm_clean={np.nanmean(results['clean']['errors']):.1f} "
         f"mpjpe_mm_noisy={np.nanmean(results['noisy']['errors']):.1f}"
