@@ -229,7 +229,7 @@ def video_row(scene, segments, folder, liftings=("world", "bones")) -> dict[str,
     from hri_envs.motion import in_place_joints, skeleton as sk
     from hri_envs.perception import render_rgbd
     from hri_envs.perception.keypoints import EVALUATED_H36M
-    from hri_envs.perception.video import VideoMotion, VideoWriter
+    from hri_envs.perception.video import NoPersonError, VideoMotion, VideoWriter
 
     cam = video_camera(scene)
     idx = list(EVALUATED_H36M)
@@ -243,7 +243,11 @@ def video_row(scene, segments, folder, liftings=("world", "bones")) -> dict[str,
         writer.close()
         for lifting in liftings:
             source = VideoMotion(path, lifting=lifting)
-            clip = source.clip
+            try:
+                clip = source.clip
+            except NoPersonError:  # nobody in any frame: no error to score, no frame found
+                out[lifting]["found"].append(np.zeros(len(poses), bool))
+                continue
             first = int(np.argmax(source.found))  # the clip starts where the person is first seen
             got = in_place_joints(clip.angles)
             truth = in_place_joints(angles[first : first + len(clip)])
@@ -268,7 +272,10 @@ def report_video_row(r: dict, lifting: str) -> float:
         + ", ".join(f"{g} {v:.1f}" for g, v in groups.items())
         + f"; frames with a person {r['found'].mean():.3f} (a frame without one holds the last pose)"
     )
-    print("[video blazepose] per action (mm): " + ", ".join(f"{a} {v.mean():.0f}" for a, v in r["per_action"].items()))
+    print(
+        "[video blazepose] per action (mm; an action whose video shows nobody is left out): "
+        + ", ".join(f"{a} {v.mean():.0f}" for a, v in r["per_action"].items())
+    )
     return float(e.mean())
 
 
