@@ -5,7 +5,7 @@ import pytest
 
 from hri_envs.motion import in_place_joints, synthetic_clip
 from hri_envs.perception import OneEuroFilter, PerceptionPipeline, PinholeCamera
-from hri_envs.perception.keypoints import NUM_KEYPOINTS, Keypoints3D, h36m_to_body25
+from hri_envs.perception.keypoints import NUM_KEYPOINTS, Keypoints2D, Keypoints3D, h36m_to_body25
 
 
 def _run(f, signal):
@@ -101,3 +101,27 @@ def test_the_detector_is_built_once_per_env():
         assert detector.builds == 1  # mediapipe's graph was never restarted
     finally:
         env.close()
+
+
+def test_a_keypoint_that_jumps_is_held_and_a_moved_one_is_accepted_later():
+    from hri_envs.perception.pipeline import JUMP_MEMORY, MAX_JUMP
+
+    cam = PinholeCamera.from_pepper()
+    pipe = PerceptionPipeline(cam)
+    xy = np.full((NUM_KEYPOINTS, 2), 100.0)
+    conf = np.full(NUM_KEYPOINTS, 0.9)
+    limit = MAX_JUMP * cam.width  # 25 px at 320
+    assert pipe._gate_jumps(Keypoints2D(xy, conf)).confidence[4] == 0.9
+    moved = xy.copy()
+    moved[4] += (0.8 * limit, 0.0)  # fast but plausible: kept
+    assert pipe._gate_jumps(Keypoints2D(moved, conf)).confidence[4] == 0.9
+    glitch = moved.copy()
+    glitch[4] += (10.0 * limit, 0.0)  # a wrist put on the other arm: not found this frame
+    out = pipe._gate_jumps(Keypoints2D(glitch, conf))
+    assert out.confidence[4] == 0.0 and np.all(out.confidence[:4] == 0.9)
+    for _ in range(JUMP_MEMORY - 1):  # it stays there: still refused while its last place is fresh
+        assert pipe._gate_jumps(Keypoints2D(glitch, conf)).confidence[4] == 0.0
+    assert pipe._gate_jumps(Keypoints2D(glitch, conf)).confidence[4] == 0.9  # then accepted
+    assert PerceptionPipeline(cam, max_jump=None)._gate_jumps(Keypoints2D(glitch, conf)) is not None
+    with pytest.raises(ValueError, match="max_jump"):
+        PerceptionPipeline(cam, max_jump=0.0)

@@ -44,6 +44,12 @@ from .filtering import OneEuroFilter
 from .keypoints import NUM_KEYPOINTS, Keypoints2D, Keypoints3D, h36m_to_body25
 from .lifting import DEFAULT_BAND, DEFAULT_MIN_CONFIDENCE, DEFAULT_WINDOW, lift
 
+#: The furthest a keypoint may move in one frame, as a fraction of the image width (25 px of
+#: 320: 0.27 m a frame, 6.7 m/s, at the framing's 3.25 m), before it is taken for a glitch.
+MAX_JUMP = 0.078
+#: Frames after which a keypoint not accepted since is accepted wherever it is.
+JUMP_MEMORY = 3
+
 
 def make_filter(one_euro) -> OneEuroFilter | None:
     """The pipeline's temporal filter from its ``one_euro`` argument (see
@@ -117,6 +123,7 @@ class PerceptionPipeline:
             :class:`~.filtering.OneEuroFilter` with its defaults, at 25 Hz), a
             :class:`~.filtering.OneEuroFilter` (tuned: ``min_cutoff``, ``beta``), or
             False (off: no lag, all the jitter).
+        max_jump: the jump gate (:meth:`_gate_jumps`; :data:`MAX_JUMP`), None: off.
     """
 
     def __init__(
@@ -128,11 +135,17 @@ class PerceptionPipeline:
         min_confidence: float = DEFAULT_MIN_CONFIDENCE,
         max_hold: int = 25,
         one_euro: bool | OneEuroFilter = True,
+        max_jump: float | None = MAX_JUMP,
     ):
         self.camera = camera
         self.surface_offset = surface_offset
         self.window, self.band, self.min_confidence = int(window), float(band), float(min_confidence)
         self.filter = make_filter(one_euro)
+        if max_jump is not None and not (np.isfinite(max_jump) and max_jump > 0):
+            raise ValueError(f"max_jump must be a positive fraction of the image width or None, got {max_jump!r}")
+        self.max_jump = max_jump
+        self._seen_xy: np.ndarray | None = None
+        self._seen_age = np.zeros(NUM_KEYPOINTS, dtype=np.int64)
         self.converter = ExpmapConverter(max_hold=max_hold)
         self.last: PerceptionResult | None = None
 
@@ -140,8 +153,32 @@ class PerceptionPipeline:
         """Start a new stream (a new person or episode): forget held joints and the root."""
         self.converter.reset()
         self.last = None
+        self._seen_xy = None
         if self.filter is not None:
             self.filter.reset()
+
+    def _gate_jumps(self, k2: Keypoints2D) -> Keypoints2D:
+        """``k2`` with the keypoints that jumped further than ``max_jump`` (times the image
+        width, per frame since the keypoint was last accepted) from where they were last
+        accepted marked not found: a detector's glitch (a limb put on the other one, a
+        swapped label) is held, not followed. A keypoint unseen for more than
+        :data:`JUMP_MEMORY` frames is accepted wherever it comes back."""
+        found = k2.confidence > 0
+        if self.max_jump is None or not k2.person:
+            return k2
+        if self._seen_xy is None:
+            self._seen_xy, self._seen_age = np.where(found[:, None], k2.xy, np.nan), np.zeros(NUM_KEYPOINTS, int)
+            return k2
+        step = np.linalg.norm(k2.xy - self._seen_xy, axis=1)
+        limit = self.max_jump * self.camera.width * (1 + self._seen_age)
+        with np.errstate(invalid="ignore"):
+            jumped = found & (self._seen_age < JUMP_MEMORY) & (step > limit)
+        keep = found & ~jumped
+        self._seen_xy = np.where(keep[:, None], k2.xy, self._seen_xy)
+        self._seen_age = np.where(keep, 0, self._seen_age + 1)
+        if not jumped.any():
+            return k2
+        return Keypoints2D(k2.xy, np.where(jumped, 0.0, k2.confidence), k2.person, k2.name, k2.error, k2.meta)
 
     def _smooth(self, k3: Keypoints3D) -> Keypoints3D:
         if self.filter is None:
@@ -152,6 +189,7 @@ class PerceptionPipeline:
 
     def process(self, keypoints: Keypoints2D, depth: np.ndarray) -> PerceptionResult:
         t0 = time.perf_counter()
+        keypoints = self._gate_jumps(keypoints)
         k3 = self._smooth(
             lift(keypoints, depth, self.camera, self.surface_offset, self.window, self.band, self.min_confidence)
         )
