@@ -26,10 +26,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: Defaults chosen on the Human3.6M S11 closed loop (``benchmarks/perception.py``; 25 Hz
-#: keypoints in metres): against no filter, 96 instead of 99 mm of 3D error and less than
-#: half the frame-to-frame jitter (mean second difference 41 instead of 87 mm); 1.5 Hz
-#: smooths more (34 mm) and lags more (the retarget agent's reward falls).
+#: Defaults chosen on the Human3.6M S11 closed loop's detections (``benchmarks/perception.py``,
+#: refiltered offline; 25 Hz keypoints in metres): against no filter, 96 instead of 99 mm of
+#: 3D error and less than half the frame-to-frame jitter (mean second difference 41 instead
+#: of 87 mm); 1.5 Hz smooths more (34 mm) and lags more (the retarget agent's reward falls).
 MIN_CUTOFF_HZ = 3.0
 BETA = 2.0
 D_CUTOFF_HZ = 1.0
