@@ -9,7 +9,7 @@ one thread before numpy loads). For every 5th frame of the six generated actions
 at the camera framing (``PERCEPTION_DISTANCE``, 3.25 m; HeadPitch ``PERCEPTION_HEAD``),
 CameraDepth is rendered at 320 x 240 (TinyRenderer) and the frame goes through the
 simulated detector, the lifting and the conversion (:class:`SimulatedPerception`, no
-temporal filter: the frames are not a stream):
+temporal filter and no jump gate: the frames are not a stream):
 
 * latency per frame, wall clock and CPU, without the render (detect + lift + convert) and
   with it (full 320 x 240 frames; and, on half the frames, rendering only the person's
@@ -86,9 +86,9 @@ def run_pipeline(scene, poses, detector, seed=0, roi_margin=None):
     from hri_envs.perception.conversion import root_rotation_data
     from hri_envs.perception.keypoints import EVALUATED_H36M
 
-    # the frames are every n-th of many clips, not a stream: no temporal filter
+    # the frames are every n-th of many clips, not a stream: no temporal filter, no jump gate
     per = SimulatedPerception(
-        scene, detector=detector, seed=seed, keep_images=False, roi_margin=roi_margin, one_euro=False
+        scene, detector=detector, seed=seed, keep_images=False, roi_margin=roi_margin, one_euro=False, max_jump=None
     )
     idx = list(EVALUATED_H36M)
     errors, fk_errors, wall, cpu, parts, in_view = [], [], [], [], [], []
