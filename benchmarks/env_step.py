@@ -23,6 +23,7 @@ import pybullet as p
 import hri_envs  # noqa: F401  (registers the envs)
 from hri_envs.robots.base import CONTROLLED_JOINTS
 from hri_envs.robots.pepper_sim import SUBSTEPS, setup_physics
+from predictors.cli import HelpFormatter
 
 
 def bare_loop(steps: int) -> float:
@@ -68,9 +69,7 @@ def env_loop(steps: int, predictor: str) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__,
-        formatter_class=type(
-            "Help", (argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter), {}
-        ),
+        formatter_class=HelpFormatter,
     )
     parser.add_argument("--predictor", default="zero_velocity", help="the forecaster the env runs")
     parser.add_argument("--steps", type=int, default=2000, help="env steps timed")

@@ -26,6 +26,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import hri_envs  # noqa: E402,F401  (registers the envs)
 from hri_envs.forecasting import ZeroVelocity  # noqa: E402
 from hri_envs.forecasting.cache import shared_cache  # noqa: E402
+from predictors.cli import HelpFormatter
 
 
 class FreeCachedForecaster(ZeroVelocity):
@@ -40,9 +41,7 @@ class FreeCachedForecaster(ZeroVelocity):
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(
-        description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
-    )
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
     p.add_argument("--data-dir", default=os.environ.get("HRI_H36M_DIR"), help="Human3.6M root ($HRI_H36M_DIR)")
     p.add_argument("--steps", type=int, default=300_000, help="env steps (all envs together)")
     p.add_argument("--n-envs", type=int, default=32, help="training envs, as the ablation's PPO run")

@@ -24,6 +24,7 @@ import numpy as np
 from hri_envs.robots import pepper_model as pm
 from hri_envs.robots.fake_naoqi import FakePepper
 from hri_envs.robots.naoqi import NaoqiPepper
+from predictors.cli import HelpFormatter
 
 
 def paced(url: str, n: int, fraction: float) -> dict:
@@ -68,9 +69,7 @@ def unpaced(url: str, n: int, fraction: float) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__,
-        formatter_class=type(
-            "Help", (argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter), {}
-        ),
+        formatter_class=HelpFormatter,
     )
     parser.add_argument("--commands", type=int, default=125, help="paced commands (125 = 5 s at 25 Hz)")
     parser.add_argument("--unpaced", type=int, default=500, help="back-to-back commands")

@@ -42,6 +42,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from hri_envs.motion import normalization_stats  # noqa: E402
+from predictors.cli import HelpFormatter
 from predictors.motion_gan.forecaster import GeneratorForecaster  # noqa: E402
 from predictors.motion_gan.model import build_generator, get_config  # noqa: E402
 from predictors.train import Trainer  # noqa: E402
@@ -139,9 +140,7 @@ def bench_dct_mlp(device: torch.device, repeats: int, train_repeats: int) -> dic
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(
-        description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
-    )
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
     p.add_argument("--device", default="cpu", choices=("cpu", "cuda"), help="torch device")
     p.add_argument("--threads", type=int, default=None, help="torch.set_num_threads (if not given: torch's)")
     p.add_argument("--repeats", type=int, default=30, help="timed forecasts per measurement")

@@ -34,6 +34,7 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import hri_envs  # noqa: E402,F401  (registers the envs)
+from predictors.cli import HelpFormatter
 
 EVAL_SEED, EVAL_EPISODES = 12345, 20  # the forecast ablation's S11 evaluation episodes
 
@@ -110,9 +111,7 @@ def fidelity(data_dir: str | None, learned: str) -> None:
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(
-        description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
-    )
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
     p.add_argument("--env", default="hri_envs/PepperMimic-v0", help="the env id")
     p.add_argument("--sizes", type=int, nargs="+", default=[1, 8, 64, 256], help="vector env sizes N to time")
     p.add_argument("--steps-per-env", type=int, default=40, help="vector steps timed per measurement")

@@ -52,6 +52,7 @@ sys.path.insert(0, str(ROOT))
 from hri_envs.forecasting import make  # noqa: E402
 from hri_envs.motion import HORIZONS_MS  # noqa: E402
 from predictors.checkpoint import load_checkpoint  # noqa: E402
+from predictors.cli import HelpFormatter  # noqa: E402
 from predictors.evaluate import evaluate, paired_difference, predict_windows  # noqa: E402
 
 SHORT_MS = (80, 160, 320, 400)
@@ -61,9 +62,7 @@ ARMS = {
     "dct_mlp": (("dct_mlp_l2", "dct_mlp"), ("dct_mlp_adv", "dct_mlp")),
 }
 
-parser = argparse.ArgumentParser(
-    description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
-)
+parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
 parser.add_argument("--data-dir", default=None, help="Human3.6M root (if not given: $HRI_H36M_DIR)")
 parser.add_argument("--init", required=True, help="the L2-trained checkpoint both runs start from")
 parser.add_argument(

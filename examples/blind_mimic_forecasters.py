@@ -28,11 +28,12 @@ from tqdm import tqdm
 import hri_envs  # noqa: F401  (registers the envs)
 from agents import ForecastRetargetAgent
 from hri_envs.motion.positions import body_frame_positions
+from predictors.cli import HelpFormatter
 from predictors.realism import euler_features, npss, position_features, power_spectrum_stats
 
 parser = argparse.ArgumentParser(
     description=__doc__,
-    formatter_class=type("Help", (argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter), {}),
+    formatter_class=HelpFormatter,
 )
 parser.add_argument("--data-dir", default=os.environ.get("HRI_H36M_DIR"), help="Human3.6M root ($HRI_H36M_DIR)")
 parser.add_argument("--episodes", type=int, default=50, help="S11 episodes per row")

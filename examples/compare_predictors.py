@@ -32,15 +32,14 @@ import numpy as np
 
 from hri_envs.forecasting import make
 from hri_envs.motion import HORIZON_FRAMES, HORIZONS_MS, H36MDataset, parse_actions, resolve_data_dir
+from predictors.cli import HelpFormatter
 from predictors.evaluate import action_average, evaluate, paired_difference, predict_windows
 from predictors.plot import plot_errors
 from predictors.windows import SOURCE_LEN, test_windows
 
 SHORT_MS = (80, 160, 320, 400)
 
-parser = argparse.ArgumentParser(
-    description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
-)
+parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
 parser.add_argument("--data-dir", default=None, help="Human3.6M root (if not given: $HRI_H36M_DIR)")
 parser.add_argument("--subject", type=int, default=11, help="the Human3.6M subject")
 parser.add_argument("--windows", type=int, default=256, help="windows per action")

@@ -16,10 +16,11 @@ from tqdm import tqdm
 
 import hri_envs  # noqa: F401  (registers the envs)
 from agents import RetargetAgent
+from predictors.cli import HelpFormatter
 
 parser = argparse.ArgumentParser(
     description=__doc__,
-    formatter_class=type("Help", (argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter), {}),
+    formatter_class=HelpFormatter,
 )
 parser.add_argument(
     "--action", default="dancing", help="a synthetic action (walking, waving, pointing, reaching, dancing, idle)"

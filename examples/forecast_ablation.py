@@ -92,6 +92,8 @@ from pathlib import Path
 
 import numpy as np
 
+from predictors.cli import HelpFormatter
+
 ROOT = Path(__file__).resolve().parent.parent
 #: The envs the ablation runs on. BlindMimic is scored by its blind part: the mean step reward
 #: once the person is hidden (``agents.evaluate``'s ``mean_blind_step_reward``).
@@ -677,9 +679,7 @@ def _plot(path: Path, curves: dict, rows: list, env_id: str) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
-    )
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
     p.add_argument("--env", choices=ENVS, default=ENVS[0], help="the task (BlindMimic: scored by its blind part)")
     p.add_argument(
         "--env-kwargs",

@@ -31,6 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
+from predictors.cli import HelpFormatter
+
 ROOT = Path(__file__).resolve().parent.parent
 FORECASTERS = ("none", "zero_velocity", "motion_gan", "dct_mlp", "dct_mlp_3d", "oracle")
 
@@ -78,9 +80,7 @@ def _cell(row: dict | None, digits: int) -> str:
 
 
 def main(argv=None) -> None:
-    p = argparse.ArgumentParser(
-        description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
-    )
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
     p.add_argument(
         "--anticipate",
         type=Path,

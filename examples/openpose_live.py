@@ -28,6 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
+from predictors.cli import HelpFormatter
+
 
 def demo_writer(directory: Path, frames: int, stop: threading.Event) -> None:
     """Write ``frames`` frames of simulated OpenPose JSON + depth into ``directory``."""
@@ -60,16 +62,16 @@ def demo_writer(directory: Path, frames: int, stop: threading.Event) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__,
-        formatter_class=type(
-            "Help", (argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter), {}
-        ),
+        formatter_class=HelpFormatter,
     )
     parser.add_argument("directory", nargs="?", help="the OpenPose --write_json directory")
     parser.add_argument("--depth-dir", default=None, help="where <frame>_depth.npy are (if not given: the same)")
     parser.add_argument("--predictor", default="constant_velocity", help="a registered forecaster name")
     parser.add_argument("--horizon", type=int, default=10, help="forecast frames (10 = 400 ms)")
     parser.add_argument("--timeout", type=float, default=5.0, help="stop after this long without a new file")
-    parser.add_argument("--smoothing", type=float, default=0.6, help="EMA weight of the previous 3D keypoints")
+    parser.add_argument(
+        "--min-cutoff", type=float, default=3.0, help="the One Euro filter's cut-off (Hz) of a still keypoint"
+    )
     parser.add_argument(
         "--intrinsics",
         type=float,
@@ -85,7 +87,7 @@ def main() -> None:
 
     from hri_envs import forecasting
     from hri_envs.motion import forward_kinematics, skeleton as sk
-    from hri_envs.perception import EVALUATED_H36M, OpenPoseDirectory, PerceptionPipeline, PinholeCamera
+    from hri_envs.perception import EVALUATED_H36M, OneEuroFilter, OpenPoseDirectory, PerceptionPipeline, PinholeCamera
     from hri_envs.perception.pipeline import ACTOR_SURFACE_TO_CENTRE_M
 
     stop = threading.Event()
@@ -108,7 +110,9 @@ def main() -> None:
     # The demo's person is the simulated stick actor, whose surface offsets were measured;
     # a real person gets the default adult table.
     pipeline = PerceptionPipeline(
-        camera, surface_offset=ACTOR_SURFACE_TO_CENTRE_M if args.demo else None, smoothing=args.smoothing
+        camera,
+        surface_offset=ACTOR_SURFACE_TO_CENTRE_M if args.demo else None,
+        one_euro=OneEuroFilter(min_cutoff=args.min_cutoff),
     )
     forecaster = forecasting.make(args.predictor)
     forecaster.reset(1)

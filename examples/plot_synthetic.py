@@ -12,6 +12,7 @@ import os
 
 from hri_envs.motion.draw import figure_row, save_clip_gif
 from hri_envs.motion.synthetic import SYNTHETIC_ACTIONS, synthetic_clip
+from predictors.cli import HelpFormatter
 
 
 def save_strip(joints, path: str, every: int, title: str) -> str:
@@ -29,9 +30,7 @@ def save_strip(joints, path: str, every: int, title: str) -> str:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(
-        description=__doc__.splitlines()[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
-    )
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], formatter_class=HelpFormatter)
     parser.add_argument("--seed", type=int, default=0, help="the clips' seed")
     parser.add_argument("--duration", type=float, default=8.0, help="seconds per clip")
     parser.add_argument("--stride", type=int, default=2, help="keep every n-th frame in the GIF")

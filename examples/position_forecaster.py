@@ -27,10 +27,9 @@ import torch
 import hri_envs  # noqa: F401  (registers the envs)
 from agents import ForecastRetargetAgent
 from hri_envs.forecasting import JointModelForecaster, register
+from predictors.cli import HelpFormatter
 
-parser = argparse.ArgumentParser(
-    description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
-)
+parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
 parser.add_argument("--data-dir", default=os.environ.get("HRI_H36M_DIR"), help="Human3.6M root ($HRI_H36M_DIR)")
 args = parser.parse_args()
 

@@ -33,6 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
+from predictors.cli import HelpFormatter
+
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
@@ -48,9 +50,7 @@ HORIZONS = (80, 160, 320, 400, 560, 1000)
 
 
 def parse_args(argv=None):
-    p = argparse.ArgumentParser(
-        description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
-    )
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
     p.add_argument("--data-dir", default=None, help="Human3.6M root (if not given: $HRI_H36M_DIR)")
     p.add_argument("--iterations", type=int, default=1500, help="training iterations per variant")
     p.add_argument("--seed", type=int, default=0, help="the seed of every variant")

@@ -37,6 +37,7 @@ import numpy as np
 from tqdm import tqdm
 
 import hri_envs  # noqa: F401  (registers the envs)
+from predictors.cli import HelpFormatter
 
 
 def episodes(env, policy, n: int, blind: bool) -> np.ndarray:
@@ -103,9 +104,7 @@ def run(task: str, env_kwargs: dict, probes: dict, script, n: int, blind: bool) 
 
 
 def main(argv=None) -> None:
-    p = argparse.ArgumentParser(
-        description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
-    )
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
     p.add_argument("--data-dir", default=os.environ.get("HRI_H36M_DIR"), help="Human3.6M root ($HRI_H36M_DIR)")
     p.add_argument("--episodes", type=int, default=30, help="S11 episodes per probe")
     p.add_argument("--predictor", default="dct_mlp_3d", help="the forecaster the script plays")

@@ -25,6 +25,7 @@ import numpy as np
 
 from hri_envs.motion import MotionClip, in_place_joints, integrate_root
 from hri_envs.motion.h36m import ACTIONS, H36MDataset
+from predictors.cli import HelpFormatter
 
 
 def path_stats(angles: np.ndarray, fps: float) -> tuple[float, float, float]:
@@ -79,7 +80,7 @@ def table(rows: list[dict]) -> str:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=HelpFormatter)
     parser.add_argument("--data-dir", default=None, help="Human3.6M root (default: $HRI_H36M_DIR)")
     parser.add_argument("--subject", type=int, default=11, help="the subject measured")
     parser.add_argument("--subaction", type=int, default=1, help="the subaction measured")

@@ -5,7 +5,6 @@ warmups (``history_len=predictor_history_len=4``) because a camera-sourced reset
 warmup frame (50 by default).
 """
 
-import inspect
 import json
 import os
 import time
@@ -15,13 +14,13 @@ import numpy as np
 import pytest
 
 import hri_envs  # noqa: F401
-from hri_envs.envs.base import PepperHRIEnv
 from hri_envs.motion import forward_kinematics, in_place_joints, integrate_root, skeleton as sk, synthetic_clip
 from hri_envs.perception import (
     EVALUATED,
     EVALUATED_H36M,
     NEUTRAL_FRAME,
     PERCEPTION_CAMERA,
+    PERCEPTION_DISTANCE,
     PERCEPTION_HEAD,
     ExpmapConverter,
     Keypoints2D,
@@ -44,15 +43,10 @@ from hri_envs.perception.keypoints import BODY25_TO_H36M, NUM_KEYPOINTS
 
 
 def _default_distance() -> float:
-    """The envs' default person distance, from whichever signature declares the keyword
-    (``PepperHRIEnv.__init__``, or the settings object it forwards its keywords to)."""
-    from hri_envs.envs import base
+    """Where the camera-sourced envs place the person by default (their settings decide)."""
+    from hri_envs.envs.settings import EnvSettings
 
-    for init in (PepperHRIEnv.__init__, getattr(getattr(base, "EnvSettings", None), "__init__", None)):
-        params = inspect.signature(init).parameters if init is not None else {}
-        if "distance" in params:
-            return params["distance"].default
-    raise LookupError("no env signature declares a 'distance' keyword")
+    return EnvSettings(observation_source="camera").distance
 
 
 DEFAULT_DISTANCE = _default_distance()
@@ -249,7 +243,8 @@ def test_rendering_the_persons_window_only_changes_nothing_the_pipeline_sees(sce
     rgb_w, depth_w, seg_w = render_rgbd(scene.client, cam, segmentation=True, roi=roi)
     win = (slice(r0, r0 + h), slice(c0, c0 + w))
     np.testing.assert_array_equal(rgb_w[win], rgb[win])
-    np.testing.assert_allclose(depth_w[win], depth[win], atol=1e-5)
+    # float32 z-buffer resolution at the backdrop (about 5 m away at the camera framing)
+    np.testing.assert_allclose(depth_w[win], depth[win], atol=5e-5)
     np.testing.assert_array_equal(seg_w[win], seg[win])
     assert np.all(depth_w[:, :c0] == cam.far) and np.all(rgb_w[:, :c0] == 0)
     frames = [SimulatedPerception(scene, seed=3, roi_margin=m)(pose).frame for m in (24, None)]
@@ -271,7 +266,7 @@ def test_every_evaluated_joint_is_in_view_at_the_defaults(scene):
     poses = standing_poses()
     np.testing.assert_allclose(to_world(poses[0]), scene.to_world(poses[0]), atol=1e-12)
     uv, z = cam.project(to_world(poses)[:, list(EVALUATED_H36M)])
-    assert DEFAULT_DISTANCE == 2.0
+    assert DEFAULT_DISTANCE == PERCEPTION_DISTANCE == 3.25
     assert np.all(z > 1.0)
     assert cam.in_image(uv, margin=10).all(), "a standing person's joints must be 10 px inside the image"
     # ... and the rendered, detected, lifted reconstruction finds all 14, within 30 mm.

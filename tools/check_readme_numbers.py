@@ -12,6 +12,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from predictors.cli import HelpFormatter
+
 ROOT = Path(__file__).resolve().parents[1]
 NUMBER = re.compile(r"(?<![\w.])[-+]?\d[\d,]*(?:\.\d+)?(?![\w])")
 
@@ -23,9 +25,7 @@ def numbers(text: str) -> set[str]:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(
         description=__doc__,
-        formatter_class=type(
-            "Help", (argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter), {}
-        ),
+        formatter_class=HelpFormatter,
     )
     p.add_argument("rev", nargs="?", default="HEAD~1", help="git revision holding the old README.md")
     args = p.parse_args(argv)

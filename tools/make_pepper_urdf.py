@@ -30,6 +30,8 @@ import math
 import sys
 from pathlib import Path
 
+from predictors.cli import HelpFormatter
+
 DEFAULT_JSON = str(Path(__file__).resolve().parents[2] / "shared" / "reference" / "pepper_kinematics.json")
 DEFAULT_OUT = Path(__file__).resolve().parents[1] / "hri_envs" / "assets" / "pepper.urdf"
 
@@ -475,9 +477,7 @@ def make_urdf(ref: dict, source: str) -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(
-        description=__doc__.split("\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
-    )
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0], formatter_class=HelpFormatter)
     ap.add_argument("json", nargs="?", default=DEFAULT_JSON, help="pepper_kinematics.json")
     ap.add_argument("-o", "--out", default=str(DEFAULT_OUT), help="output URDF path")
     args = ap.parse_args(argv)

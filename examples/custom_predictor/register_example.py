@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from hri_envs.forecasting import Forecaster, check_history, make, names, register
+from predictors.cli import HelpFormatter
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # to import custom_predictor uninstalled
 
@@ -32,9 +33,7 @@ class Mean(Forecaster):
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(
-        description=__doc__.splitlines()[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
-    )
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], formatter_class=HelpFormatter)
     parser.add_argument("--data-dir", default=None, help="Human3.6M root (if not given: $HRI_H36M_DIR)")
     parser.add_argument("--subject", type=int, default=11, help="the Human3.6M subject")
     args = parser.parse_args()

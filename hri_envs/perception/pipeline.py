@@ -17,10 +17,15 @@ Camera choice. One RGB-D frame is rendered from **CameraDepth** (Pepper's 3D sen
 eyes, 58 x 45 deg) at the fixed head pose :data:`.camera.PERCEPTION_HEAD`: colour and
 depth on one pixel grid, as a depth sensor's colour stream registered to its depth (OpenNI
 "depth registration") delivers them. CameraTop (the forehead RGB camera OpenPose usually
-runs on) has a narrower 44 deg vertical view, which at 2 m loses the feet of a standing
-person more often (over the generated motion it keeps fewer of the evaluated joints and
-fewer whole frames in view; the measured shares are in docs/results/); registering
-CameraDepth into CameraTop would also cost a second render. On a real Pepper, run OpenPose
+runs on) has a narrower 44 deg vertical view, which keeps fewer whole frames of a person in
+view at the framing's distance (:data:`.camera.PERCEPTION_DISTANCE`; the measured shares
+are in docs/results/perception.md); registering CameraDepth into CameraTop would also cost
+a second render.
+
+Stages, each once: the detector (built once per pipeline; a tracking detector's
+:meth:`~.blazepose.BlazePoseDetector.reset` keeps its graph), the lifting (the depth camera
+places each keypoint), the One Euro filter (:mod:`.filtering`, on the 3D keypoints), the
+conversion (which holds a lost joint's last value, then the neutral pose). On a real Pepper, run OpenPose
 on the image the depth is registered to and pass that camera's
 :class:`~.camera.PinholeCamera`.
 """
@@ -35,8 +40,26 @@ import numpy as np
 from .camera import DEFAULT_SIZE, PERCEPTION_CAMERA, PERCEPTION_HEAD, PinholeCamera, person_roi, render_rgbd
 from .conversion import ConversionResult, ExpmapConverter
 from .detector import SimulatedDetector
+from .filtering import OneEuroFilter
 from .keypoints import NUM_KEYPOINTS, Keypoints2D, Keypoints3D, h36m_to_body25
 from .lifting import DEFAULT_BAND, DEFAULT_MIN_CONFIDENCE, DEFAULT_WINDOW, lift
+
+#: The furthest a keypoint may move in one frame, as a fraction of the image width (25 px of
+#: 320: 0.27 m a frame, 6.7 m/s, at the framing's 3.25 m), before it is taken for a glitch.
+MAX_JUMP = 0.078
+#: Frames after which a keypoint not accepted since is accepted wherever it is.
+JUMP_MEMORY = 3
+
+
+def make_filter(one_euro) -> OneEuroFilter | None:
+    """The pipeline's temporal filter from its ``one_euro`` argument (see
+    :class:`PerceptionPipeline`)."""
+    if isinstance(one_euro, OneEuroFilter):
+        return one_euro
+    if isinstance(one_euro, (bool, np.bool_)):
+        return OneEuroFilter() if one_euro else None
+    raise TypeError(f"one_euro must be True, False or a OneEuroFilter, got {one_euro!r}")
+
 
 #: The detectors :func:`!make_detector` builds by name.
 DETECTORS = ("simulated", "blazepose")
@@ -84,8 +107,10 @@ class PerceptionResult:
 class PerceptionPipeline:
     """BODY_25 keypoints + registered depth -> exp-map frames, for one ``camera``.
 
-    Per-frame keypoint noise becomes exp-map noise that velocity-based forecasters amplify;
-    some ``smoothing`` trades it for lag.
+    Per-frame keypoint noise becomes exp-map noise that velocity-based forecasters amplify:
+    the 3D keypoints go through a One Euro filter (``one_euro``) once, between the lifting
+    and the conversion; a keypoint lost for a frame is reported lost (never a guess) and the
+    converter holds its joints.
 
     Args:
         camera: the camera the keypoints and the depth image are in.
@@ -94,9 +119,11 @@ class PerceptionPipeline:
         band: the lifting's depth-cluster gap.
         min_confidence: the lifting's confidence threshold.
         max_hold: the converter's (:class:`~.conversion.ExpmapConverter`).
-        smoothing: in [0, 1): weight of the previous estimate in an exponential moving
-            average of each 3D keypoint (0, the default, is off: no lag; a keypoint that
-            was missing restarts its average).
+        one_euro: the temporal filter of the 3D keypoints: True (default:
+            :class:`~.filtering.OneEuroFilter` with its defaults, at 25 Hz), a
+            :class:`~.filtering.OneEuroFilter` (tuned: ``min_cutoff``, ``beta``), or
+            False (off: no lag, all the jitter).
+        max_jump: the jump gate (:meth:`_gate_jumps`; :data:`MAX_JUMP`), None: off.
     """
 
     def __init__(
@@ -107,38 +134,62 @@ class PerceptionPipeline:
         band: float = DEFAULT_BAND,
         min_confidence: float = DEFAULT_MIN_CONFIDENCE,
         max_hold: int = 25,
-        smoothing: float = 0.0,
+        one_euro: bool | OneEuroFilter = True,
+        max_jump: float | None = MAX_JUMP,
     ):
-        if not 0.0 <= smoothing < 1.0:
-            raise ValueError(f"smoothing must be in [0, 1), got {smoothing}")
         self.camera = camera
         self.surface_offset = surface_offset
         self.window, self.band, self.min_confidence = int(window), float(band), float(min_confidence)
-        self.smoothing = float(smoothing)
+        self.filter = make_filter(one_euro)
+        if max_jump is not None and not (np.isfinite(max_jump) and max_jump > 0):
+            raise ValueError(f"max_jump must be a positive fraction of the image width or None, got {max_jump!r}")
+        self.max_jump = max_jump
+        self._seen_xy: np.ndarray | None = None
+        self._seen_age = np.zeros(NUM_KEYPOINTS, dtype=np.int64)
         self.converter = ExpmapConverter(max_hold=max_hold)
         self.last: PerceptionResult | None = None
-        self._smoothed: np.ndarray | None = None
 
     def reset(self) -> None:
         """Start a new stream (a new person or episode): forget held joints and the root."""
         self.converter.reset()
         self.last = None
-        self._smoothed = None
+        self._seen_xy = None
+        if self.filter is not None:
+            self.filter.reset()
+
+    def _gate_jumps(self, k2: Keypoints2D) -> Keypoints2D:
+        """``k2`` with the keypoints that jumped further than ``max_jump`` (times the image
+        width, per frame since the keypoint was last accepted) from where they were last
+        accepted marked not found: a detector's glitch (a limb put on the other one, a
+        swapped label) is held, not followed. A keypoint unseen for more than
+        :data:`JUMP_MEMORY` frames is accepted wherever it comes back."""
+        found = k2.confidence > 0
+        if self.max_jump is None or not k2.person:
+            return k2
+        if self._seen_xy is None:
+            self._seen_xy, self._seen_age = np.where(found[:, None], k2.xy, np.nan), np.zeros(NUM_KEYPOINTS, int)
+            return k2
+        step = np.linalg.norm(k2.xy - self._seen_xy, axis=1)
+        limit = self.max_jump * self.camera.width * (1 + self._seen_age)
+        with np.errstate(invalid="ignore"):
+            jumped = found & (self._seen_age < JUMP_MEMORY) & (step > limit)
+        keep = found & ~jumped
+        self._seen_xy = np.where(keep[:, None], k2.xy, self._seen_xy)
+        self._seen_age = np.where(keep, 0, self._seen_age + 1)
+        if not jumped.any():
+            return k2
+        return Keypoints2D(k2.xy, np.where(jumped, 0.0, k2.confidence), k2.person, k2.name, k2.error, k2.meta)
 
     def _smooth(self, k3: Keypoints3D) -> Keypoints3D:
-        found = k3.found()
-        if self.smoothing <= 0.0:
+        if self.filter is None:
             return k3
-        prev = self._smoothed
-        points = k3.points.copy()
-        if prev is not None:
-            both = found & np.all(np.isfinite(prev), axis=1)
-            points[both] = self.smoothing * prev[both] + (1.0 - self.smoothing) * k3.points[both]
-        self._smoothed = np.where(found[:, None], points, np.nan)
-        return Keypoints3D(points, k3.confidence, k3.person, k3.name)
+        found = k3.found()
+        points = self.filter(np.where(found[:, None], k3.points, np.nan))
+        return Keypoints3D(points, np.where(found, k3.confidence, 0.0), k3.person, k3.name)
 
     def process(self, keypoints: Keypoints2D, depth: np.ndarray) -> PerceptionResult:
         t0 = time.perf_counter()
+        keypoints = self._gate_jumps(keypoints)
         k3 = self._smooth(
             lift(keypoints, depth, self.camera, self.surface_offset, self.window, self.band, self.min_confidence)
         )
@@ -205,6 +256,10 @@ def measure_surface_offsets(perception: SimulatedPerception, frames_actor) -> np
 
 #: Pixels around the person's projected joints that :class:`SimulatedPerception` renders.
 ROI_MARGIN = 24
+#: The square window rendered for a tracking detector: this many times the longer side of its
+#: last landmarks' box, plus :data:`ROI_MARGIN` (BlazePose's tracker crops about 1.25 times
+#: the box around the same landmarks, so the pixels it reads are rendered).
+TRACK_WINDOW_SCALE = 1.6
 
 
 class SimulatedPerception(PerceptionPipeline):
@@ -228,8 +283,11 @@ class SimulatedPerception(PerceptionPipeline):
             measures it), and the rest of the image stays black and at the far plane, where
             neither the simulated detector nor the lifting looks. None renders full frames.
             ``"auto"`` (default): :data:`ROI_MARGIN` for a detector that does not read
-            pixels, full frames for one that does (a window cut around the true joints
-            would tell a real detector where the person is).
+            pixels; for one that does, a window cut around the true joints would tell it
+            where the person is, so it gets full frames, except that a tracking detector
+            (BlazePose's video mode), which looks only around its own last landmarks, gets
+            the window around those (:data:`TRACK_WINDOW_SCALE`; full frames while it tracks
+            nobody).
         **kwargs: passed on to :class:`PerceptionPipeline` (``surface_offset`` defaults to
             :data:`ACTOR_SURFACE_TO_CENTRE_M`).
     """
@@ -254,6 +312,8 @@ class SimulatedPerception(PerceptionPipeline):
         self.detector = make_detector(detector)
         self.rng = np.random.default_rng(seed)
         self.keep_images = bool(keep_images)
+        #: render only the window the tracking detector looks at next (see ``roi_margin``)
+        self.track_window = roi_margin == "auto" and reads_pixels(self.detector)
         if roi_margin == "auto":
             roi_margin = None if reads_pixels(self.detector) else ROI_MARGIN
         if roi_margin is not None and (isinstance(roi_margin, (str, bool)) or int(roi_margin) != roi_margin):
@@ -272,7 +332,22 @@ class SimulatedPerception(PerceptionPipeline):
         roi = None
         if joints_world is not None and self.roi_margin is not None:
             roi = person_roi(self.camera, joints_world, self.roi_margin)
+        elif joints_world is not None and self.track_window:
+            roi = self._tracked_window()
         return render_rgbd(self.scene.client, self.camera, segmentation=segmentation, roi=roi)
+
+    def _tracked_window(self) -> tuple[int, int, int, int] | None:
+        """The window around the tracking detector's last landmarks (its own output, not the
+        truth), :data:`TRACK_WINDOW_SCALE` times their box; None (full frame) while it tracks
+        nobody."""
+        last = getattr(self.detector, "last", None)
+        if last is None or not getattr(self.detector, "tracking", False):
+            return None
+        lo, hi = np.nanmin(last.image, axis=0), np.nanmax(last.image, axis=0)
+        half = 0.5 * TRACK_WINDOW_SCALE * np.max(hi - lo) + ROI_MARGIN
+        centre = 0.5 * (lo + hi)
+        a, b = np.floor(centre - half).astype(int), np.ceil(centre + half).astype(int)
+        return (int(a[0]), int(a[1]), int(b[0] - a[0]), int(b[1] - a[1]))
 
     def __call__(self, joints_actor: np.ndarray) -> PerceptionResult:
         """Pose the person at ``joints_actor`` (32, 3) (the actor's frame), perceive it."""

@@ -32,6 +32,7 @@ OpenCV (``cv2``, which mediapipe installs) reads and writes the videos.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -39,10 +40,13 @@ from typing import Any
 import numpy as np
 
 from ..motion.clip import FPS, MotionClip
-from .blazepose import BlazePoseDetector, BlazePoseLandmarks, blazepose_to_body25
-from .camera import OPTICAL_AXES
+from .blazepose import BlazePoseDetector, BlazePoseLandmarks, blazepose_to_body25, quiet_native_stderr
+from .camera import OPTICAL_AXES, PinholeCamera
 from .conversion import ExpmapConverter
+from .filtering import OneEuroFilter
 from .keypoints import Keypoints2D, Keypoints3D
+from .lifting import TRUNK_SEGMENTS, lift_with_bones, trunk_segment_lengths
+from .pipeline import make_filter
 
 #: Landmarks BlazePose is less sure of than this are left out of the conversion.
 MIN_VISIBILITY = 0.5
@@ -57,6 +61,14 @@ class NoPersonError(ValueError):
 
 
 def _cv2():
+    # OpenCV's own logging (a missing webcam, a codec it lacks) would print its lines before
+    # the project's one-line error; it reads these when it loads.
+    from .blazepose import native_logs_wanted
+
+    if not native_logs_wanted():
+        os.environ.setdefault("OPENCV_LOG_LEVEL", "OFF")
+        os.environ.setdefault("OPENCV_VIDEOIO_DEBUG", "0")
+        os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
     try:
         import cv2
     except ImportError:
@@ -73,35 +85,54 @@ def describe_source(source) -> str:
     return f"webcam {source}" if isinstance(source, int) else f"video {str(source)!r}"
 
 
+def check_video_path(source) -> Path:
+    """``source`` as the path of a video file, or a one-line error saying what it is instead:
+    missing (:class:`FileNotFoundError`), a directory or an empty file (:class:`VideoSourceError`)."""
+    path = Path(source)
+    if path.is_dir():
+        raise VideoSourceError(f"video {str(source)!r} is a directory, not a video file")
+    if not path.exists():
+        raise FileNotFoundError(f"video {str(source)!r} does not exist")
+    if path.is_file() and path.stat().st_size == 0:
+        raise VideoSourceError(f"video {str(source)!r} is an empty file (0 bytes)")
+    return path
+
+
+def _capture(cv2, target):
+    """``cv2.VideoCapture(target)`` with OpenCV's native stderr silenced (see :func:`_cv2`)."""
+    with quiet_native_stderr():
+        return cv2.VideoCapture(target)
+
+
 def open_video(source):
     """An opened ``cv2.VideoCapture`` for a video file path or a webcam index (int, or a
-    string of digits), or a one-line :class:`VideoSourceError` (:class:`FileNotFoundError`
-    for a missing file)."""
+    string of digits), or a one-line error: :class:`FileNotFoundError` for a missing file,
+    :class:`VideoSourceError` for a directory, an empty file, one OpenCV cannot decode, or an
+    absent webcam."""
     cv2 = _cv2()
     if isinstance(source, str) and source.isdigit():
         source = int(source)
     if isinstance(source, bool) or not isinstance(source, (int, str, Path)):
         raise TypeError(f"a video source is a file path or a webcam index, got {source!r}")
     if isinstance(source, int):
-        cap = cv2.VideoCapture(source)
+        cap = _capture(cv2, source)
         if not cap.isOpened():
             cap.release()
             raise VideoSourceError(f"no webcam at index {source} (OpenCV could not open /dev/video{source})")
     else:
-        path = Path(source)
-        if not path.is_file():
-            raise FileNotFoundError(f"video {str(source)!r} does not exist")
-        cap = cv2.VideoCapture(str(path))
+        path = check_video_path(source)
+        cap = _capture(cv2, str(path))
         if not cap.isOpened():
             cap.release()
             raise VideoSourceError(f"cannot open video {str(source)!r}: not a video OpenCV can decode")
-    ok, frame = cap.read()
+    with quiet_native_stderr():
+        ok, frame = cap.read()
     if not ok or frame is None:  # opened, but nothing decodes (a truncated file, a busy webcam)
         cap.release()
         raise VideoSourceError(f"{describe_source(source)} gives no frames")
     if not isinstance(source, int):  # start again at the first frame
         cap.release()
-        cap = cv2.VideoCapture(str(source))
+        cap = _capture(cv2, str(source))
     return cap
 
 
@@ -128,6 +159,34 @@ def read_frames(source, max_frames: int | None = None, fps: float = FPS):
         cap.release()
 
 
+#: The horizontal field of view (deg) assumed for a video's camera: a webcam's or a phone's
+#: main camera is 55-70 deg; the root-relative pose depends on it only weakly.
+VIDEO_HFOV_DEG = 56.3
+#: How :class:`VideoPerson` places the body: ``"world"`` (default: BlazePose's world landmarks
+#: as they are) or ``"bones"`` (the image keypoints lifted with bone lengths, the world
+#: landmarks ordering each limb in depth: :func:`~.lifting.lift_with_bones`, which assumes a
+#: level camera facing the person). Measured root-relative on S11 (``benchmarks/perception.py``
+#: and ``tests/test_video_motion.py``), neither wins everywhere: "bones" is better from a level
+#: camera, "world" from one looking down at the person, so the default is the one that
+#: assumes nothing about the camera.
+LIFTINGS = ("bones", "world")
+
+
+def video_camera(width: int, height: int, hfov_deg: float = VIDEO_HFOV_DEG) -> PinholeCamera:
+    """A video's camera: at the origin looking along +x (the suite's frame), square pixels."""
+    fx = 0.5 * width / np.tan(np.radians(hfov_deg) / 2.0)
+    return PinholeCamera(fx, fx, 0.5 * (width - 1), 0.5 * (height - 1), width, height, np.zeros(3), np.eye(3))
+
+
+def bone_keypoints(keypoints: Keypoints2D, landmarks: BlazePoseLandmarks, camera: PinholeCamera) -> Keypoints3D:
+    """3D keypoints from the image keypoints and bone lengths (:func:`~.lifting.lift_with_bones`),
+    the world landmarks' depths (scaled to the dataset's trunk) ordering each limb."""
+    world, _ = blazepose_to_body25(landmarks.world, landmarks.visibility)
+    sizes = [np.linalg.norm(world[a] - world[b]) for a, b in TRUNK_SEGMENTS]
+    scale = trunk_segment_lengths().sum() / max(float(np.sum(sizes)), 1e-6)
+    return lift_with_bones(keypoints, world[:, 2] * scale, camera)
+
+
 def world_keypoints(landmarks: BlazePoseLandmarks, min_visibility: float = MIN_VISIBILITY) -> Keypoints3D:
     """BODY_25 3D keypoints in the suite's frame (see the module doc) from BlazePose's world
     landmarks; landmarks under ``min_visibility`` are not found."""
@@ -149,18 +208,34 @@ class PersonFrame:
 
 class VideoPerson:
     """Images of a person -> exp-map frames, one at a time (a stream: :meth:`reset` between
-    people). ``detector``: a :class:`~.blazepose.BlazePoseDetector` (default: tracking)."""
+    people). ``detector``: a :class:`~.blazepose.BlazePoseDetector` (default: tracking, any
+    facing); ``one_euro``: the 3D keypoints' temporal filter, as in
+    :class:`~.pipeline.PerceptionPipeline` (the same filter, applied once)."""
 
-    def __init__(self, detector: BlazePoseDetector | None = None, min_visibility: float = MIN_VISIBILITY):
+    def __init__(
+        self,
+        detector: BlazePoseDetector | None = None,
+        min_visibility: float = MIN_VISIBILITY,
+        one_euro: bool | OneEuroFilter = True,
+        lifting: str = "world",
+        hfov_deg: float = VIDEO_HFOV_DEG,
+    ):
         if not 0.0 <= min_visibility <= 1.0:
             raise ValueError(f"min_visibility must be in [0, 1], got {min_visibility!r}")
-        self.detector = BlazePoseDetector() if detector is None else detector
+        self.detector = BlazePoseDetector(facing=None) if detector is None else detector
         self.min_visibility = float(min_visibility)
+        if lifting not in LIFTINGS:
+            raise ValueError(f"lifting={lifting!r}: expected one of {LIFTINGS}")
+        self.lifting, self.hfov_deg = lifting, float(hfov_deg)
+        self.filter = make_filter(one_euro)
         self.converter = ExpmapConverter()
+        self._camera: PinholeCamera | None = None
 
     def reset(self) -> None:
         self.detector.reset()
         self.converter.reset()
+        if self.filter is not None:
+            self.filter.reset()
 
     def __call__(self, rgb: np.ndarray, keep_image: bool = False) -> PersonFrame:
         k2 = self.detector.detect_image(rgb)
@@ -168,9 +243,20 @@ class VideoPerson:
         if landmarks is None:  # nobody: the converter holds what it last saw
             k3 = Keypoints3D(np.full((25, 3), np.nan), np.zeros(25), person=False)
         else:
-            k3 = world_keypoints(landmarks, self.min_visibility)
+            k3 = self._lift(k2, landmarks, np.asarray(rgb).shape)
+            if self.filter is not None:
+                k3 = Keypoints3D(self.filter(k3.points), k3.confidence, k3.person)
         frame = self.converter(k3).frame
         return PersonFrame(frame, k2, landmarks, rgb if keep_image else None)
+
+    def _lift(self, k2: Keypoints2D, landmarks: BlazePoseLandmarks, shape) -> Keypoints3D:
+        if self.lifting == "world":
+            return world_keypoints(landmarks, self.min_visibility)
+        h, w = shape[:2]
+        if self._camera is None or (self._camera.width, self._camera.height) != (w, h):
+            self._camera = video_camera(w, h, self.hfov_deg)
+        gated = Keypoints2D(k2.xy, np.where(k2.confidence >= self.min_visibility, k2.confidence, 0.0), k2.person)
+        return bone_keypoints(gated, landmarks, self._camera)
 
     def close(self) -> None:
         self.detector.close()
@@ -186,6 +272,7 @@ class VideoMotion:
         min_visibility: landmarks under it are left out (:data:`MIN_VISIBILITY`).
         hold: extend a video shorter than a requested clip by holding its last pose.
         action: the clip's action label.
+        lifting: how the body is placed (:data:`LIFTINGS`).
 
     The video is read and converted once, on first use (:attr:`clip`); ``found`` then holds
     the per-frame "person seen" flags and ``keypoints`` the image keypoints.
@@ -196,6 +283,7 @@ class VideoMotion:
     min_visibility: float = MIN_VISIBILITY
     hold: bool = True
     action: str = "video"
+    lifting: str = "world"
     found: np.ndarray | None = field(default=None, init=False, repr=False)
     keypoints: list = field(default_factory=list, init=False, repr=False)
     _clip: MotionClip | None = field(default=None, init=False, repr=False)
@@ -205,8 +293,8 @@ class VideoMotion:
             raise ValueError(f"VideoMotion of webcam {self.source} needs max_frames (a webcam does not end)")
         if self.max_frames is not None and (isinstance(self.max_frames, bool) or int(self.max_frames) < 1):
             raise ValueError(f"max_frames must be a positive integer, got {self.max_frames!r}")
-        if isinstance(self.source, (str, Path)) and not str(self.source).isdigit() and not Path(self.source).is_file():
-            raise FileNotFoundError(f"video {str(self.source)!r} does not exist")
+        if isinstance(self.source, (str, Path)) and not str(self.source).isdigit():
+            check_video_path(self.source)
 
     @property
     def clip(self) -> MotionClip:
@@ -215,7 +303,7 @@ class VideoMotion:
         return self._clip
 
     def _read(self) -> MotionClip:
-        person = VideoPerson(BlazePoseDetector(tracking=True), self.min_visibility)
+        person = VideoPerson(BlazePoseDetector(tracking=True, facing=None), self.min_visibility, lifting=self.lifting)
         frames, found, kps = [], [], []
         try:
             for rgb in read_frames(self.source, self.max_frames):
@@ -315,6 +403,9 @@ __all__ = [
     "VideoPerson",
     "VideoSourceError",
     "VideoWriter",
+    "bone_keypoints",
+    "check_video_path",
+    "video_camera",
     "open_video",
     "read_frames",
     "side_by_side",
