@@ -553,3 +553,39 @@ def test_argument_errors_name_the_argument():
     env.reset(seed=1)
     env.step(np.zeros(12))
     env.close()
+
+
+class _HalfHeldForecaster:
+    """Forecasts the newest frame held for the first half of the horizon, then moving: the
+    observation mixes frames it reuses and frames it encodes."""
+
+    name = "half_held"
+
+    def predict(self, history, horizon, actions=None):
+        history = np.asarray(history, dtype=np.float32)
+        last = history[:, -1:]
+        out = np.repeat(last, horizon, axis=1)
+        out[:, horizon // 2 :, 6:] += 0.05 * np.arange(1, horizon - horizon // 2 + 1, dtype=np.float32)[None, :, None]
+        return out
+
+
+@pytest.mark.parametrize("predictor", ["zero_velocity", "constant_velocity", _HalfHeldForecaster()])
+@pytest.mark.parametrize("representation", ["pepper", "positions", "expmap"])
+def test_the_forecast_observation_is_the_encoding_of_the_forecast_frames(predictor, representation):
+    from hri_envs.envs.episode import encode_forecast
+
+    env = gym.make("hri_envs/PepperMimic-v0", predictor=predictor, representation=representation)
+    obs, _ = env.reset(seed=3)
+    belief = env.unwrapped.engine.belief
+    held_counts = []
+    for _ in range(5):
+        expected = encode_forecast(belief.forecast, representation, True)[0]
+        np.testing.assert_allclose(obs["forecast"], expected, atol=1e-6)
+        held_counts.append(int(np.all(belief.forecast[0] == belief.believed[0, -1], axis=-1).sum()))
+        obs, *_ = env.step(env.action_space.sample())
+    env.close()
+    # the three forecasters hold all, none and half of the frames: both paths are exercised
+    expected_held = {"zero_velocity": 10, "constant_velocity": 0}.get(
+        predictor if isinstance(predictor, str) else "", 5
+    )
+    assert held_counts == [expected_held] * 5

@@ -216,9 +216,7 @@ class ForecastBelief:
         rows = np.arange(self.num_episodes) if rows is None else np.asarray(rows)
         obs = {"history": self.history[rows].copy()}
         if self.forecast is not None:
-            obs["forecast"] = encode_forecast(
-                self.forecast[rows], self.settings.representation, self.settings.mirror, self.head[rows]
-            )
+            obs["forecast"] = self._encoded_forecast(rows)
         obs["robot"] = robot_features(
             np.asarray(angles).reshape(len(rows), 12), np.asarray(velocities).reshape(len(rows), 12)
         )
@@ -227,6 +225,24 @@ class ForecastBelief:
             if self.settings.blind_clock:
                 obs["blind_clock"] = self.blind_clock(rows)[:, None]
         return obs
+
+    def _encoded_forecast(self, rows: np.ndarray) -> np.ndarray:
+        """The forecast of episodes ``rows`` in the observation's representation. An exp-map
+        forecast frame equal to the newest believed one (a zero-velocity forecast, a person
+        forecast to hold still) takes that frame's history row, which is its encoding, instead
+        of being retargeted again; the other frames are encoded."""
+        forecast = self.forecast[rows]  # type: ignore[index]
+        s = self.settings
+        if self.space != "expmap":
+            return encode_forecast(forecast, s.representation, s.mirror, self.head[rows])
+        held = np.all(forecast == self.believed[rows, -1][:, None], axis=-1)  # (n, h)
+        if not held.any():
+            return encode_forecast(forecast, s.representation, s.mirror)
+        out = np.empty(held.shape + (self.history.shape[-1],), dtype=np.float32)
+        out[held] = np.broadcast_to(self.history[rows, -1][:, None], out.shape)[held]
+        if not held.all():
+            out[~held] = encode(forecast[~held], s.representation, s.mirror)
+        return out
 
     def blind_clock(self, rows=None) -> np.ndarray:
         """(n,) float32: the fraction of each episode's blind steps taken (0 while observed)."""
