@@ -79,7 +79,7 @@ def run_cli(main: Callable[[], Any], prog: str, usage_errors: tuple[type[BaseExc
 
 
 class StopOnSignal:
-    """Ctrl-C and SIGTERM set :attr:`signum` instead of raising wherever the program happens to
+    """Ctrl-C and SIGTERM set ``signum`` instead of raising wherever the program happens to
     be (in the middle of writing a checkpoint, say); the loop reads it at its next step and
     stops there, so what it writes then is whole. A context manager (the previous handlers
     come back on exit), or :meth:`install` / :meth:`restore`. Outside the main thread signals

@@ -170,7 +170,7 @@ def _flush_c_streams() -> None:
 @contextlib.contextmanager
 def quiet_native_stderr():
     """File descriptor 2 sent to /dev/null for the block (what C++ libraries write there),
-    unless :func:`native_logs_wanted`; Python's own ``sys.stderr`` is flushed first."""
+    unless ``native_logs_wanted()``; Python's own ``sys.stderr`` is flushed first."""
     if native_logs_wanted():
         yield
         return
