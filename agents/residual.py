@@ -46,7 +46,7 @@ from stable_baselines3.common.vec_env import VecEnvWrapper
 
 #: Scripted agents a residual policy can start from: deterministic functions of the observation
 #: (``random`` is not, so a zero correction would not reproduce its score).
-RESIDUAL_AGENTS = ("retarget", "forecast_retarget")
+RESIDUAL_AGENTS = ("retarget", "forecast_retarget", "follow", "forecast_follow")
 DEFAULT_SCALE = 0.5
 BASE_KEY = "base_action"
 #: How the env's action is made, as config.json records it.

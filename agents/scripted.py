@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .follow import FollowAgent, ForecastFollowAgent
+
 
 def _batched(obs: dict) -> tuple[dict, bool]:
     single = obs["history"].ndim == 2
@@ -94,6 +96,7 @@ class RandomAgent(_ScriptedAgent):
 
 
 AGENTS = {"retarget": RetargetAgent, "forecast_retarget": ForecastRetargetAgent, "random": RandomAgent}
+AGENTS.update(follow=FollowAgent, forecast_follow=ForecastFollowAgent)  # PepperFollow-v0's (agents.follow)
 
 
 def make_agent(name: str, env=None, **kwargs):

@@ -18,6 +18,7 @@ ENVIRONMENTS = {
     "hri_envs/PepperMimic-v0": "hri_envs.envs.mimic:PepperMimicEnv",
     "hri_envs/PepperAnticipate-v0": "hri_envs.envs.anticipate:PepperAnticipateEnv",
     "hri_envs/PepperBlindMimic-v0": "hri_envs.envs.blind_mimic:PepperBlindMimicEnv",
+    "hri_envs/PepperFollow-v0": "hri_envs.envs.follow:PepperFollowEnv",
 }
 
 #: id -> the native vector env (``gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")``):
@@ -26,6 +27,7 @@ VECTOR_ENVIRONMENTS = {
     "hri_envs/PepperMimic-v0": "hri_envs.envs.vector:PepperMimicVectorEnv",
     "hri_envs/PepperAnticipate-v0": "hri_envs.envs.vector:PepperAnticipateVectorEnv",
     "hri_envs/PepperBlindMimic-v0": "hri_envs.envs.vector:PepperBlindMimicVectorEnv",
+    "hri_envs/PepperFollow-v0": "hri_envs.envs.follow:PepperFollowVectorEnv",
 }
 
 for _id, _entry_point in ENVIRONMENTS.items():

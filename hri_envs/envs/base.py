@@ -52,7 +52,6 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 
 from ..motion import FPS
 from ..motion.sources import make_motion_source
@@ -98,9 +97,14 @@ class PepperHRIEnv(SettingsView, gym.Env):
     default_observed_s: float | None = None
     #: Steps before the episode is truncated, when ``episode_steps`` is not given.
     default_episode_steps: int = 200
+    #: The keywords' class, the episodes' engine and the action's components (an env with other
+    #: keywords, episodes or actions subclasses them).
+    settings_class: type[EnvSettings] = EnvSettings
+    engine_class: type[EpisodeEngine] = EpisodeEngine
+    action_names: tuple[str, ...] = CONTROLLED_JOINTS
 
     def __init__(self, **kwargs: Any) -> None:
-        self.settings = settings = EnvSettings.from_keywords(
+        self.settings = settings = self.settings_class.from_keywords(
             kwargs,
             horizon_ms=self.default_horizon_ms,
             observed_s=self.default_observed_s,
@@ -111,9 +115,9 @@ class PepperHRIEnv(SettingsView, gym.Env):
         motion = make_motion_source(
             settings.motion, data_dir=settings.data_dir, subjects=settings.subjects, actions=settings.actions
         )
-        self.engine = EpisodeEngine(settings, 1, settings.make_forecaster(), motion)
+        self.engine = self.engine_class(settings, 1, settings.make_forecaster(), motion)
         self.observation_space = settings.observation_space(self.forecaster is not None)
-        self.action_space = spaces.Box(-1.0, 1.0, (len(CONTROLLED_JOINTS),), np.float32)
+        self.action_space = settings.action_space()
         self.joint_names = CONTROLLED_JOINTS
         self._scene: Any = None  # built on first reset, so gym.make stays cheap
 
@@ -168,7 +172,7 @@ class PepperHRIEnv(SettingsView, gym.Env):
 
     def step(self, action: Any):
         self.engine.check_steppable()
-        action = check_action(action, (len(CONTROLLED_JOINTS),))
+        action = check_action(action, (len(CONTROLLED_JOINTS),), self.action_names)
         rewards, terms = self.engine.step(action[None])
         self._show()
         truncated = bool(self.engine.belief.step_count[0] >= self.settings.episode_steps)
@@ -196,10 +200,8 @@ class PepperHRIEnv(SettingsView, gym.Env):
         camera) and the motors, once."""
         s = self.settings
         if self._scene is None and (s.robot_model == "pybullet" or s.render_mode is not None):
-            from ..sim.scene import Scene
-
-            self._scene = Scene(
-                distance=s.distance,
+            self._scene = self.make_scene(
+                s,
                 gui=s.render_mode == "human",
                 ghost=s.render_forecast and self.forecaster is not None and s.render_mode is not None,
             )
@@ -216,6 +218,13 @@ class PepperHRIEnv(SettingsView, gym.Env):
                 from ..robots.pepper_kinematic import KinematicPepper
 
                 self.engine.motors = KinematicPepper(1)
+
+    @staticmethod
+    def make_scene(settings: EnvSettings, gui: bool = False, ghost: bool = False) -> Any:
+        """The PyBullet scene of one episode (the vector env makes its scenes here too)."""
+        from ..sim.scene import Scene
+
+        return Scene(distance=settings.distance, gui=gui, ghost=ghost)
 
     def _show(self) -> None:
         """The person, the forecast ghost and (kinematic motors) the robot in the rendered scene."""

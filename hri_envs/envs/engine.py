@@ -114,6 +114,9 @@ class EpisodeEngine:
         self.velocities = np.zeros((n, 12))
         #: The (N, 12) joint targets the motors were sent in the last step (clamped).
         self.commanded = np.zeros((n, 12))
+        #: Which episodes ended in their last step (none here: an engine with a terminal
+        #: condition sets it in its step).
+        self.terminated = np.zeros(n, dtype=bool)
         self.closed = False
         self._failure: str | None = None
 
@@ -292,9 +295,10 @@ class EpisodeEngine:
         return total, terms
 
 
-def check_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
+def check_action(action: Any, shape: tuple[int, ...], names: Sequence[str] = CONTROLLED_JOINTS) -> np.ndarray:
     """``action`` as a float64 array of ``shape`` ((12,) or (N, 12)), or a ValueError saying what
-    is wrong: the shape, or the first non-finite value's env row and joint."""
+    is wrong: the shape, or the first non-finite value's env row and joint (``names``: the
+    action's components, when they are not the 12 joints)."""
     action = np.asarray(action, dtype=np.float64)
     if action.shape != tuple(shape):
         raise ValueError(f"action must have shape {tuple(shape)}, got {action.shape}")
@@ -302,7 +306,8 @@ def check_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
     if bad.any():
         where = np.argwhere(bad)
         first = tuple(int(i) for i in where[0])
-        joint = f"joint {first[-1]} ({CONTROLLED_JOINTS[first[-1]]})"
+        label = "joint" if tuple(names) == CONTROLLED_JOINTS else "component"
+        joint = f"{label} {first[-1]} ({names[first[-1]]})"
         place = joint if action.ndim == 1 else f"env {first[0]}, {joint}"
         more = ""
         if len(where) > 1:

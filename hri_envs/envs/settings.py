@@ -9,6 +9,7 @@ wrappers and tests read ``env.unwrapped.horizon``...).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -25,10 +26,10 @@ ROBOT_MODELS = ("pybullet", "kinematic")
 RENDER_MODES = ("rgb_array", "human")
 
 
-def _refuse_unknown(unknown: dict[str, Any]) -> None:
+def _refuse_unknown(unknown: dict[str, Any], cls: type | None = None) -> None:
     import difflib
 
-    known = [f.name for f in fields(EnvSettings) if f.init]
+    known = [f.name for f in fields(cls or EnvSettings) if f.init]
     name = sorted(unknown)[0]
     close = difflib.get_close_matches(name, known, n=1)
     raise TypeError(
@@ -219,7 +220,7 @@ class EnvSettings:
         known = {f.name for f in fields(cls) if f.init}
         unknown = {k: v for k, v in keywords.items() if k not in known}
         if unknown:
-            _refuse_unknown(unknown)
+            _refuse_unknown(unknown, cls)
         values: dict[str, Any] = dict(horizon_ms=horizon_ms, observed_s=observed_s, episode_steps=episode_steps)
         values.update({k: v for k, v in keywords.items() if not (k in values and v is None)})
         _check_render_mode(values.get("render_mode"), render_modes)
@@ -252,6 +253,10 @@ class EnvSettings:
                 obs["blind_clock"] = spaces.Box(0.0, 1.0, (1,), np.float32)
         return spaces.Dict(obs)
 
+    def action_space(self) -> spaces.Box:
+        """The env's action space: the 12 joints' targets in [-1, 1]."""
+        return spaces.Box(-1.0, 1.0, (12,), np.float32)
+
     def label(self, clip) -> str | None:
         """The action label the forecaster gets for ``clip`` (None without ``action_labels``)."""
         return clip.action if (self.action_labels and clip.action in ACTIONS) else None
@@ -259,6 +264,12 @@ class EnvSettings:
 
 #: What an env shows of its settings as its own attributes (the fields, derived ones included).
 SETTING_NAMES = frozenset(f.name for f in fields(EnvSettings))
+
+
+@functools.cache
+def _setting_names(cls: type) -> frozenset[str]:
+    """The fields of a subclass of :class:`EnvSettings` (an env's own keywords included)."""
+    return frozenset(f.name for f in fields(cls))
 
 
 class SettingsView:
@@ -271,6 +282,6 @@ class SettingsView:
         # Only reached for names the env itself lacks; ``settings`` may be missing while an
         # env is being unpickled or built, so it is looked up without recursing.
         settings = self.__dict__.get("settings")
-        if settings is not None and name in SETTING_NAMES:
+        if settings is not None and (name in SETTING_NAMES or name in _setting_names(type(settings))):
             return getattr(settings, name)
         raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")

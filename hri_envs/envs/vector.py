@@ -33,19 +33,17 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ..motion import FPS
 from ..motion.sources import make_motion_source
-from ..robots.base import CONTROLLED_JOINTS
 from .anticipate import PepperAnticipateEnv
 from .base import PepperHRIEnv
 from .blind_mimic import PepperBlindMimicEnv
-from .engine import EpisodeEngine, check_action, check_seed
+from .engine import check_action, check_seed
 from .mimic import PepperMimicEnv
-from .settings import EnvSettings, SettingsView
+from .settings import SettingsView
 
 
 class PepperHRIVectorEnv(SettingsView, VectorEnv):
@@ -65,7 +63,7 @@ class PepperHRIVectorEnv(SettingsView, VectorEnv):
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         mode = _autoreset_mode(autoreset_mode)
         cls = self.single_env_class
-        self.settings = settings = EnvSettings.from_keywords(
+        self.settings = settings = cls.settings_class.from_keywords(
             kwargs,
             horizon_ms=cls.default_horizon_ms,
             observed_s=cls.default_observed_s,
@@ -84,9 +82,9 @@ class PepperHRIVectorEnv(SettingsView, VectorEnv):
         motion = make_motion_source(
             settings.motion, data_dir=settings.data_dir, subjects=settings.subjects, actions=settings.actions
         )
-        self.engine = EpisodeEngine(settings, self.num_envs, settings.make_forecaster(), motion)
+        self.engine = cls.engine_class(settings, self.num_envs, settings.make_forecaster(), motion)
         self.single_observation_space = settings.observation_space(self.forecaster is not None)
-        self.single_action_space = spaces.Box(-1.0, 1.0, (len(CONTROLLED_JOINTS),), np.float32)
+        self.single_action_space = settings.action_space()
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._scenes: list[Any] = []
@@ -116,9 +114,9 @@ class PepperHRIVectorEnv(SettingsView, VectorEnv):
             self.engine.motors = KinematicPepper(self.num_envs)
         else:
             from ..robots.pepper_sim import PyBulletMotors
-            from ..sim.scene import Scene
 
-            self._scenes = [Scene(distance=self.settings.distance, ghost=self._ghost()) for _ in range(self.num_envs)]
+            make = self.single_env_class.make_scene
+            self._scenes = [make(self.settings, ghost=self._ghost()) for _ in range(self.num_envs)]
             self.engine.motors = PyBulletMotors([scene.robot for scene in self._scenes])
 
     def _ghost(self) -> bool:
@@ -143,13 +141,14 @@ class PepperHRIVectorEnv(SettingsView, VectorEnv):
         resetting = self._needs_reset.copy() if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.zeros(n, bool)
         active = ~resetting
         engine.check_steppable(active)
-        actions = check_action(actions, (n, len(CONTROLLED_JOINTS)))
+        actions = check_action(actions, (n, *self.single_action_space.shape), self.single_env_class.action_names)
         rewards = np.zeros(n, dtype=np.float64)
         terms: dict[str, np.ndarray] = {}
+        terminated = np.zeros(n, dtype=bool)
         if active.any():
             rewards, terms = engine.step(actions, active)
+            terminated = active & engine.terminated
         truncated = active & (engine.belief.step_count >= self.settings.episode_steps)
-        terminated = np.zeros(n, dtype=bool)
         infos = self._infos()
         for name, value in terms.items():
             infos[f"reward_{name}"] = value
@@ -157,18 +156,19 @@ class PepperHRIVectorEnv(SettingsView, VectorEnv):
         if resetting.any():
             engine.reset(np.flatnonzero(resetting))
             infos = self._merge_infos(infos, self._infos(), resetting)
-        if self.autoreset_mode == AutoresetMode.SAME_STEP and truncated.any():
+        ended = truncated | terminated
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and ended.any():
             final_obs = engine.observation()
             infos["final_obs"] = np.array(
-                [{k: v[i] for k, v in final_obs.items()} if truncated[i] else None for i in range(n)], dtype=object
+                [{k: v[i] for k, v in final_obs.items()} if ended[i] else None for i in range(n)], dtype=object
             )
-            infos["_final_obs"] = truncated.copy()
+            infos["_final_obs"] = ended.copy()
             infos["final_info"] = {k: v for k, v in infos.items() if not k.startswith("final")}
-            infos["_final_info"] = truncated.copy()
-            engine.reset(np.flatnonzero(truncated))
-            infos = self._merge_infos(infos, self._infos(), truncated)
+            infos["_final_info"] = ended.copy()
+            engine.reset(np.flatnonzero(ended))
+            infos = self._merge_infos(infos, self._infos(), ended)
         else:
-            self._needs_reset = truncated | terminated
+            self._needs_reset = ended
         return engine.observation(), rewards, terminated, truncated, infos
 
     def render(self):
@@ -211,9 +211,7 @@ class PepperHRIVectorEnv(SettingsView, VectorEnv):
             scene = self._scenes[i]
         else:
             if self._render_scene is None:
-                from ..sim.scene import Scene
-
-                self._render_scene = Scene(distance=self.settings.distance, ghost=self._ghost())
+                self._render_scene = self.single_env_class.make_scene(self.settings, ghost=self._ghost())
             scene = self._render_scene
         self.engine.show(scene, i, robot=self.settings.robot_model == "kinematic")
         return scene.render(*self.settings.render_size)

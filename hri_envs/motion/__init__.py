@@ -22,7 +22,7 @@ from .h36m import (
     parse_recording,
     resolve_data_dir,
 )
-from .kinematics import forward_kinematics, in_place_joints, integrate_root
+from .kinematics import forward_kinematics, ground_path, in_place_joints, integrate_root
 from .metrics import HORIZON_FRAMES, HORIZONS_MS, euler_error, to_euler_columns
 from .rotations import euler_to_rotmat, expmap_to_euler, expmap_to_rotmat, rotmat_to_euler, rotmat_to_expmap
 
@@ -44,6 +44,7 @@ __all__ = [
     "resolve_data_dir",
     "forward_kinematics",
     "in_place_joints",
+    "ground_path",
     "integrate_root",
     "HORIZON_FRAMES",
     "HORIZONS_MS",

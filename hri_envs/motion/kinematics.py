@@ -83,10 +83,14 @@ def _as_frames(angles: np.ndarray) -> tuple[np.ndarray, bool]:
     return (angles[None] if single else angles.reshape(-1, 99)), single
 
 
-def integrate_root(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def integrate_root(
+    angles: np.ndarray, rotation: np.ndarray | None = None, position: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Integrate the differential root columns of a clip.
 
-    ``T_t = T_{t-1} + R_{t-1}^T d_t``, ``R_t = exp(c_t) R_{t-1}``, starting from the identity.
+    ``T_t = T_{t-1} + R_{t-1}^T d_t``, ``R_t = exp(c_t) R_{t-1}``, starting from the identity
+    (or from ``rotation`` (3, 3), row convention, and ``position`` (3,), metres in the suite
+    frame: the root just before the first frame, to continue a path with forecast frames).
 
     Returns:
         ``(R, T)``: per-frame root rotations (T, 3, 3) in the data frame's row convention
@@ -96,7 +100,10 @@ def integrate_root(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     incs = expmap_to_rotmat(frames[:, 3:6])
     rot = np.empty((len(frames), 3, 3))
     pos = np.empty((len(frames), 3))
-    r_prev, t_prev = np.eye(3), np.zeros(3)
+    r_prev = np.eye(3) if rotation is None else np.asarray(rotation, dtype=np.float64).reshape(3, 3)
+    t_prev = (
+        np.zeros(3) if position is None else np.asarray(position, dtype=np.float64).reshape(3) * 1000.0 @ DATA_TO_SUITE
+    )
     for t in range(len(frames)):
         t_prev = t_prev + r_prev.T @ frames[t, 0:3]
         r_prev = incs[t] @ r_prev
@@ -119,14 +126,30 @@ def compose_root_increments(angles: np.ndarray, factor: int) -> np.ndarray:
         raise ValueError(f"factor must be a positive integer, got {factor!r}")
     frames, _ = _as_frames(angles)
     rot, pos = integrate_root(frames)
-    pos_data = pos * 1000.0 @ DATA_TO_SUITE  # back to the data frame's axes, millimetres
     kept = np.arange(0, len(frames), int(factor))
-    out = np.empty((len(kept), 6), dtype=np.float64)
+    out = root_increments(rot[kept], pos[kept])
     out[0] = frames[0, :6]
-    if len(kept) > 1:
-        prev, cur = kept[:-1], kept[1:]
-        out[1:, 0:3] = np.einsum("tij,tj->ti", rot[prev], pos_data[cur] - pos_data[prev])
-        out[1:, 3:6] = rotmat_to_expmap(np.einsum("tij,tkj->tik", rot[cur], rot[prev]))
+    return out
+
+
+def root_increments(rotations: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """The root columns (0-5) whose :func:`integrate_root` is the path given: the inverse of
+    :func:`integrate_root`, for a generated path, say.
+
+    ``rotations`` (T, 3, 3) in the data frame's row convention and ``positions`` (T, 3) in
+    metres, suite frame; frame 0 is the increment from the identity at the origin. Frame ``k >
+    0`` gets ``d = R_{k-1} (T_k - T_{k-1})`` (mm, data frame) and ``c = log(R_k R_{k-1}^T)``.
+
+    Returns:
+        (T, 6) float32.
+    """
+    rot = np.asarray(rotations, dtype=np.float64)
+    pos_data = np.asarray(positions, dtype=np.float64) * 1000.0 @ DATA_TO_SUITE  # data axes, mm
+    rot_prev = np.concatenate([np.eye(3)[None], rot[:-1]])
+    pos_prev = np.concatenate([np.zeros((1, 3)), pos_data[:-1]])
+    out = np.empty((len(rot), 6), dtype=np.float64)
+    out[:, 0:3] = np.einsum("tij,tj->ti", rot_prev, pos_data - pos_prev)
+    out[:, 3:6] = rotmat_to_expmap(np.einsum("tij,tkj->tik", rot, rot_prev))
     return out.astype(np.float32)
 
 
@@ -235,6 +258,36 @@ def _heading_free(rot_suite: np.ndarray) -> np.ndarray:
     return out
 
 
+def _integrated_upright(frames: np.ndarray):
+    """The clip's joints (T, 32, 3) and rotations with the integrated root rotation (root at the
+    origin), the rotation (3, 3) that stands the clip upright, and the root positions (T, 3)."""
+    root_rot, root_pos = integrate_root(frames)
+    pos, rots = forward_kinematics(frames, root_rotation=root_rot, return_rotations=True)
+    # In the integrated frame the true vertical is the axis the subject turns about, and the
+    # mean pelvis->thorax direction estimates it.
+    up = (pos[:, THORAX] - pos[:, PELVIS]).mean(axis=0)
+    return pos, rots, rotation_between(up, np.array([0.0, 0.0, 1.0])), root_pos
+
+
+def ground_path(angles: np.ndarray, return_frame: bool = False):
+    """Where the person walks: the root's path on the floor and the pelvis heading.
+
+    The integrated root path (:func:`integrate_root`) stood upright as :func:`in_place_joints`
+    stands the actor, in metres: x and y on the floor, z the height of the root above where
+    it started.
+
+    Returns:
+        ``(path, heading)``: (T, 3) positions and (T,) pelvis headings (rad about z, 0 = +x).
+        With ``return_frame``, also the (3, 3) upright rotation, so that a root position ``T``
+        of :func:`integrate_root` (continued with forecast frames, say) lands at ``upright @ T``.
+    """
+    frames, _ = _as_frames(angles)
+    _, rots, upright, root_pos = _integrated_upright(frames)
+    forward = rots[:, PELVIS, :, 0] @ upright.T
+    out = (root_pos @ upright.T, np.arctan2(forward[:, 1], forward[:, 0]))
+    return out + (upright,) if return_frame else out
+
+
 def in_place_joints(angles: np.ndarray, return_rotations: bool = False, return_root: bool = False):
     """The clip as the env's actor performs it: (T, 32, 3) positions in the actor's frame.
 
@@ -248,12 +301,7 @@ def in_place_joints(angles: np.ndarray, return_rotations: bool = False, return_r
     can be placed where the actor stands: ``p_actor = R_t @ p_local + T_t``.
     """
     frames, _ = _as_frames(angles)
-    root_rot, _ = integrate_root(frames)
-    pos, rots = forward_kinematics(frames, root_rotation=root_rot, return_rotations=True)
-    # Stand the clip upright first: in the integrated frame the true vertical is the axis the
-    # subject turns about, and the mean pelvis->thorax direction estimates it.
-    up = (pos[:, THORAX] - pos[:, PELVIS]).mean(axis=0)
-    upright = rotation_between(up, np.array([0.0, 0.0, 1.0]))
+    pos, rots, upright, _ = _integrated_upright(frames)
     pos = pos @ upright.T
     rots = np.einsum("ij,tkjl->tkil", upright, rots)
     # Then take out the heading, frame by frame, so the actor always faces +x.
