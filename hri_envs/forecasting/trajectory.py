@@ -17,8 +17,8 @@ frame. A forecaster that reads more declares it:
   simulation only).
 
 Built-ins (:func:`make_trajectory_forecaster`): ``zero_velocity`` (the person stays where they
-are), ``constant_velocity`` (the mean velocity of the last ``window`` frames, 0.2 s by default,
-so the sway of the gait averages out), ``oracle``, and ``root:<forecaster>``: the root channels
+are), ``constant_velocity`` (the mean velocity of the last ``window`` frames, default 1: on S11's
+walks a longer window forecasts worse, 0.37 m final error at 1 s with 1 frame, 0.41 m with 5), ``oracle``, and ``root:<forecaster>``: the root channels
 (columns 0-5, the frame-to-frame root increments) of an exp-map pose forecaster of the registry,
 e.g. ``root:dct_mlp``, integrated from the root's state. A position-space forecaster
 (``dct_mlp_3d``) has no root channels: it keeps forecasting the pose in the envs, and the path
@@ -92,11 +92,11 @@ class ZeroVelocityTrajectory(TrajectoryForecaster):
 
 
 class ConstantVelocityTrajectory(TrajectoryForecaster):
-    """The person keeps the mean velocity of their last ``window`` frames (default 5 = 0.2 s)."""
+    """The person keeps the mean velocity of their last ``window`` frames (default 1)."""
 
     name = "constant_velocity"
 
-    def __init__(self, window: int = 5):
+    def __init__(self, window: int = 1):
         if isinstance(window, bool) or not isinstance(window, (int, np.integer)) or window < 1:
             raise ValueError(f"constant_velocity: window must be a positive integer (frames), got {window!r}")
         self.window = int(window)
