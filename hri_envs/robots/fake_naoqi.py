@@ -97,10 +97,22 @@ class FakeMotion:
         self._stiffness = np.full(len(CONTROLLED_JOINTS), 1.0 if awake else 0.0)
         self._t = log.clock()
         self._fail_next: str | None = None
+        #: The base: its pose (x, y, theta) on the floor since start and its velocity in its frame.
+        self._base = np.zeros(3)
+        self._base_velocity = np.zeros(3)
 
     def _advance(self) -> None:
         now = self._log.clock()
         dt, self._t = max(0.0, now - self._t), now
+        vx, vy, w = self._base_velocity
+        if self._awake and w == 0.0:
+            c, s = math.cos(self._base[2]), math.sin(self._base[2])
+            self._base += dt * np.array([c * vx - s * vy, s * vx + c * vy, 0.0])
+        elif self._awake:  # an arc: exact for a constant velocity in the robot's frame
+            th0, th1 = self._base[2], self._base[2] + w * dt
+            dx = (vx * (math.sin(th1) - math.sin(th0)) + vy * (math.cos(th1) - math.cos(th0))) / w
+            dy = (-vx * (math.cos(th1) - math.cos(th0)) + vy * (math.sin(th1) - math.sin(th0))) / w
+            self._base += np.array([dx, dy, w * dt])
         if not self._awake or self._fraction <= 0:
             return
         step = self._fraction * self._vmax * dt * (self._stiffness > 0)
@@ -137,6 +149,7 @@ class FakeMotion:
             self._q = self._rest_pose.copy()
             self._target = self._q.copy()
             self._stiffness[:] = 0.0
+            self._base_velocity[:] = 0.0
 
     def robotIsWakeUp(self):
         self._log.add("ALMotion", "robotIsWakeUp")
@@ -164,6 +177,29 @@ class FakeMotion:
                 idx = self._names(names)
                 self._target[idx] = np.clip(angles, self._lo[idx], self._hi[idx])
                 self._fraction = min(max(float(fractionMaxSpeed), 0.0), 1.0)
+
+    def moveToward(self, x, y, theta, config):
+        self._log.add("ALMotion", "moveToward", float(x), float(y), float(theta), [list(c) for c in config])
+        limits = {str(k): float(v) for k, v in config}
+        if max(abs(float(x)), abs(float(y)), abs(float(theta))) > 1.0:
+            raise RuntimeError("ALMotion.moveToward: x, y and theta must be in [-1, 1]")
+        with self._lock:
+            self._advance()
+            if self._awake:  # a resting robot does not drive
+                linear, angular = limits.get("MaxVelXY", 0.35), limits.get("MaxVelTheta", 1.0)
+                self._base_velocity = np.array([float(x) * linear, float(y) * linear, float(theta) * angular])
+
+    def stopMove(self):
+        self._log.add("ALMotion", "stopMove")
+        with self._lock:
+            self._advance()
+            self._base_velocity[:] = 0.0
+
+    def getRobotPosition(self, useSensors):
+        self._log.add("ALMotion", "getRobotPosition", bool(useSensors))
+        with self._lock:
+            self._advance()
+            return [float(v) for v in self._base]
 
     def getAngles(self, names, useSensors):
         self._log.add("ALMotion", "getAngles", _as_list(names), bool(useSensors))

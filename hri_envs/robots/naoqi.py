@@ -297,6 +297,10 @@ class NaoqiPepper(Robot):
         self._lost: str | None = None
         self._closed = False
         self._awareness_paused = False
+        #: Whether the base was last sent a non-zero velocity (stopped again on close).
+        self._base_moving = False
+        #: The last ``history`` base commands (time, (x, y, theta) fractions, sent), oldest first.
+        self.base_commands: deque[tuple[float, tuple[float, float, float], bool]] = deque(maxlen=int(history))
         self._session = None
         self._motion = None
         self._disconnect_link = None
@@ -487,6 +491,11 @@ class NaoqiPepper(Robot):
         with _sigint_deferred():
             try:
                 if self._session is not None and self._lost is None:
+                    if self._base_moving and not self.dry_run:
+                        try:
+                            self._motion_call("stopMove")
+                        except NaoqiError as e:
+                            log.error("could not stop Pepper's base: %s", e)
                     if self._awareness_paused:
                         with contextlib.suppress(NaoqiError, RuntimeError):
                             self.call(self._session.service("ALBasicAwareness"), "resumeAwareness")
@@ -585,6 +594,57 @@ class NaoqiPepper(Robot):
         self._motion_call("setAngles", list(self._names), angles, fraction)
         self.commands.append(Command(now, tuple(self._names), tuple(angles), fraction, True))
         self._last_target = targets.copy()
+
+    def move_toward(
+        self, forward: float, left: float, turn: float, max_linear: float = 0.35, max_angular: float = 1.0
+    ) -> tuple[float, float, float]:
+        """Drive the base: ``ALMotion.moveToward(x, y, theta, config)``, the velocity as fractions
+        of ``max_linear`` (m/s, NAOqi's ``MaxVelXY``, 0.1-0.55) and ``max_angular`` (rad/s,
+        ``MaxVelTheta``): PepperFollow-v0's action (forward, left, turn) as it is.
+
+        The planar part's norm is capped at 1 and the turn clipped to [-1, 1]; a non-finite
+        component is sent as 0 (that part stops). ``(0, 0, 0)`` stops the base (as
+        :meth:`stop_move`); a base that moves is stopped on :meth:`close`. The robot must be
+        awake, as for :meth:`command`; in a dry run the command is logged, not sent. The call
+        is not paced: it goes out with the step's joint command.
+
+        Returns:
+            The (x, y, theta) fractions sent.
+        """
+        if self._closed:
+            raise NaoqiError("the bridge is closed")
+        if self._lost is not None:
+            raise self._lost_error()
+        if not 0.1 <= float(max_linear) <= 0.55 or not 0.0 < float(max_angular) <= 2.0:
+            raise ValueError(
+                f"max_linear must be in [0.1, 0.55] m/s and max_angular in (0, 2] rad/s, got {max_linear}, {max_angular}"
+            )
+        v = np.asarray([forward, left, turn], dtype=np.float64).reshape(3)
+        v = np.where(np.isfinite(v), v, 0.0)
+        planar = math.hypot(v[0], v[1])
+        if planar > 1.0:
+            v[:2] /= planar
+        x, y, theta = float(v[0]), float(v[1]), float(np.clip(v[2], -1.0, 1.0))
+        now = self.clock.now()
+        if self.dry_run or self._motion is None:
+            log.info("dry run: moveToward(%.3f, %.3f, %.3f) not sent", x, y, theta)
+            self.base_commands.append((now, (x, y, theta), False))
+            return x, y, theta
+        if self.check_awake and not self.is_awake():
+            raise RobotNotAwakeError(f"Pepper at {self.url} is not awake: refusing to move its base")
+        config = [["MaxVelXY", float(max_linear)], ["MaxVelTheta", float(max_angular)]]
+        self._motion_call("moveToward", x, y, theta, config)
+        self._base_moving = (x, y, theta) != (0.0, 0.0, 0.0)
+        self.base_commands.append((now, (x, y, theta), True))
+        return x, y, theta
+
+    def stop_move(self) -> None:
+        """``ALMotion.stopMove()``: the base stops (not in a dry run)."""
+        if self.dry_run or self._motion is None:
+            log.info("dry run: stopMove() not sent")
+            return
+        self._motion_call("stopMove")
+        self._base_moving = False
 
     def get_angles(self, names=None, use_sensors: bool = True) -> np.ndarray:
         """``ALMotion.getAngles(names, use_sensors)`` (default: the 12 joints) as float64, without
