@@ -214,18 +214,22 @@ def _robot_frame(xy, pose):
 
 
 def test_generated_person_walks_a_path():
-    """The embedded motion's walking clips get a walking path: the person moves at 0.4-1.2 m/s
-    and the observed path is the true one seen from the robot."""
-    env = gym.make(ID, **KIN, episode_steps=100)
-    speeds = []
+    """The embedded motion's walking clips get a walking path: the person walks at 0.3-1.2 m/s
+    and, like the recordings' subjects, keeps to an area a few metres across."""
+    env = gym.make(ID, **KIN, episode_steps=300)
     for seed in range(4):
         _, info = env.reset(seed=seed)
-        start = info["person_xy"]
-        for _ in range(100):
-            _, _, _, _, info = env.step(np.zeros(3, np.float32))
-        speeds.append(np.linalg.norm(info["person_xy"] - start) / (100 * DT))
-        assert info["action"] == "walking"
-    assert 0.3 < min(speeds) and max(speeds) < 1.2, speeds
+        start = previous = info["person_xy"]
+        walked, farthest, steps = 0.0, 0.0, 0
+        while steps < 300:  # a robot standing still may be walked into: the episode then ends
+            _, _, term, _, info = env.step(np.zeros(3, np.float32))
+            walked += np.linalg.norm(info["person_xy"] - previous)
+            farthest = max(farthest, np.linalg.norm(info["person_xy"] - start))
+            previous, steps = info["person_xy"], steps + 1
+            if term:
+                break
+        assert info["action"] == "walking" and steps > 50
+        assert 0.3 < walked / (steps * DT) < 1.2 and 0.5 < farthest < 4.5, (seed, walked, farthest, steps)
     env.close()
 
 

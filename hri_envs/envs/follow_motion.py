@@ -24,14 +24,21 @@ FOLLOW_ACTIONS = ("walking", "walkingdog", "walkingtogether")
 SYNTHETIC_FOLLOW_ACTIONS = ("walking",)
 
 
+#: The generated walker keeps within about this radius (m) of a point 1.5 m ahead of its start,
+#: as the recordings' subjects walk back and forth in their capture area.
+AREA_RADIUS = 1.6
+
+
 def walking_path(rng: np.random.Generator, num_frames: int, fps: float = FPS) -> tuple[np.ndarray, np.ndarray]:
     """A generated walk: (T, 2) floor positions (m, starting at the origin heading +x) and (T,)
     headings (rad).
 
     The speed is a per-clip 0.6-1.0 m/s (Human3.6M's walkers: 0.9) modulated by +-20 %, with
-    now and then a pause of 1-2 s (speed eased to 0 and back over 0.5 s); the turn rate is a
-    sum of three sinusoids of 0.03-0.2 Hz, up to 0.6 rad/s, so the walk meanders and sometimes
-    turns back, as the recordings' subjects do in their 3 x 2 m area.
+    now and then a pause of 1-2 s (speed eased to 0 and back over 0.5 s). The turn rate is a
+    sum of three sinusoids of 0.03-0.2 Hz (up to 0.6 rad/s), plus, once the walker is more than
+    :data:`AREA_RADIUS` from the area's centre (1.5 m ahead of the start), a turn back towards
+    it (up to 1.2 rad/s): the walk meanders, turns back and crosses its area, as the
+    recordings' subjects do in their 3 x 2 m capture area.
     """
     t = np.arange(num_frames) / fps
     speed = rng.uniform(0.6, 1.0) * (1.0 + 0.2 * np.sin(2 * np.pi * rng.uniform(0.05, 0.15) * t + rng.uniform(0, 6.3)))
@@ -42,14 +49,19 @@ def walking_path(rng: np.random.Generator, num_frames: int, fps: float = FPS) ->
         ease = np.clip(np.minimum(t - start, start + stop + 0.5 - t) / 0.5, 0.0, 1.0)
         gate = np.minimum(gate, 1.0 - ease)
         start += stop + rng.uniform(4.0, 9.0)
-    turn = sum(
+    meander = sum(
         rng.uniform(0.1, 0.3) * np.sin(2 * np.pi * rng.uniform(0.03, 0.2) * t + rng.uniform(0, 6.3)) for _ in range(3)
     )
-    heading = np.cumsum(np.concatenate([[0.0], turn[:-1]])) / fps
-    step = (speed * gate)[:-1] / fps
-    xy = np.zeros((num_frames, 2))
-    xy[1:, 0] = np.cumsum(step * np.cos(heading[:-1]))
-    xy[1:, 1] = np.cumsum(step * np.sin(heading[:-1]))
+    step = speed * gate / fps
+    xy, heading = np.zeros((num_frames, 2)), np.zeros(num_frames)
+    centre = np.array([1.5, 0.0])
+    for k in range(1, num_frames):
+        away = xy[k - 1] - centre
+        bearing = np.arctan2(-away[1], -away[0])
+        pull = np.clip(np.hypot(*away) - AREA_RADIUS, 0.0, 1.0)
+        turn = meander[k - 1] + 1.2 * pull * np.clip(np.angle(np.exp(1j * (bearing - heading[k - 1]))), -1.0, 1.0)
+        heading[k] = heading[k - 1] + turn / fps
+        xy[k] = xy[k - 1] + step[k - 1] * np.array([np.cos(heading[k - 1]), np.sin(heading[k - 1])])
     return xy, heading
 
 
