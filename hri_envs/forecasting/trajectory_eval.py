@@ -3,7 +3,7 @@
 ::
 
     python -m hri_envs.forecasting.trajectory_eval [--data-dir DIR] [--subject 11]
-        [--actions walking walkingdog walkingtogether] [--stride 10]
+        [--actions walking walkingdog walkingtogether | all] [--stride 10]
         [--forecasters zero_velocity constant_velocity root:dct_mlp ...] [--out FILE.json]
 
 Windows: in every recording of the subject and actions at 25 fps, every ``stride`` frames, the
@@ -40,7 +40,8 @@ DEFAULT_FORECASTERS = (
 def windows(data_dir, subject: int, actions, stride: int) -> dict[str, np.ndarray]:
     """Every window of the subject's recordings: ``path`` (W, 50, 2), ``future`` (W, 25, 2),
     ``frames`` (W, 50, 99) and the root state at each window's last frame."""
-    dataset = H36MDataset(data_dir, subjects=[int(subject)], actions=list(actions), warn_missing=False)
+    actions = "all" if list(actions) == ["all"] else list(actions)
+    dataset = H36MDataset(data_dir, subjects=[int(subject)], actions=actions, warn_missing=False)
     out: dict[str, list] = {k: [] for k in ("path", "future", "frames", "rotation", "position", "to_world", "key")}
     for key in dataset.keys():
         angles = dataset.clip(*key, fps=25).angles
