@@ -102,11 +102,12 @@ def table(stats: dict[str, dict[str, float]]) -> str:
         "|---|---|---|---|---|",
     ]
     for name, s in stats.items():
-        paired = (
-            f"{s['paired_diff']:+.3f} ± {s['paired_se']:.3f} (z = {s['z']:.1f})"
-            if "paired_diff" in s
-            else "(reference)"
-        )
+        if "paired_diff" not in s:
+            paired = "(reference)"
+        elif s["z"] is None:
+            paired = "identical in every episode"
+        else:
+            paired = f"{s['paired_diff']:+.3f} ± {s['paired_se']:.3f} (z = {s['z']:.1f})"
         lines.append(
             f"| {name} | {s['following_rate']:.3f} ± {s['following_rate_se']:.3f} | "
             f"{s['collided']:.3f} ± {s['collided_se']:.3f} | {s['return']:.1f} ± {s['return_se']:.1f} | {paired} |"
