@@ -76,27 +76,27 @@ def _load_ppo(run: Path, env_kwargs: dict):
     return model, settings_from_config(config)
 
 
-def summary(rows: dict[str, dict[str, np.ndarray]], reference: str) -> dict[str, dict[str, float]]:
+def summary(rows: dict[str, dict[str, np.ndarray]], reference: str) -> dict[str, dict[str, float | None]]:
     """Means and standard errors per row; paired following-rate differences against ``reference``."""
     out = {}
     base = rows[reference]["following_rate"]
     for name, values in rows.items():
         n = len(values["following_rate"])
-        row = {}
+        row: dict[str, float | None] = {}
         for key, v in values.items():
             row[key] = float(v.mean())
             row[f"{key}_se"] = float(v.std(ddof=1) / np.sqrt(n))
         if name != reference:
             diff = values["following_rate"] - base
-            row["paired_diff"] = float(diff.mean())
-            row["paired_se"] = float(diff.std(ddof=1) / np.sqrt(n))
+            mean, se = float(diff.mean()), float(diff.std(ddof=1) / np.sqrt(n))
+            row["paired_diff"], row["paired_se"] = mean, se
             # None: the same actions in every episode (a zero-velocity forecast is the reactive target)
-            row["z"] = row["paired_diff"] / row["paired_se"] if row["paired_se"] > 0 else None
+            row["z"] = mean / se if se > 0 else None
         out[name] = row
     return out
 
 
-def table(stats: dict[str, dict[str, float]]) -> str:
+def table(stats: dict) -> str:
     lines = [
         "| agent | following rate | collision rate | mean return | following rate vs reactive (paired) |",
         "|---|---|---|---|---|",
@@ -115,7 +115,7 @@ def table(stats: dict[str, dict[str, float]]) -> str:
     return "\n".join(lines)
 
 
-def plot(stats: dict[str, dict[str, float]], path: str) -> None:
+def plot(stats: dict, path: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -161,7 +161,7 @@ def main(argv=None) -> dict:
     if args.motion == "h36m":
         env_kwargs.update(subjects=args.subjects, **({"data_dir": args.data_dir} if args.data_dir else {}))
     rows, seconds = {}, {}
-    plan = [("reactive follower", "follow", None)]
+    plan: list[tuple[str, str, str | None]] = [("reactive follower", "follow", None)]
     for forecaster in ["zero_velocity", "constant_velocity", *args.learned, "oracle"]:
         plan.append((f"forecast follower, {forecaster}", "forecast_follow", forecaster))
     for label, agent_name, forecaster in plan:

@@ -47,7 +47,7 @@ def main(argv=None) -> str:
     )
     agent = ForecastFollowAgent(env)
     obs, info = env.reset(seed=args.seed)
-    frames = [env.render()]
+    frames: list = [env.render()]
     for step in range(args.steps):
         obs, _, terminated, truncated, info = env.step(agent.predict(obs)[0])
         if (step + 1) % args.every == 0:

@@ -199,7 +199,7 @@ class FollowEngine(EpisodeEngine):
         )
         n, s = self.num_episodes, settings
         self.base = HolonomicBase(n, s.max_linear_speed, s.max_angular_speed, s.linear_accel, s.angular_accel)
-        self.trajectory = make_trajectory_forecaster(s.trajectory_forecaster, **s.trajectory_kwargs)
+        self.trajectory = make_trajectory_forecaster(s.trajectory_forecaster, **(s.trajectory_kwargs or {}))
         self._window = max(int(getattr(self.trajectory, "history_length", 1)), s.path_history_len)
         frames_length = int(getattr(self.trajectory, "frames_length", 0))
         if max(self._window, frames_length) > s.warmup:

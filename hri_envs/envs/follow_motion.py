@@ -49,8 +49,12 @@ def walking_path(rng: np.random.Generator, num_frames: int, fps: float = FPS) ->
         ease = np.clip(np.minimum(t - start, start + stop + 0.5 - t) / 0.5, 0.0, 1.0)
         gate = np.minimum(gate, 1.0 - ease)
         start += stop + rng.uniform(4.0, 9.0)
-    meander = sum(
-        rng.uniform(0.1, 0.3) * np.sin(2 * np.pi * rng.uniform(0.03, 0.2) * t + rng.uniform(0, 6.3)) for _ in range(3)
+    meander = np.sum(
+        [
+            rng.uniform(0.1, 0.3) * np.sin(2 * np.pi * rng.uniform(0.03, 0.2) * t + rng.uniform(0, 6.3))
+            for _ in range(3)
+        ],
+        axis=0,
     )
     step = speed * gate / fps
     xy, heading = np.zeros((num_frames, 2)), np.zeros(num_frames)

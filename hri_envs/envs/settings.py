@@ -9,7 +9,6 @@ wrappers and tests read ``env.unwrapped.horizon``...).
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -266,10 +265,15 @@ class EnvSettings:
 SETTING_NAMES = frozenset(f.name for f in fields(EnvSettings))
 
 
-@functools.cache
+_SUBCLASS_NAMES: dict[type, frozenset[str]] = {}
+
+
 def _setting_names(cls: type) -> frozenset[str]:
     """The fields of a subclass of :class:`EnvSettings` (an env's own keywords included)."""
-    return frozenset(f.name for f in fields(cls))
+    names = _SUBCLASS_NAMES.get(cls)
+    if names is None:
+        names = _SUBCLASS_NAMES[cls] = frozenset(f.name for f in fields(cls))
+    return names
 
 
 class SettingsView:

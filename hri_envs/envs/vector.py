@@ -141,7 +141,9 @@ class PepperHRIVectorEnv(SettingsView, VectorEnv):
         resetting = self._needs_reset.copy() if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.zeros(n, bool)
         active = ~resetting
         engine.check_steppable(active)
-        actions = check_action(actions, (n, *self.single_action_space.shape), self.single_env_class.action_names)
+        actions = check_action(
+            actions, (n, *(self.single_action_space.shape or ())), self.single_env_class.action_names
+        )
         rewards = np.zeros(n, dtype=np.float64)
         terms: dict[str, np.ndarray] = {}
         terminated = np.zeros(n, dtype=bool)

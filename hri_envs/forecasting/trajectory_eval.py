@@ -84,7 +84,9 @@ def evaluate(forecaster, data: dict[str, np.ndarray], batch: int = 256) -> np.nd
 
 
 def main(argv=None) -> dict:
-    p = argparse.ArgumentParser(prog="python -m hri_envs.forecasting.trajectory_eval", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(
+        prog="python -m hri_envs.forecasting.trajectory_eval", description=__doc__.split("\n\n")[0]
+    )
     p.add_argument("--data-dir", default=None, help="Human3.6M root (default: $HRI_H36M_DIR)")
     p.add_argument("--subject", type=int, default=11)
     p.add_argument("--actions", nargs="+", default=["walking", "walkingdog", "walkingtogether"])
