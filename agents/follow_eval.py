@@ -3,14 +3,14 @@
 ::
 
     python -m agents.follow_eval [--data-dir DIR] [--subjects 11] [--episodes 100] [--seed S]
-        [--horizon H] [--learned root:dct_mlp] [--ppo RUN_DIR ...] [--out FILE.json] [--plot FILE.png]
+        [--horizon H] [--forecasters root:dct_mlp ...] [--ppo RUN_DIR ...] [--out FILE.json] [--plot FILE.png]
 
 Episode ``i`` is the one ``gym.make("hri_envs/PepperFollow-v0", motion="h36m", subjects=...)``
 plays after ``reset(seed=S + i)``: every row of the table plays the same episodes, so rows are
 compared episode by episode (paired). The rows: the reactive follower (``follow``), the
 forecast follower (``forecast_follow`` at ``--horizon``, default the forecast's last frame, 1 s)
-with the ``zero_velocity``, ``constant_velocity``, ``--learned`` and ``oracle`` trajectory
-forecasters, and each ``--ppo`` run's ``model.zip`` (deterministic actions; a residual run on
+with the ``zero_velocity``, ``constant_velocity``, ``--forecasters`` (default the best learned
+one, ``root:dct_mlp``) and ``oracle`` trajectory forecasters, and each ``--ppo`` run's ``model.zip`` (deterministic actions; a residual run on
 its base agent, as ``agents.evaluate`` plays it). The episodes run in one native vector env
 with the kinematic motor model: the base, the person and the reward do not depend on the motor
 model (only the head and arms do; ``tests/test_follow.py`` checks that the rewards agree).
@@ -144,7 +144,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--seed", type=int, default=20261222)
     p.add_argument("--horizon", type=int, default=None, help="the forecast follower's frame (default: the last)")
-    p.add_argument("--learned", nargs="*", default=["root:dct_mlp"], help="learned trajectory forecasters")
+    p.add_argument(
+        "--forecasters", nargs="*", default=["root:dct_mlp"], help="further trajectory forecasters (the learned ones)"
+    )
     p.add_argument("--ppo", nargs="*", default=[], help="agents.train run directories (model.zip)")
     p.add_argument("--out", default=None)
     p.add_argument("--plot", default=None)
@@ -162,7 +164,7 @@ def main(argv=None) -> dict:
         env_kwargs.update(subjects=args.subjects, **({"data_dir": args.data_dir} if args.data_dir else {}))
     rows, seconds = {}, {}
     plan: list[tuple[str, str, str | None]] = [("reactive follower", "follow", None)]
-    for forecaster in ["zero_velocity", "constant_velocity", *args.learned, "oracle"]:
+    for forecaster in ["zero_velocity", "constant_velocity", *args.forecasters, "oracle"]:
         plan.append((f"forecast follower, {forecaster}", "forecast_follow", forecaster))
     for label, agent_name, forecaster in plan:
         kwargs = dict(env_kwargs, **({"trajectory_forecaster": forecaster} if forecaster else {}))
