@@ -324,3 +324,29 @@ def test_h36m_walkers_move_and_start_ahead():
                 break
         assert np.linalg.norm(info["person_xy"] - start) > 0.5
     env.close()
+
+
+def test_follow_eval_pairs_the_rows_episode_by_episode(tmp_path):
+    from agents.follow_eval import main, summary
+
+    rows = {
+        "ref": {"following_rate": np.array([0.2, 0.4, 0.6]), "collided": np.zeros(3), "return": np.ones(3)},
+        "same": {"following_rate": np.array([0.2, 0.4, 0.6]), "collided": np.zeros(3), "return": np.ones(3)},
+        "better": {"following_rate": np.array([0.3, 0.6, 0.7]), "collided": np.ones(3), "return": np.ones(3)},
+    }
+    stats = summary(rows, "ref")
+    assert stats["same"]["z"] is None and "paired_diff" not in stats["ref"]
+    diff = np.array([0.1, 0.2, 0.1])
+    assert stats["better"]["paired_diff"] == pytest.approx(diff.mean())
+    assert stats["better"]["paired_se"] == pytest.approx(diff.std(ddof=1) / np.sqrt(3))
+    assert stats["better"]["collided"] == 1.0
+    out = main(["--motion", "synthetic", "--episodes", "3", "--forecasters", "--out", str(tmp_path / "f.json")])
+    assert set(out["summary"]) == {
+        "reactive follower",
+        "forecast follower, zero_velocity",
+        "forecast follower, constant_velocity",
+        "forecast follower, oracle",
+    }
+    per_episode = out["per_episode"]["forecast follower, oracle"]["following_rate"]
+    assert len(per_episode) == 3 and all(0.0 <= r <= 1.0 for r in per_episode)
+    assert (tmp_path / "f.json").is_file()
