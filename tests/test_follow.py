@@ -350,3 +350,23 @@ def test_follow_eval_pairs_the_rows_episode_by_episode(tmp_path):
     per_episode = out["per_episode"]["forecast follower, oracle"]["following_rate"]
     assert len(per_episode) == 3 and all(0.0 <= r <= 1.0 for r in per_episode)
     assert (tmp_path / "f.json").is_file()
+
+
+def test_make_vec_native_equals_sync_and_does_not_reuse_its_arrays():
+    """Gymnasium has no checker for vector envs: what its env checker asks of an env, asked of
+    the native vector env, against Gymnasium's own SyncVectorEnv of the single envs."""
+    native = _vec(2, episode_steps=20, **KIN)
+    sync = gym.make_vec(ID, num_envs=2, vectorization_mode="sync", episode_steps=20, **KIN)
+    a, _ = native.reset(seed=4)
+    b, _ = sync.reset(seed=4)
+    actions = np.random.default_rng(0).uniform(-1, 1, (25, 2, 3)).astype(np.float32)
+    previous = a
+    for action in actions:
+        assert all(np.array_equal(a[k], b[k]) for k in a)
+        a, ra, ta, tra, _ = native.step(action)
+        b, rb, tb, trb, _ = sync.step(action)
+        assert np.array_equal(ra, rb) and np.array_equal(ta, tb) and np.array_equal(tra, trb)
+        assert not any(np.shares_memory(a[k], previous[k]) for k in a)
+        previous = a
+    native.close()
+    sync.close()
