@@ -25,8 +25,9 @@ import numpy as np
 from ..forecasting.trajectory import RootState, make_trajectory_forecaster
 from ..motion import FPS, ground_path, integrate_root
 from ..robots import pepper_model as pm
-from .engine import EpisodeEngine
+from .engine import EpisodeEngine, MocapSight
 from .follow_motion import FollowMotion
+from .representation import DIMENSIONS
 
 if TYPE_CHECKING:
     from .follow import FollowSettings
@@ -178,6 +179,26 @@ START_HEADING_RANGE = np.pi / 4
 PATH_BOUND = 20.0
 
 
+class StackedMocapSight(MocapSight):
+    """:class:`~hri_envs.envs.engine.MocapSight`'s frames, gathered from (N, clip_frames, ...)
+    arrays filled when episodes begin (:meth:`fill`) instead of a loop over the episodes: the
+    same numbers, for the vector env's every step."""
+
+    def __init__(self, n: int, frames: int, dim: int):
+        self.frames = np.zeros((n, frames, 99), dtype=np.float32)
+        self.encoded = np.zeros((n, frames, dim), dtype=np.float32)
+
+    def fill(self, engine: EpisodeEngine, rows: np.ndarray) -> None:
+        length = self.frames.shape[1]
+        for r in rows:
+            self.frames[r] = engine.clip(r).angles[:length]
+            self.encoded[r] = engine.truth(r).encoded[:length]
+
+    def next_frames(self, engine: EpisodeEngine) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+        rows, t = np.arange(len(self.frames)), engine.belief.t + 1
+        return self.frames[rows, t], None, self.encoded[rows, t]
+
+
 class FollowEngine(EpisodeEngine):
     """N episodes of ``hri_envs/PepperFollow-v0`` (see the module docstring); the arguments are
     :class:`~hri_envs.envs.engine.EpisodeEngine`'s, ``settings`` a
@@ -194,6 +215,8 @@ class FollowEngine(EpisodeEngine):
         motion_source: Any = None,
         sight: Any = None,
     ):
+        if sight is None:
+            sight = StackedMocapSight(int(num_episodes), settings.clip_frames, DIMENSIONS[settings.representation])
         super().__init__(
             settings, num_episodes, forecaster, None if motion_source is None else FollowMotion(motion_source), sight
         )
@@ -244,6 +267,8 @@ class FollowEngine(EpisodeEngine):
             self.terminated[rows] = False
         super().begin(rows, clips)
         with self._transaction("reset()"):
+            if isinstance(self.sight, StackedMocapSight):
+                self.sight.fill(self, rows)
             self.path_forecast[rows] = self._forecast_paths(rows)
             _, _, measures = follow_reward(
                 s, self._person(), self.base.pose, self.previous_action, self.previous_action
