@@ -171,7 +171,7 @@ class PepperFollowEnv(PepperHRIEnv):
     ``Box(-1, 1, (3,))``: the wanted forward and leftward velocity (times ``max_linear_speed``;
     their norm is capped at it) and turn rate (times ``max_angular_speed``), in the robot's
     frame. A real Pepper gets them through ``ALMotion.moveToward``
-    (:meth:`hri_envs.robots.naoqi.NaoqiBridge.move_toward`).
+    (:meth:`hri_envs.robots.naoqi.NaoqiPepper.move_toward`).
 
     ## Rewards
 
