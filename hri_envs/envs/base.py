@@ -53,7 +53,6 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 
 from ..motion import FPS
 from ..motion.sources import make_motion_source
@@ -99,12 +98,17 @@ class PepperHRIEnv(SettingsView, gym.Env):
     default_observed_s: float | None = None
     #: Steps before the episode is truncated, when ``episode_steps`` is not given.
     default_episode_steps: int = 200
+    #: The keywords' class, the episodes' engine and the action's components (an env with other
+    #: keywords, episodes or actions subclasses them).
+    settings_class: type[EnvSettings] = EnvSettings
+    engine_class: type[EpisodeEngine] = EpisodeEngine
+    action_names: tuple[str, ...] = CONTROLLED_JOINTS
 
     @classmethod
     def settings_from(cls, kwargs: dict[str, Any], render_modes: Sequence[str] | None = None) -> EnvSettings:
         """The settings of this env made with ``kwargs`` (the class's defaults where they say
         nothing; ``render_modes``: the modes allowed, by default the class's own)."""
-        return EnvSettings.from_keywords(
+        return cls.settings_class.from_keywords(
             kwargs,
             horizon_ms=cls.default_horizon_ms,
             observed_s=cls.default_observed_s,
@@ -118,9 +122,9 @@ class PepperHRIEnv(SettingsView, gym.Env):
         motion = make_motion_source(
             settings.motion, data_dir=settings.data_dir, subjects=settings.subjects, actions=settings.actions
         )
-        self.engine = EpisodeEngine(settings, 1, settings.make_forecaster(), motion)
+        self.engine = self.engine_class(settings, 1, settings.make_forecaster(), motion)
         self.observation_space = settings.observation_space(self.forecaster is not None)
-        self.action_space = spaces.Box(-1.0, 1.0, (len(CONTROLLED_JOINTS),), np.float32)
+        self.action_space = settings.action_space()
         self.joint_names = CONTROLLED_JOINTS
         self._scene: Any = None  # built on first reset, so gym.make stays cheap
 
@@ -175,7 +179,7 @@ class PepperHRIEnv(SettingsView, gym.Env):
 
     def step(self, action: Any):
         self.engine.check_steppable()
-        action = check_action(action, (len(CONTROLLED_JOINTS),))
+        action = check_action(action, (len(CONTROLLED_JOINTS),), self.action_names)
         rewards, terms = self.engine.step(action[None])
         self._show()
         truncated = bool(self.engine.belief.step_count[0] >= self.settings.episode_steps)
@@ -203,10 +207,8 @@ class PepperHRIEnv(SettingsView, gym.Env):
         camera) and the motors, once."""
         s = self.settings
         if self._scene is None and (s.robot_model == "pybullet" or s.render_mode is not None):
-            from ..sim.scene import Scene
-
-            self._scene = Scene(
-                distance=s.distance,
+            self._scene = self.make_scene(
+                s,
                 gui=s.render_mode == "human",
                 ghost=s.render_forecast and self.forecaster is not None and s.render_mode is not None,
             )
@@ -223,6 +225,13 @@ class PepperHRIEnv(SettingsView, gym.Env):
                 from ..robots.pepper_kinematic import KinematicPepper
 
                 self.engine.motors = KinematicPepper(1)
+
+    @staticmethod
+    def make_scene(settings: EnvSettings, gui: bool = False, ghost: bool = False) -> Any:
+        """The PyBullet scene of one episode (the vector env makes its scenes here too)."""
+        from ..sim.scene import Scene
+
+        return Scene(distance=settings.distance, gui=gui, ghost=ghost)
 
     def _show(self) -> None:
         """The person, the forecast ghost and (kinematic motors) the robot in the rendered scene."""

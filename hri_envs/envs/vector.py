@@ -33,17 +33,15 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ..motion import FPS
 from ..motion.sources import make_motion_source
-from ..robots.base import CONTROLLED_JOINTS
 from .anticipate import PepperAnticipateEnv
 from .base import PepperHRIEnv
 from .blind_mimic import PepperBlindMimicEnv
-from .engine import EpisodeEngine, check_action, check_seed
+from .engine import check_action, check_seed
 from .mimic import PepperMimicEnv
 from .settings import SettingsView
 
@@ -78,9 +76,9 @@ class PepperHRIVectorEnv(SettingsView, VectorEnv):
         motion = make_motion_source(
             settings.motion, data_dir=settings.data_dir, subjects=settings.subjects, actions=settings.actions
         )
-        self.engine = EpisodeEngine(settings, self.num_envs, settings.make_forecaster(), motion)
+        self.engine = cls.engine_class(settings, self.num_envs, settings.make_forecaster(), motion)
         self.single_observation_space = settings.observation_space(self.forecaster is not None)
-        self.single_action_space = spaces.Box(-1.0, 1.0, (len(CONTROLLED_JOINTS),), np.float32)
+        self.single_action_space = settings.action_space()
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._scenes: list[Any] = []
@@ -110,9 +108,9 @@ class PepperHRIVectorEnv(SettingsView, VectorEnv):
             self.engine.motors = KinematicPepper(self.num_envs)
         else:
             from ..robots.pepper_sim import PyBulletMotors
-            from ..sim.scene import Scene
 
-            self._scenes = [Scene(distance=self.settings.distance, ghost=self._ghost()) for _ in range(self.num_envs)]
+            make = self.single_env_class.make_scene
+            self._scenes = [make(self.settings, ghost=self._ghost()) for _ in range(self.num_envs)]
             self.engine.motors = PyBulletMotors([scene.robot for scene in self._scenes])
 
     def _ghost(self) -> bool:
@@ -137,13 +135,16 @@ class PepperHRIVectorEnv(SettingsView, VectorEnv):
         resetting = self._needs_reset.copy() if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.zeros(n, bool)
         active = ~resetting
         engine.check_steppable(active)
-        actions = check_action(actions, (n, len(CONTROLLED_JOINTS)))
+        actions = check_action(
+            actions, (n, *(self.single_action_space.shape or ())), self.single_env_class.action_names
+        )
         rewards = np.zeros(n, dtype=np.float64)
         terms: dict[str, np.ndarray] = {}
+        terminated = np.zeros(n, dtype=bool)
         if active.any():
             rewards, terms = engine.step(actions, active)
+            terminated = active & engine.terminated
         truncated = active & (engine.belief.step_count >= self.settings.episode_steps)
-        terminated = np.zeros(n, dtype=bool)
         infos = self._infos()
         for name, value in terms.items():
             infos[f"reward_{name}"] = value
@@ -151,18 +152,19 @@ class PepperHRIVectorEnv(SettingsView, VectorEnv):
         if resetting.any():
             engine.reset(np.flatnonzero(resetting))
             infos = self._merge_infos(infos, self._infos(), resetting)
-        if self.autoreset_mode == AutoresetMode.SAME_STEP and truncated.any():
+        ended = truncated | terminated
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and ended.any():
             final_obs = engine.observation()
             infos["final_obs"] = np.array(
-                [{k: v[i] for k, v in final_obs.items()} if truncated[i] else None for i in range(n)], dtype=object
+                [{k: v[i] for k, v in final_obs.items()} if ended[i] else None for i in range(n)], dtype=object
             )
-            infos["_final_obs"] = truncated.copy()
+            infos["_final_obs"] = ended.copy()
             infos["final_info"] = {k: v for k, v in infos.items() if not k.startswith("final")}
-            infos["_final_info"] = truncated.copy()
-            engine.reset(np.flatnonzero(truncated))
-            infos = self._merge_infos(infos, self._infos(), truncated)
+            infos["_final_info"] = ended.copy()
+            engine.reset(np.flatnonzero(ended))
+            infos = self._merge_infos(infos, self._infos(), ended)
         else:
-            self._needs_reset = truncated | terminated
+            self._needs_reset = ended
         return engine.observation(), rewards, terminated, truncated, infos
 
     def render(self):
@@ -205,9 +207,7 @@ class PepperHRIVectorEnv(SettingsView, VectorEnv):
             scene = self._scenes[i]
         else:
             if self._render_scene is None:
-                from ..sim.scene import Scene
-
-                self._render_scene = Scene(distance=self.settings.distance, ghost=self._ghost())
+                self._render_scene = self.single_env_class.make_scene(self.settings, ghost=self._ghost())
             scene = self._render_scene
         self.engine.show(scene, i, robot=self.settings.robot_model == "kinematic")
         return scene.render(*self.settings.render_size)
