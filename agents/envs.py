@@ -43,3 +43,25 @@ def check_env_id(env_id: str) -> None:
             + (f"; did you mean {close[0]!r}?" if close else "")
             + f" (hri_envs ids: {', '.join(ids)})"
         )
+
+
+def env_attr(env, name: str, default):
+    """An attribute of the (unwrapped) env; for a vector env (SB3's or Gymnasium's), of its first env."""
+    if env is None:
+        return default
+    import gymnasium as gym
+
+    if isinstance(env, gym.vector.VectorEnv):  # a Gymnasium vector env: the native one shows its settings
+        value = getattr(env.unwrapped, name, None)
+        if value is None and hasattr(env.unwrapped, "get_attr"):  # sync/async: ask the first env
+            try:
+                value = env.unwrapped.get_attr(name)[0]
+            except AttributeError:
+                pass
+        return default if value is None else value
+    if hasattr(env, "get_attr") and hasattr(env, "num_envs"):  # an SB3 VecEnv
+        try:
+            return env.get_attr(name, indices=[0])[0]
+        except AttributeError:
+            return default
+    return getattr(getattr(env, "unwrapped", env), name, default)

@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .envs import env_attr
+
 
 class FollowAgent:
     """The reactive follower (see the module docstring).
@@ -36,13 +38,11 @@ class FollowAgent:
     horizon = 0
 
     def __init__(self, env=None, gain: float = 1.5, turn_gain: float = 2.0):
-        from .scripted import _env_attr
-
         self.env = env
-        near, far = _env_attr(env, "social_band", (1.0, 2.0))
+        near, far = env_attr(env, "social_band", (1.0, 2.0))
         self.near, self.keep = float(near), 0.5 * (float(near) + float(far))
-        self.max_linear = float(_env_attr(env, "max_linear_speed", 0.35))
-        self.max_angular = float(_env_attr(env, "max_angular_speed", 1.0))
+        self.max_linear = float(env_attr(env, "max_linear_speed", 0.35))
+        self.max_angular = float(env_attr(env, "max_angular_speed", 1.0))
         self.gain, self.turn_gain = float(gain), float(turn_gain)
 
     def target(self, obs: dict) -> np.ndarray:
@@ -75,10 +75,8 @@ class ForecastFollowAgent(FollowAgent):
     ``path_forecast_len``)."""
 
     def __init__(self, env=None, horizon: int | None = None, gain: float = 1.5, turn_gain: float = 2.0):
-        from .scripted import _env_attr
-
         super().__init__(env, gain=gain, turn_gain=turn_gain)
-        length = int(_env_attr(env, "path_forecast_len", 25))
+        length = int(env_attr(env, "path_forecast_len", 25))
         self.horizon = length if horizon is None else int(horizon)
         if not 1 <= self.horizon <= length:
             raise ValueError(f"forecast_follow: horizon must be in [1, path_forecast_len={length}], got {horizon}")

@@ -31,6 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
+from predictors.cli import HelpFormatter
+
 ENV_ID = "hri_envs/PepperFollow-v0"
 
 
@@ -63,17 +65,20 @@ def _load_ppo(run: Path, env_kwargs: dict):
     import gymnasium as gym
     from stable_baselines3 import PPO
 
-    from .model_files import load_model
-    from .residual import settings_from_config
-    from .run_config import read_config
+    from predictors.cli import UsageError
 
-    config = read_config(run)
-    if not config:
-        raise ValueError(f"--ppo {run}: no config.json of an agents.train run")
+    from .model_files import load_model
+    from .run_dir import find_model
+
+    found = find_model(run, "--ppo")
+    if found.config is None:
+        raise UsageError(f"--ppo {run}: no config.json of an agents.train run beside {found.path}")
+    if found.note:
+        print(found.note, file=sys.stderr)
     env = gym.make(ENV_ID, **env_kwargs)
-    model = load_model(PPO, run / "model.zip", env, config, device="cpu")
+    model = load_model(PPO, found.path, env, found.config, device="cpu")
     env.close()
-    return model, settings_from_config(config)
+    return model, found.config.residual_settings()
 
 
 def summary(rows: dict[str, dict[str, np.ndarray]], reference: str) -> dict[str, dict[str, float | None]]:
@@ -137,28 +142,31 @@ def plot(stats: dict, path: str) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m agents.follow_eval", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(
+        prog="python -m agents.follow_eval", description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter
+    )
     p.add_argument("--data-dir", default=None, help="Human3.6M root (default: $HRI_H36M_DIR)")
-    p.add_argument("--motion", default="h36m", choices=("h36m", "synthetic"))
-    p.add_argument("--subjects", type=int, nargs="+", default=[11])
-    p.add_argument("--episodes", type=int, default=100)
-    p.add_argument("--seed", type=int, default=20261222)
+    p.add_argument("--motion", default="h36m", choices=("h36m", "synthetic"), help="the person's motion")
+    p.add_argument("--subjects", type=int, nargs="+", default=[11], help="Human3.6M subjects of the episodes")
+    p.add_argument("--episodes", type=int, default=100, help="episodes per row, the same for every row")
+    p.add_argument("--seed", type=int, default=20261222, help="the first episode's seed")
     p.add_argument("--horizon", type=int, default=None, help="the forecast follower's frame (default: the last)")
     p.add_argument(
         "--forecasters", nargs="*", default=["root:dct_mlp"], help="further trajectory forecasters (the learned ones)"
     )
     p.add_argument("--ppo", nargs="*", default=[], help="agents.train run directories (model.zip)")
-    p.add_argument("--out", default=None)
-    p.add_argument("--plot", default=None)
+    p.add_argument("--out", default=None, help="write the results to this JSON file")
+    p.add_argument("--plot", default=None, help="write the plot to this PNG file")
     return p
 
 
 def main(argv=None) -> dict:
-    from .common import _ensure_registered, write_json
+    from .common import write_json
+    from .envs import ensure_registered
     from .follow import FollowAgent, ForecastFollowAgent
 
     args = build_parser().parse_args(argv)
-    _ensure_registered()
+    ensure_registered()
     env_kwargs: dict = {"motion": args.motion, "robot_model": "kinematic"}
     if args.motion == "h36m":
         env_kwargs.update(subjects=args.subjects, **({"data_dir": args.data_dir} if args.data_dir else {}))
@@ -201,6 +209,6 @@ def main(argv=None) -> dict:
 
 
 if __name__ == "__main__":
-    from agents.common import run_cli
+    from agents.common import run_command
 
-    run_cli(main, "agents.follow_eval")
+    run_command(main, "agents.follow_eval")

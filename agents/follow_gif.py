@@ -21,20 +21,24 @@ def main(argv=None) -> str:
     import gymnasium as gym
     import imageio.v2 as imageio
 
-    from .common import _ensure_registered
+    from predictors.cli import HelpFormatter
+
+    from .envs import ensure_registered
     from .follow import ForecastFollowAgent
 
-    p = argparse.ArgumentParser(prog="python -m agents.follow_gif", description=__doc__.split("\n\n")[0])
-    p.add_argument("--out", required=True)
-    p.add_argument("--motion", default="synthetic", choices=("synthetic", "h36m"))
-    p.add_argument("--subjects", type=int, nargs="+", default=[11])
-    p.add_argument("--trajectory-forecaster", default="constant_velocity")
-    p.add_argument("--seed", type=int, default=3)
-    p.add_argument("--steps", type=int, default=250)
-    p.add_argument("--every", type=int, default=2)
-    p.add_argument("--size", type=int, nargs=2, default=[320, 240])
+    p = argparse.ArgumentParser(
+        prog="python -m agents.follow_gif", description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter
+    )
+    p.add_argument("--out", required=True, help="the GIF to write")
+    p.add_argument("--motion", default="synthetic", choices=("synthetic", "h36m"), help="the person's motion")
+    p.add_argument("--subjects", type=int, nargs="+", default=[11], help="Human3.6M subjects (--motion h36m)")
+    p.add_argument("--trajectory-forecaster", default="constant_velocity", help="the forecast follower's forecaster")
+    p.add_argument("--seed", type=int, default=3, help="the episode's seed")
+    p.add_argument("--steps", type=int, default=250, help="steps of the episode")
+    p.add_argument("--every", type=int, default=2, help="keep every k-th frame")
+    p.add_argument("--size", type=int, nargs=2, default=[320, 240], help="the frames' width and height")
     args = p.parse_args(argv)
-    _ensure_registered()
+    ensure_registered()
     kwargs = dict(motion=args.motion, trajectory_forecaster=args.trajectory_forecaster)
     if args.motion == "h36m":
         kwargs["subjects"] = args.subjects
@@ -65,6 +69,6 @@ def main(argv=None) -> str:
 
 
 if __name__ == "__main__":
-    from agents.common import run_cli
+    from agents.common import run_command
 
-    run_cli(main, "agents.follow_gif")
+    run_command(main, "agents.follow_gif")

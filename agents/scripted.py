@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .envs import env_attr
 from .follow import FollowAgent, ForecastFollowAgent
 
 
@@ -17,33 +18,11 @@ def _batched(obs: dict) -> tuple[dict, bool]:
     return ({k: v[None] for k, v in obs.items()} if single else obs), single
 
 
-def _env_attr(env, name: str, default):
-    """An attribute of the (unwrapped) env; for a vector env (SB3's or Gymnasium's), of its first env."""
-    if env is None:
-        return default
-    import gymnasium as gym
-
-    if isinstance(env, gym.vector.VectorEnv):  # a Gymnasium vector env: the native one shows its settings
-        value = getattr(env.unwrapped, name, None)
-        if value is None and hasattr(env.unwrapped, "get_attr"):  # sync/async: ask the first env
-            try:
-                value = env.unwrapped.get_attr(name)[0]
-            except AttributeError:
-                pass
-        return default if value is None else value
-    if hasattr(env, "get_attr") and hasattr(env, "num_envs"):  # an SB3 VecEnv
-        try:
-            return env.get_attr(name, indices=[0])[0]
-        except AttributeError:
-            return default
-    return getattr(getattr(env, "unwrapped", env), name, default)
-
-
 class _ScriptedAgent:
     def __init__(self, env=None):
         self.env = env
         if env is not None:
-            rep = _env_attr(env, "representation", "pepper")
+            rep = env_attr(env, "representation", "pepper")
             if rep != "pepper":
                 raise ValueError(f"{type(self).__name__} needs representation='pepper', the env has {rep!r}")
 
@@ -74,7 +53,7 @@ class ForecastRetargetAgent(_ScriptedAgent):
     def __init__(self, env=None, horizon: int | None = None):
         super().__init__(env)
         if horizon is None:
-            horizon = max(int(_env_attr(env, "horizon", 1)), 1)
+            horizon = max(int(env_attr(env, "horizon", 1)), 1)
         self.horizon = int(horizon)
 
     def act(self, obs):

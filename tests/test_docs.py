@@ -8,6 +8,7 @@ import sys
 from dataclasses import fields
 from pathlib import Path
 
+import gymnasium as gym
 import pytest
 
 import hri_envs
@@ -33,10 +34,18 @@ def test_env_page(env_id):
     assert page.startswith(f"{env_id}\n{'=' * len(env_id)}\n")
     for section in ("Keywords", "Spaces", "Reward terms", "Version history"):
         assert f"\n{section}\n{'-' * len(section)}\n" in page
-    for f in fields(EnvSettings):
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    *_, info = env.step(env.action_space.sample())
+    settings_class, obs_space = type(env.unwrapped.settings), env.observation_space
+    env.close()
+    for f in fields(settings_class):
         if f.init:
             assert f"* - ``{f.name}``" in page
-    for term in ("upper_arm_direction", "forearm_direction", "arm_joints", "head_joints"):
-        assert f'``info["reward_{term}"]``' in page
-    assert "* - ``robot``" in page and "``(24,)``" in page  # the observation's robot key
+    terms = [key for key in info if key.startswith("reward_")]
+    assert len(terms) >= 3  # every env scores with named terms, and the page lists each
+    for key in terms:
+        assert f'``info["{key}"]``' in page
+    for key, space in obs_space.spaces.items():  # every observation key with its shape
+        assert f"* - ``{key}``" in page and f"``{space.shape}``" in page
     assert page.count("\n## ") == 0  # the docstring's headings became sections
