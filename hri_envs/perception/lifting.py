@@ -21,7 +21,9 @@ take part in step 4):
    (:data:`hri_envs.perception.pipeline.ACTOR_SURFACE_TO_CENTRE_M`).
 3. Back-projection through the pinhole model to the world frame.
 4. Plausibility (``check=True``). A trunk keypoint (Neck, shoulders, MidHip, hips) more
-   than ``TRUNK_DEPTH_SPREAD`` off the trunk's median depth is dropped. Down each limb
+   than ``TRUNK_DEPTH_SPREAD`` off the trunk's median depth is dropped, and one seen in 2D
+   but under ``min_confidence`` (hidden) is placed at that median depth
+   (:func:`complete_trunk`: a shoulder hidden by its own arm would lose the arm). Down each limb
    (shoulder -> elbow -> wrist, hip -> knee -> ankle) a keypoint whose distance to the
    previous one is off the Human3.6M bone length by more than ``BONE_TOLERANCE`` (its
    depth came from something else: the wall behind a thin limb, an occluder in front), or
@@ -189,6 +191,32 @@ def _on_ray_at(
     return camera.position + max(t, camera.near) * d
 
 
+#: Trunk keypoints (of :data:`TRUNK`) with a trusted depth needed to place a hidden one.
+MIN_TRUNK_SEEN = 3
+
+
+def complete_trunk(
+    points: np.ndarray,
+    conf: np.ndarray,
+    keypoints: Keypoints2D,
+    camera: PinholeCamera,
+    trunk_z: float,
+    hidden: np.ndarray,
+) -> None:
+    """In place: a ``hidden`` trunk keypoint (seen in 2D, under the confidence threshold:
+    e.g. a shoulder behind its own forearm pointing at the camera) is placed on its viewing
+    ray at the trunk's median depth ``trunk_z``, with half its 2D confidence, when
+    :data:`MIN_TRUNK_SEEN` trunk keypoints were trusted: the trunk is nearly flat towards a
+    camera it faces, and without its shoulder a whole arm would be lost. (One dropped as off
+    the trunk's depth stays dropped: its 2D position is as doubtful.)"""
+    if not np.isfinite(trunk_z) or sum(conf[k] > 0 for k in TRUNK) < MIN_TRUNK_SEEN:
+        return
+    for k in TRUNK:
+        if conf[k] <= 0 and hidden[k]:
+            points[k] = camera.back_project(keypoints.xy[k], np.asarray(trunk_z))
+            conf[k] = COMPLETED_CONFIDENCE_SCALE * keypoints.confidence[k]
+
+
 def check_plausibility(
     points: np.ndarray,
     conf: np.ndarray,
@@ -208,6 +236,7 @@ def check_plausibility(
         far = np.abs(z - trunk_z) > TRUNK_DEPTH_SPREAD
         for k in np.asarray(trunk)[far]:
             points[k], conf[k] = np.nan, 0.0
+        complete_trunk(points, conf, keypoints, camera, trunk_z, hidden)
     for chain in LIMBS:
         for parent, kp in zip(chain[:-1], chain[1:]):
             if conf[parent] <= 0:
