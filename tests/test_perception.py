@@ -143,6 +143,35 @@ def test_lifting_puts_implausible_and_hidden_limb_keypoints_at_the_bone_length()
     assert not lift(Keypoints2D(uv * 0, conf * 0), depth, cam).person
 
 
+def test_lifting_places_a_hidden_shoulder_at_the_trunk_depth_and_keeps_its_arm():
+    """A forearm pointing at the camera hides its shoulder: the shoulder goes to the trunk's
+    depth on its own ray, and its elbow and wrist are lifted from it (not lost)."""
+    cam = PinholeCamera.from_pepper()
+    points = h36m_to_body25(to_world(standing_poses()[10]))
+    found = np.all(np.isfinite(points), axis=1)
+    uv, z = cam.project(np.where(found[:, None], points, 0.0))
+    depth = np.full((cam.height, cam.width), 4.0, np.float32)
+    for k in np.nonzero(found)[0]:
+        u, v = np.rint(uv[k]).astype(int)
+        depth[v - 2 : v + 3, u - 2 : u + 3] = z[k]
+    ls, le, lw = 5, 6, 7  # LShoulder, LElbow, LWrist
+    u, v = np.rint(uv[ls]).astype(int)
+    depth[v - 2 : v + 3, u - 2 : u + 3] = z[ls] - 0.4  # the forearm in front of it
+    conf = found * 0.9
+    conf[ls] = 0.1  # the detector sees it only faintly
+    k3 = lift(Keypoints2D(np.where(found[:, None], uv, 0.0), conf), depth, cam, surface_offset=0.0)
+    trunk_z = np.median(z[[1, 2, 8, 9, 12]])  # Neck, RShoulder, MidHip, RHip, LHip
+    assert cam.to_optical(k3.points[ls])[2] == pytest.approx(trunk_z, abs=1e-6)
+    assert np.linalg.norm(k3.points[ls] - points[ls]) < 0.05
+    assert k3.confidence[ls] == pytest.approx(0.05)
+    assert k3.found()[[le, lw]].all()
+    assert np.linalg.norm(k3.points[[le, lw]] - points[[le, lw]], axis=1).max() < 0.05
+    # With fewer than three trunk keypoints trusted there is no trunk depth to place it at.
+    few = conf.copy()
+    few[[1, 2, 8, 9]] = 0.0
+    assert not lift(Keypoints2D(np.where(found[:, None], uv, 0.0), few), depth, cam, surface_offset=0.0).found()[ls]
+
+
 # --------------------------------------------------------------------------- depth registration
 def test_depth_registration_matches_the_camera_models():
     top = pepper_camera("CameraTop", 320, 240, 0.1, 0.17)
