@@ -18,60 +18,35 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import time
-
-import gymnasium as gym
-import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+from vector_env import single_rate, vector_rate  # noqa: E402  (this folder: the same timing loops)
+
 import hri_envs  # noqa: E402,F401  (registers the envs)
+from predictors.cli import HelpFormatter  # noqa: E402
 
 ID = "hri_envs/PepperFollow-v0"
 
 
-def single_rate(steps: int, **kwargs) -> float:
-    env = gym.make(ID, episode_steps=steps, **kwargs)
-    env.reset(seed=0)
-    actions = np.random.default_rng(0).uniform(-1, 1, (steps, 3)).astype(np.float32)
-    start = time.perf_counter()
-    for a in actions:
-        env.step(a)
-    elapsed = time.perf_counter() - start
-    env.close()
-    return steps / elapsed
-
-
-def vector_rate(n: int, steps: int, **kwargs) -> float:
-    venv = gym.make_vec(ID, num_envs=n, vectorization_mode="vector_entry_point", episode_steps=steps, **kwargs)
-    venv.reset(seed=0)
-    actions = np.random.default_rng(0).uniform(-1, 1, (steps, n, 3)).astype(np.float32)
-    start = time.perf_counter()
-    for a in actions:
-        venv.step(a)
-    elapsed = time.perf_counter() - start
-    venv.close()
-    return n * steps / elapsed
-
-
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--sizes", type=int, nargs="+", default=[1, 8, 64])
-    p.add_argument("--steps-per-env", type=int, default=200)
-    p.add_argument("--repeats", type=int, default=3)
-    p.add_argument("--trajectory-forecaster", default="constant_velocity")
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
+    p.add_argument("--sizes", type=int, nargs="+", default=[1, 8, 64], help="vector env sizes N")
+    p.add_argument("--steps-per-env", type=int, default=200, help="steps timed per env (one episode)")
+    p.add_argument("--repeats", type=int, default=3, help="interleaved repeats; the best is kept")
+    p.add_argument("--trajectory-forecaster", default="constant_velocity", help="the env's trajectory forecaster")
     args = p.parse_args()
-    kwargs = dict(trajectory_forecaster=args.trajectory_forecaster)
+    kwargs = dict(trajectory_forecaster=args.trajectory_forecaster, episode_steps=args.steps_per_env)
     best: dict[str, float] = {}
 
     def measure(key, fn, *a, **kw):
         best[key] = max(best.get(key, 0.0), fn(*a, **kw))
 
     for _ in range(args.repeats):  # interleaved, so a busy spell of the machine hits every figure
-        measure("single_pybullet", single_rate, args.steps_per_env, robot_model="pybullet", **kwargs)
-        measure("single_kinematic", single_rate, args.steps_per_env, robot_model="kinematic", **kwargs)
+        measure("single_pybullet", single_rate, ID, args.steps_per_env, robot_model="pybullet", **kwargs)
+        measure("single_kinematic", single_rate, ID, args.steps_per_env, robot_model="kinematic", **kwargs)
         for n in args.sizes:
-            measure(f"vector_{n}", vector_rate, n, args.steps_per_env, robot_model="kinematic", **kwargs)
+            measure(f"vector_{n}", vector_rate, ID, n, args.steps_per_env, robot_model="kinematic", **kwargs)
     print(
         f"single env: pybullet {best['single_pybullet']:.0f} steps/s, kinematic {best['single_kinematic']:.0f} steps/s"
     )

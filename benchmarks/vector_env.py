@@ -39,11 +39,13 @@ from predictors.cli import HelpFormatter
 EVAL_SEED, EVAL_EPISODES = 12345, 20  # the forecast ablation's S11 evaluation episodes
 
 
-def single_rate(env_id: str, predictor, steps: int, **kwargs) -> float:
-    env = gym.make(env_id, predictor=predictor, **kwargs)
+def single_rate(env_id: str, steps: int, **kwargs) -> float:
+    """Steps per second of ``gym.make(env_id, **kwargs)`` under random actions (in its action
+    space's shape: any env of the suite)."""
+    env = gym.make(env_id, **kwargs)
     env.reset(seed=0)
-    rng = np.random.default_rng(0)
-    actions = rng.uniform(-1, 1, (steps, 12)).astype(np.float32)
+    shape = env.action_space.shape
+    actions = np.random.default_rng(0).uniform(-1, 1, (steps, *shape)).astype(np.float32)
     start = time.perf_counter()
     for a in actions:
         env.step(a)
@@ -52,18 +54,12 @@ def single_rate(env_id: str, predictor, steps: int, **kwargs) -> float:
     return steps / elapsed
 
 
-def vector_rate(env_id: str, predictor, n: int, steps: int, robot_model: str, **kwargs) -> float:
-    venv = gym.make_vec(
-        env_id,
-        num_envs=n,
-        vectorization_mode="vector_entry_point",
-        predictor=predictor,
-        robot_model=robot_model,
-        **kwargs,
-    )
+def vector_rate(env_id: str, n: int, steps: int, **kwargs) -> float:
+    """Env steps per second (n per call) of the native vector env of ``env_id``."""
+    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
     venv.reset(seed=0)
-    rng = np.random.default_rng(0)
-    actions = rng.uniform(-1, 1, (steps, n, 12)).astype(np.float32)
+    shape = venv.action_space.shape
+    actions = np.random.default_rng(0).uniform(-1, 1, (steps, *shape)).astype(np.float32)
     start = time.perf_counter()
     for a in actions:
         venv.step(a)
@@ -132,13 +128,13 @@ def main() -> None:
         fidelity(args.data_dir, args.learned)
     episode = dict(episode_steps=max(args.steps_per_env, args.single_steps) + 1)
     if not args.skip_table:
-        single = single_rate(args.env, "zero_velocity", args.single_steps, **episode)
+        single = single_rate(args.env, args.single_steps, predictor="zero_velocity", **episode)
         print(f"{args.env}, zero_velocity; single env (pybullet): {single:.0f} steps/s")
         print("| N | pybullet steps/s | kinematic steps/s | kinematic / single |")
         print("|---|---|---|---|")
         for n in args.sizes:
             rates = {
-                m: vector_rate(args.env, "zero_velocity", n, args.steps_per_env, m, **episode)
+                m: vector_rate(args.env, n, args.steps_per_env, predictor="zero_velocity", robot_model=m, **episode)
                 for m in ("pybullet", "kinematic")
             }
             print(
@@ -154,8 +150,10 @@ def main() -> None:
         kwargs = dict(episode, forecast_cache=cache != "off")
         rates = []
         for measure in (
-            functools.partial(single_rate, args.env, predictor, args.single_steps, **kwargs),
-            functools.partial(vector_rate, args.env, predictor, 64, args.steps_per_env, "kinematic", **kwargs),
+            functools.partial(single_rate, args.env, args.single_steps, predictor=predictor, **kwargs),
+            functools.partial(
+                vector_rate, args.env, 64, args.steps_per_env, predictor=predictor, robot_model="kinematic", **kwargs
+            ),
         ):
             if cache == "cold":
                 shared_cache().clear()
