@@ -83,11 +83,20 @@ def _process_docstring(app, what, name, obj, options, lines: list[str]) -> None:
 # --- environment pages ------------------------------------------------------------------------
 
 
-def _keyword_docs() -> dict[str, tuple[str, str]]:
-    """name -> (type, meaning) from the Parameters section of EnvSettings's docstring."""
+def _keyword_docs(settings_class: type | None = None) -> dict[str, tuple[str, str]]:
+    """name -> (type, meaning) from the Parameters sections of the settings class's docstring
+    and of its bases' (EnvSettings's by default); a subclass's entry wins."""
     from hri_envs.envs.settings import EnvSettings
 
-    doc = inspect.getdoc(EnvSettings) or ""
+    out: dict[str, tuple[str, str]] = {}
+    for cls in reversed((settings_class or EnvSettings).__mro__):
+        if cls.__dict__.get("__doc__"):
+            out.update(_parameters_section(inspect.getdoc(cls) or ""))
+    return out
+
+
+def _parameters_section(doc: str) -> dict[str, tuple[str, str]]:
+    """name -> (type, meaning) of one docstring's numpy-style Parameters section."""
     match = re.search(r"^Parameters\n-+\n(.*?)(?:^\S[^\n]*\n-+\n|\Z)", doc, re.S | re.M)
     out: dict[str, tuple[str, str]] = {}
     if not match:
@@ -114,7 +123,7 @@ def _keyword_rows(env, env_id: str) -> list[list[str]]:
     from hri_envs.envs.settings import EnvSettings
 
     settings = _settings_of(env)
-    docs = _keyword_docs()
+    docs = _keyword_docs(type(settings) if settings is not None else None)
     rows = []
     for f in fields(type(settings) if settings is not None else EnvSettings):
         if not f.init:
@@ -125,7 +134,9 @@ def _keyword_rows(env, env_id: str) -> list[list[str]]:
             default = f.default if f.default is not MISSING else None
         kind, meaning = docs.get(f.name, ("", ""))
         if not meaning:
-            logger.warning(f"{env_id}: keyword {f.name!r} has no entry in EnvSettings's Parameters section")
+            logger.warning(
+                f"{env_id}: keyword {f.name!r} has no entry in the Parameters section of its settings' docstring"
+            )
         rows.append([f"``{f.name}``", kind, f"``{default!r}``", meaning])
     return rows
 

@@ -38,7 +38,37 @@ def _count(value: Any, name: str) -> int:
 class FollowSettings(EnvSettings):
     """:class:`~hri_envs.envs.settings.EnvSettings` with the keywords of following (the env's
     docstring is the spec); ``predictor`` (the pose forecast) defaults to None and ``distance``
-    (where the person starts, m ahead of the robot) to 1.5."""
+    (where the person starts, m ahead of the robot) to 1.5.
+
+    Parameters
+    ----------
+    trajectory_forecaster : str or object
+        The person's path forecast (``path_forecast``): ``"zero_velocity"``,
+        ``"constant_velocity"``, ``"oracle"``, ``"root:<name>"`` (the root channels of an exp-map
+        pose forecaster) or an object with ``predict``.
+    trajectory_kwargs : dict or None
+        Keywords of the trajectory forecaster.
+    path_history_len : int
+        Frames of the person's recent path in ``path``.
+    path_forecast_len : int
+        Frames of ``path_forecast`` (25 = 1 s).
+    social_band : tuple of float
+        The distances (m) that count as following.
+    safety_radius : float
+        Closer than this (m, between centres) is a collision, which ends the episode.
+    collision_penalty : float
+        What the step that collides costs.
+    max_linear_speed : float
+        The base's speed limit (m/s), within NAOqi's 0.1-0.55.
+    max_angular_speed : float
+        The base's turn rate limit (rad/s).
+    linear_accel : float
+        The base's acceleration limit (m/s^2).
+    angular_accel : float
+        The base's angular acceleration limit (rad/s^2).
+    reward_weights : dict or None
+        Weights of the ``band``, ``facing`` and ``smoothness`` terms over the defaults.
+    """
 
     predictor: Any = None
     distance: float = 1.5
@@ -179,14 +209,14 @@ class PepperFollowEnv(PepperHRIEnv):
     far ``d`` is outside ``social_band`` (0 inside); each weighted term is in
     ``info["reward_<name>"]``:
 
-    ===============  ================================================  ==============
-    term             value                                             default weight
-    ===============  ================================================  ==============
-    ``band``         ``exp(-(gap / 0.5 m)^2)``: 1 inside the band      1.0
-    ``facing``       ``(1 + cos(bearing)) / 2``: 1 facing the person   0.2
-    ``smoothness``   minus the mean squared change of the action       0.2
-    ``collision``    ``-collision_penalty`` when ``d < safety_radius``  (10, unweighted)
-    ===============  ================================================  ==============
+    ==============  =================================================  ================
+    term            value                                              default weight
+    ==============  =================================================  ================
+    ``band``        ``exp(-(gap / 0.5 m)^2)``: 1 inside the band       1.0
+    ``facing``      ``(1 + cos(bearing)) / 2``: 1 facing the person    0.2
+    ``smoothness``  minus the mean squared change of the action        0.2
+    ``collision``   ``-collision_penalty`` when ``d < safety_radius``  (10, unweighted)
+    ==============  =================================================  ================
 
     ``reward_weights`` overrides the first three weights.
 
