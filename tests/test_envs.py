@@ -589,3 +589,22 @@ def test_the_forecast_observation_is_the_encoding_of_the_forecast_frames(predict
         predictor if isinstance(predictor, str) else "", 5
     )
     assert held_counts == [expected_held] * 5
+
+
+def test_a_zero_velocity_step_retargets_no_forecast_frame(monkeypatch):
+    """The default forecaster's frames are the newest believed one: the observation reuses its
+    history row, so a step runs no forward kinematics or retargeting for the forecast (the
+    step's largest cost beyond the physics before); a moving forecast is still encoded."""
+    import hri_envs.envs.episode as episode
+
+    calls = []
+    real = episode.encode
+    monkeypatch.setattr(episode, "encode", lambda frames, *a, **k: calls.append(len(frames)) or real(frames, *a, **k))
+    for predictor, expected in (("zero_velocity", []), ("constant_velocity", [10] * 5)):
+        env = gym.make("hri_envs/PepperMimic-v0", predictor=predictor)
+        env.reset(seed=0)
+        calls.clear()
+        for _ in range(5):
+            env.step(env.action_space.sample())
+        env.close()
+        assert calls == expected, predictor
