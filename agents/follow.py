@@ -36,6 +36,8 @@ class FollowAgent:
 
     #: 0: the person's current position; ForecastFollowAgent aims at a forecast frame.
     horizon = 0
+    #: The actions it plays: the base's (forward, left, turn) velocity.
+    action_shape = (3,)
 
     def __init__(self, env=None, gain: float = 1.5, turn_gain: float = 2.0):
         self.env = env

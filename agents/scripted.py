@@ -19,6 +19,9 @@ def _batched(obs: dict) -> tuple[dict, bool]:
 
 
 class _ScriptedAgent:
+    #: The actions it plays: Pepper's 12 head and arm targets (None: any env's own action space).
+    action_shape: tuple[int, ...] | None = (12,)
+
     def __init__(self, env=None):
         self.env = env
         if env is not None:
@@ -66,12 +69,16 @@ class ForecastRetargetAgent(_ScriptedAgent):
 class RandomAgent(_ScriptedAgent):
     """Uniform random actions: the floor."""
 
+    action_shape = None
+
     def __init__(self, env=None, seed: int | None = None):
         self.env = env
         self.rng = np.random.default_rng(seed)
+        space = getattr(env, "single_action_space", getattr(env, "action_space", None))
+        self.shape = tuple(space.shape) if space is not None else (12,)
 
     def act(self, obs):
-        return self.rng.uniform(-1.0, 1.0, size=(obs["history"].shape[0], 12))
+        return self.rng.uniform(-1.0, 1.0, size=(obs["history"].shape[0], *self.shape))
 
 
 AGENTS = {"retarget": RetargetAgent, "forecast_retarget": ForecastRetargetAgent, "random": RandomAgent}
@@ -79,6 +86,16 @@ AGENTS.update(follow=FollowAgent, forecast_follow=ForecastFollowAgent)  # Pepper
 
 
 def make_agent(name: str, env=None, **kwargs):
+    """The scripted agent ``name`` for ``env``; a ValueError names the agents that fit when its
+    actions are not the env's (a mimicry agent on the follow env, say)."""
     if name not in AGENTS:
         raise ValueError(f"unknown agent {name!r}; known: {', '.join(AGENTS)}")
+    wanted = getattr(AGENTS[name], "action_shape", None)
+    space = getattr(env, "single_action_space", getattr(env, "action_space", None))
+    if wanted is not None and space is not None and tuple(space.shape) != tuple(wanted):
+        fits = [n for n, c in AGENTS.items() if getattr(c, "action_shape", None) in (None, tuple(space.shape))]
+        raise ValueError(
+            f"agent {name!r} plays actions of shape {tuple(wanted)}, the env's are {tuple(space.shape)}: "
+            f"use one of {', '.join(fits)}"
+        )
     return AGENTS[name](env, **kwargs)

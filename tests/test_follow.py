@@ -370,3 +370,21 @@ def test_make_vec_native_equals_sync_and_does_not_reuse_its_arrays():
         previous = a
     native.close()
     sync.close()
+
+
+def test_a_mimicry_agent_on_the_follow_env_is_refused_naming_the_agents_that_fit():
+    from agents.scripted import make_agent
+
+    env = gym.make("hri_envs/PepperFollow-v0")
+    with pytest.raises(
+        ValueError, match=r"plays actions of shape \(12,\).*\(3,\): use one of random, follow, forecast_follow"
+    ):
+        make_agent("retarget", env)
+    obs, _ = env.reset(seed=0)
+    action, _ = make_agent("random", env, seed=0).predict(obs)
+    assert action.shape == (3,) and np.all(np.abs(action) <= 1.0)
+    env.close()
+    mimic = gym.make("hri_envs/PepperMimic-v0")
+    with pytest.raises(ValueError, match=r"agent 'follow' plays actions of shape \(3,\)"):
+        make_agent("follow", mimic)
+    mimic.close()
