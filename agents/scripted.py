@@ -74,8 +74,7 @@ class RandomAgent(_ScriptedAgent):
     def __init__(self, env=None, seed: int | None = None):
         self.env = env
         self.rng = np.random.default_rng(seed)
-        space = getattr(env, "single_action_space", getattr(env, "action_space", None))
-        self.shape = tuple(space.shape) if space is not None else (12,)
+        self.shape = _action_shape(env) or (12,)
 
     def act(self, obs):
         return self.rng.uniform(-1.0, 1.0, size=(obs["history"].shape[0], *self.shape))
@@ -85,17 +84,24 @@ AGENTS = {"retarget": RetargetAgent, "forecast_retarget": ForecastRetargetAgent,
 AGENTS.update(follow=FollowAgent, forecast_follow=ForecastFollowAgent)  # PepperFollow-v0's (agents.follow)
 
 
+def _action_shape(env) -> tuple[int, ...] | None:
+    """One env's action shape (a vector env's single one), or None when ``env`` shows no space
+    (None, or an object that only carries the env's settings)."""
+    space = getattr(env, "single_action_space", getattr(env, "action_space", None))
+    shape = getattr(space, "shape", None)
+    return tuple(shape) if isinstance(shape, tuple) else None
+
+
 def make_agent(name: str, env=None, **kwargs):
     """The scripted agent ``name`` for ``env``; a ValueError names the agents that fit when its
     actions are not the env's (a mimicry agent on the follow env, say)."""
     if name not in AGENTS:
         raise ValueError(f"unknown agent {name!r}; known: {', '.join(AGENTS)}")
     wanted = getattr(AGENTS[name], "action_shape", None)
-    space = getattr(env, "single_action_space", getattr(env, "action_space", None))
-    if wanted is not None and space is not None and tuple(space.shape) != tuple(wanted):
-        fits = [n for n, c in AGENTS.items() if getattr(c, "action_shape", None) in (None, tuple(space.shape))]
+    shape = _action_shape(env)
+    if wanted is not None and shape is not None and shape != tuple(wanted):
+        fits = [n for n, c in AGENTS.items() if getattr(c, "action_shape", None) in (None, shape)]
         raise ValueError(
-            f"agent {name!r} plays actions of shape {tuple(wanted)}, the env's are {tuple(space.shape)}: "
-            f"use one of {', '.join(fits)}"
+            f"agent {name!r} plays actions of shape {tuple(wanted)}, the env's are {shape}: use one of {', '.join(fits)}"
         )
     return AGENTS[name](env, **kwargs)
