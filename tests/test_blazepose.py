@@ -128,3 +128,37 @@ def test_the_camera_path_with_blazepose_on_the_rendered_actor():
     idx = [i for i in EVALUATED if r.keypoints2d.confidence[i] > 0.3]
     assert len(idx) >= 8
     assert np.median(np.linalg.norm(r.keypoints2d.xy[idx] - uv[idx], axis=1)) < 20.0
+
+
+@pytest.mark.slow
+def test_blazepose_reads_the_dressed_actor_in_subject_11s_hardest_poses(h36m_dir):
+    """Subject 11 bowing and crouching (the 30 frames of greeting, posing and purchases where
+    the head is lowest) at the camera mode's framing: through the dressed actor the person is
+    found in every frame and the arms are within 80 mm (31 when measured). The stick actor
+    in its place was found in 0.87 of the frames and its arms were 150 mm off."""
+    _needs_mediapipe()
+    from hri_envs.motion import in_place_joints, skeleton as sk
+    from hri_envs.motion.h36m import H36MDataset
+    from hri_envs.perception import PERCEPTION_DISTANCE, SimulatedPerception, reconstruction_errors
+    from hri_envs.perception.keypoints import EVALUATED_NAMES
+    from hri_envs.sim.scene import Scene
+
+    ds = H36MDataset(h36m_dir, subjects=[11], actions=["greeting", "posing", "purchases"])
+    scene = Scene(distance=PERCEPTION_DISTANCE)
+    try:
+        per = SimulatedPerception(scene, detector="blazepose")
+        results = []
+        for key in sorted(k for k in ds.keys() if k[2] == 1):
+            joints = in_place_joints(ds.clip(*key).angles)
+            # the 30 frames where the head is lowest: the crouch of purchases, a bow in the others
+            start = int(np.argmin(np.convolve(joints[:, sk.HEAD, 2], np.ones(30), mode="valid")))
+            per.reset()
+            results += [per(j) for j in joints[start : start + 30]]
+    finally:
+        scene.close()
+    assert len(results) == 90
+    assert np.mean([r.keypoints2d.person for r in results]) >= 0.98
+    err = np.array([reconstruction_errors(r) for r in results]) * 1000.0
+    arms = [EVALUATED_NAMES.index(n) for n in ("RElbow", "RWrist", "LElbow", "LWrist")]
+    assert np.isfinite(err[:, arms]).mean() > 0.85
+    assert np.nanmean(err[:, arms]) < 80.0, np.nanmean(err[:, arms])

@@ -172,6 +172,36 @@ def test_lifting_places_a_hidden_shoulder_at_the_trunk_depth_and_keeps_its_arm()
     assert not lift(Keypoints2D(np.where(found[:, None], uv, 0.0), few), depth, cam, surface_offset=0.0).found()[ls]
 
 
+def test_lifting_reads_a_shoulder_behind_its_own_hand_at_the_trunk_depth():
+    """A detector confident of a shoulder its hand covers (the arm pointing at the camera):
+    the shoulder's patch reads the hand, 0.35 m in front. With the wrist beside it in the
+    image the shoulder goes to the trunk's depth and the arm is lifted from there; the same
+    depth with no forearm keypoint near it (nothing to have covered it) is kept."""
+    cam = PinholeCamera.from_pepper()
+    points = h36m_to_body25(to_world(standing_poses()[10]))
+    found = np.all(np.isfinite(points), axis=1)
+    uv, z = cam.project(np.where(found[:, None], points, 0.0))
+    depth = np.full((cam.height, cam.width), 4.0, np.float32)
+    for k in np.nonzero(found)[0]:
+        u, v = np.rint(uv[k]).astype(int)
+        depth[v - 2 : v + 3, u - 2 : u + 3] = z[k]
+    ls, lw = 5, 7  # LShoulder, LWrist
+    u, v = np.rint(uv[ls]).astype(int)
+    depth[v - 2 : v + 3, u - 2 : u + 3] = z[ls] - 0.35
+    conf = found * 0.9
+    xy = np.where(found[:, None], uv, 0.0)
+    covered = xy.copy()
+    covered[lw] = xy[ls] + (2.0, 1.0)  # the hand, seen over the shoulder
+    k3 = lift(Keypoints2D(covered, conf), depth, cam, surface_offset=0.0)
+    trunk_z = np.median(z[[1, 2, 5, 8, 9, 12]])  # the six trunk keypoints, the shoulder's misread depth included
+    assert cam.to_optical(k3.points[ls])[2] == pytest.approx(trunk_z, abs=1e-6)
+    assert np.linalg.norm(k3.points[ls] - points[ls]) < 0.05
+    assert k3.confidence[ls] == pytest.approx(0.45)
+    # Nothing over the shoulder in the image: its depth, however far in front, is its own.
+    alone = lift(Keypoints2D(xy, conf), depth, cam, surface_offset=0.0)
+    assert cam.to_optical(alone.points[ls])[2] == pytest.approx(z[ls] - 0.35, abs=1e-6)
+
+
 # --------------------------------------------------------------------------- depth registration
 def test_depth_registration_matches_the_camera_models():
     top = pepper_camera("CameraTop", 320, 240, 0.1, 0.17)

@@ -217,6 +217,32 @@ def complete_trunk(
             conf[k] = COMPLETED_CONFIDENCE_SCALE * keypoints.confidence[k]
 
 
+#: Arm keypoints (the forearm and hand) that may pass in front of a trunk keypoint.
+FOREARM = (R_ELBOW, R_WRIST, L_ELBOW, L_WRIST)
+#: A forearm's radius (m) with a margin: how far from its keypoint in the image it may cover.
+FOREARM_RADIUS_M = 0.06
+
+
+def arm_in_front(
+    keypoints: Keypoints2D, camera: PinholeCamera, trunk: list[int], z: np.ndarray, trunk_z: float
+) -> list[int]:
+    """The trunk keypoints (of ``trunk``, at planar depths ``z``) whose depth patch saw an arm:
+    more than :data:`TRUNK_SURFACE_M` in front of the trunk's median depth ``trunk_z`` with an
+    elbow or wrist beside them in the image (within the patch and the forearm's width). A hand
+    pointing at the camera covers its own shoulder so, and the shoulder, read on the hand,
+    would take the whole arm forward with it; such a keypoint is completed at the trunk's
+    depth (:func:`complete_trunk`) instead."""
+    out = []
+    arms = [k for k in FOREARM if keypoints.confidence[k] > 0]
+    for k, zk in zip(trunk, z):
+        if not arms or zk >= trunk_z - TRUNK_SURFACE_M:
+            continue
+        reach = DEFAULT_WINDOW / 2 + camera.fx * FOREARM_RADIUS_M / max(float(zk), 1e-3)
+        if np.min(np.linalg.norm(keypoints.xy[arms] - keypoints.xy[k], axis=1)) <= reach:
+            out.append(k)
+    return out
+
+
 def check_plausibility(
     points: np.ndarray,
     conf: np.ndarray,
@@ -236,7 +262,10 @@ def check_plausibility(
         far = np.abs(z - trunk_z) > TRUNK_DEPTH_SPREAD
         for k in np.asarray(trunk)[far]:
             points[k], conf[k] = np.nan, 0.0
-        complete_trunk(points, conf, keypoints, camera, trunk_z, hidden)
+        behind_arm = arm_in_front(keypoints, camera, trunk, z, trunk_z)
+        for k in behind_arm:
+            points[k], conf[k] = np.nan, 0.0
+        complete_trunk(points, conf, keypoints, camera, trunk_z, hidden | np.isin(np.arange(NUM_KEYPOINTS), behind_arm))
     for chain in LIMBS:
         for parent, kp in zip(chain[:-1], chain[1:]):
             if conf[parent] <= 0:

@@ -204,28 +204,28 @@ class PerceptionPipeline:
 
 #: Surface -> joint-centre depth (m) of the simulated actor per BODY_25 keypoint: the median
 #: of (joint depth - lifted surface depth, the lifting's own window median) over every 5th
-#: frame of the six generated actions (seeds 0 and 1) at the default 2 m, measured with
+#: frame of the six generated actions (seeds 0 and 1) at 3.25 m, measured with
 #: :func:`measure_surface_offsets` (a calibration, as one would calibrate against mocap).
-#: The stick actor's capsules are thinner than their radii at the joints (their caps start
-#: inside the joint), and the foot and thumb capsules stand in front of ankles and wrists.
-#: Keypoints with no Human3.6M source keep 0.
+#: The dressed actor is about as thick as an adult (``lifting.SURFACE_TO_CENTRE_M``) at the
+#: neck, shoulders, elbows, wrists and knees; its shoes stand in front of the ankles and its
+#: hips read thinner. Keypoints with no Human3.6M source keep 0.
 ACTOR_SURFACE_TO_CENTRE_M = np.zeros(NUM_KEYPOINTS)
 ACTOR_SURFACE_TO_CENTRE_M[:15] = (
     0.0,
-    0.060,
-    0.034,
+    0.074,
+    0.050,
     0.044,
-    0.086,
-    0.033,
+    0.029,
+    0.050,
     0.044,
-    0.092,
-    0.035,
-    0.031,
-    0.031,
-    0.065,
-    0.030,
-    0.031,
-    0.065,
+    0.029,
+    0.083,
+    0.052,
+    0.042,
+    0.076,
+    0.052,
+    0.042,
+    0.076,
 )
 
 
