@@ -37,7 +37,8 @@ tracks nobody), through the detector, the lifting, the One Euro filter and the c
 * with BlazePose, the video row: each segment rendered to an MP4 by a camera person
   (:data:`VIDEO_CAMERA_BACK_M` in front, :data:`VIDEO_CAMERA_HEIGHT_M` up, level, 640 x
   480), replayed by ``motion="video"``'s source with each of its liftings, and scored
-  root-relative against the truth over the same 14 joints;
+  root-relative against the truth over the same 14 joints: the recovered 3D (the joint
+  targets each frame was solved from, against the rendered truth) and the replayed clip;
 * then the retarget agent's reward on PepperMimic-v0 (generated motion and Human3.6M
   subject 11; ``--episodes`` x ``--episode-steps``, default 3 x 100) from mocap and through
   the camera with each detector.
@@ -223,11 +224,14 @@ def video_camera(scene):
     return PinholeCamera._at("CameraTop", w, h, position, np.eye(3), camera_intrinsics("CameraTop", w, h))
 
 
-def video_row(scene, segments, folder, liftings=("world", "bones")) -> dict[str, dict]:
-    """Each segment rendered to an MP4 at the camera person's framing, replayed with
-    ``motion="video"``'s source (:class:`VideoMotion`), and its 3D scored against the truth,
-    root-relative (pelvis at the origin; both through :func:`in_place_joints`, which stands a
-    clip upright and takes out its heading), over the 14 evaluated joints."""
+def video_row(scene, segments, folder, liftings=("learned", "world", "bones")) -> dict[str, dict]:
+    """Each segment rendered to an MP4 at the camera person's framing and replayed with
+    ``motion="video"``'s source (:class:`VideoMotion`). Two root-relative scores (pelvis at
+    the origin) over the 14 evaluated joints: ``errors``, the recovered 3D (the joint targets
+    each frame was solved from, in the video camera's frame, against the rendered truth: the
+    camera path's metric), and ``clip_errors``, the replayed clip (both clips through
+    :func:`in_place_joints`, which stands a clip upright at its first frame and takes out its
+    heading)."""
     from hri_envs.motion import in_place_joints, skeleton as sk
     from hri_envs.perception import render_rgbd
     from hri_envs.perception.keypoints import EVALUATED_H36M
@@ -235,7 +239,13 @@ def video_row(scene, segments, folder, liftings=("world", "bones")) -> dict[str,
 
     cam = video_camera(scene)
     idx = list(EVALUATED_H36M)
-    out: dict[str, dict] = {k: dict(errors=[], found=[], per_action={}) for k in liftings}
+    out: dict[str, dict] = {
+        k: dict(errors=[], clip_errors=[], found=[], per_action={}, per_action_clip={}) for k in liftings
+    }
+
+    def root_relative(joints):
+        return joints[:, idx] - joints[:, sk.PELVIS : sk.PELVIS + 1]
+
     for action, poses, angles in segments:
         path = os.path.join(folder, f"s11_{action}.mp4")
         writer = VideoWriter(path)
@@ -243,6 +253,7 @@ def video_row(scene, segments, folder, liftings=("world", "bones")) -> dict[str,
             scene.set_person(joints)
             writer.write(render_rgbd(scene.client, cam)[0])
         writer.close()
+        truth_world = np.array([scene.to_world(j) for j in poses])
         for lifting in liftings:
             source = VideoMotion(path, lifting=lifting)
             try:
@@ -250,35 +261,41 @@ def video_row(scene, segments, folder, liftings=("world", "bones")) -> dict[str,
             except NoPersonError:  # nobody in any frame: no error to score, no frame found
                 out[lifting]["found"].append(np.zeros(len(poses), bool))
                 continue
+            assert source.targets is not None  # read with the clip
+            e3d = np.linalg.norm(root_relative(source.targets) - root_relative(truth_world), axis=-1) * 1000.0
+            e3d = e3d[source.found & np.all(np.isfinite(e3d), axis=1)]
             first = int(np.argmax(source.found))  # the clip starts where the person is first seen
             got = in_place_joints(clip.angles)
             truth = in_place_joints(angles[first : first + len(clip)])
-            got, truth = got - got[:, sk.PELVIS : sk.PELVIS + 1], truth - truth[:, sk.PELVIS : sk.PELVIS + 1]
-            e = np.linalg.norm(got[:, idx] - truth[:, idx], axis=-1) * 1000.0
-            out[lifting]["errors"].append(e)
+            e_clip = np.linalg.norm(root_relative(got) - root_relative(truth), axis=-1) * 1000.0
+            out[lifting]["errors"].append(e3d)
+            out[lifting]["clip_errors"].append(e_clip)
             out[lifting]["found"].append(source.found)
-            out[lifting]["per_action"][action] = e
+            out[lifting]["per_action"][action] = e3d
+            out[lifting]["per_action_clip"][action] = e_clip
     for r in out.values():
-        r["errors"], r["found"] = np.concatenate(r["errors"]), np.concatenate(r["found"])
+        for key in ("errors", "clip_errors", "found"):
+            r[key] = np.concatenate(r[key])
     return out
 
 
 def report_video_row(r: dict, lifting: str) -> float:
     from hri_envs.perception.keypoints import EVALUATED_NAMES
 
-    e = r["errors"]
     print(f"[video blazepose] lifting={lifting!r}:")
-    groups = {g: np.mean(e[:, [EVALUATED_NAMES.index(n) for n in names]]) for g, names in GROUPS.items()}
-    print(
-        f"[video blazepose] root-relative 3D error {e.mean():.1f} mm (median {np.median(e):.1f}); "
-        + ", ".join(f"{g} {v:.1f}" for g, v in groups.items())
-        + f"; frames with a person {r['found'].mean():.3f} (a frame without one holds the last pose)"
-    )
-    print(
-        "[video blazepose] per action (mm; an action whose video shows nobody is left out): "
-        + ", ".join(f"{a} {v.mean():.0f}" for a, v in r["per_action"].items())
-    )
-    return float(e.mean())
+    for name, e in (("recovered 3D", r["errors"]), ("replayed clip", r["clip_errors"])):
+        groups = {g: np.mean(e[:, [EVALUATED_NAMES.index(n) for n in names]]) for g, names in GROUPS.items()}
+        print(
+            f"[video blazepose] {name}, root-relative 3D error {e.mean():.1f} mm (median {np.median(e):.1f}); "
+            + ", ".join(f"{g} {v:.1f}" for g, v in groups.items())
+        )
+    print(f"[video blazepose] frames with a person {r['found'].mean():.3f} (a frame without one holds the last pose)")
+    for name, key in (("replayed clip", "per_action_clip"), ("recovered 3D", "per_action")):
+        print(
+            f"[video blazepose] {name} per action (mm; an action whose video shows nobody is left out): "
+            + ", ".join(f"{a} {v.mean():.0f}" for a, v in r[key].items())
+        )
+    return float(r["clip_errors"].mean())
 
 
 def tracking_reward(source: str, episodes: int, steps: int, **env_kwargs) -> tuple[float, float]:
@@ -334,7 +351,7 @@ def h36m_rows(scene, detectors, args) -> dict[str, dict]:
             rows = video_row(scene, h36m_segments(n), folder)
         for lifting, row in rows.items():
             mm = report_video_row(row, lifting)
-            if lifting == "world":  # the default
+            if lifting == "learned":  # the default
                 out["blazepose"]["video_mm"] = mm
     return out
 

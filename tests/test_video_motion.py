@@ -82,11 +82,11 @@ def test_a_rendered_h36m_clip_read_back_from_video(h36m_video):
     print(
         f"video -> clip: {err.mean():.0f} mm aligned (legs and trunk {err[:, body].mean():.0f}); neutral {base.mean():.0f}"
     )
-    # Measured 112 mm (legs and trunk 53, neutral 139): BlazePose misses this clip's raised
-    # left arm on the stylised actor (it finds it folded on the chest), so the arms are not
-    # asserted beyond the total.
-    assert err.mean() < 130.0 and err.mean() < 0.9 * base.mean()
-    assert err[:, body].mean() < 70.0
+    # Measured with the learned lifter (the default) 74 mm (legs and trunk 39, neutral 139);
+    # on this one clip from a camera looking down BlazePose's world landmarks give 60 (legs
+    # and trunk 53) and the bone lengths 122.
+    assert err.mean() < 100.0 and err.mean() < 0.75 * base.mean()
+    assert err[:, body].mean() < 55.0
     # left and right the right way round: the left wrist is on the person's left
     left = lambda J: np.einsum("tj,tj->t", J[:, sk.L_WRIST] - J[:, sk.R_WRIST], J[:, sk.L_HIP] - J[:, sk.R_HIP])
     assert np.mean(np.sign(left(est)) == np.sign(left(truth))) > 0.9

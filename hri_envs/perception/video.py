@@ -1,24 +1,28 @@
-"""Any video or webcam as the person: BlazePose's world landmarks -> exp-map frames.
+"""Any video or webcam as the person: BlazePose's keypoints -> 3D -> exp-map frames.
 
 :class:`VideoMotion` is a motion source (``motion="video"`` in every env, or the object
 itself): it reads a video file (or a webcam), runs :class:`~.blazepose.BlazePoseDetector`
-on each frame, and turns the person's 3D *world* landmarks into the 99-column exp-map
-frames of the dataset through the perception pipeline's own conversion
+on each frame, lifts the person to 3D without a depth camera and turns them into the
+99-column exp-map frames of the dataset through the perception pipeline's own conversion
 (:class:`~.conversion.ExpmapConverter`), so forecasters and agents read a recorded person
-as they read Human3.6M. No depth camera is needed: BlazePose's world landmarks are metric
-and hip-centred (the lifting of the camera path is for the robot's own camera, where depth
-places the person in the room).
+as they read Human3.6M (the depth lifting of the camera path is for the robot's own camera,
+where depth places the person in the room).
 
-* Frames. The world landmarks' axes are the camera's (x right, y down, z away); they are
-  turned into the suite's (x towards the camera, y the image's left, z up) with
-  :data:`~.camera.OPTICAL_AXES`, a camera at the origin looking along +x. The person stays
-  in place (the landmarks are hip-centred: the root translation columns are 0); the root's
-  rotation increments follow the hips and the trunk.
+* Lifting (:data:`LIFTINGS`). By default the image keypoints are lifted by
+  :class:`~.lifter.VideoLifter`, a network trained on Human3.6M's training subjects seen
+  from random cameras; BlazePose's own metric world landmarks (``"world"``) and a
+  bone-length lifting (``"bones"``) are the alternatives, measured against it on S11.
+* Frames. The video's camera is taken to be at the origin looking along +x, level
+  (:func:`video_camera`); the world landmarks' axes are the camera's (x right, y down, z
+  away) and are turned into the suite's (x towards the camera, y the image's left, z up)
+  with :data:`~.camera.OPTICAL_AXES`. The root's rotation increments follow the hips and the
+  trunk.
 * Time. Clips are at 25 fps: a video at another rate is resampled to the nearest source
   frame (a 50 fps video keeps every second frame); a webcam is read as it comes.
-* Missing people. A frame without a person, or a landmark under ``min_visibility``, leaves
-  the joints it determines at their last value (the converter's hold, 1 s), then neutral. A
-  video with no person in any frame is an error (:class:`NoPersonError`).
+* Missing people. A frame without a person leaves the joints at their last value (the
+  converter's hold, 1 s), then neutral; so does a landmark under ``min_visibility`` for the
+  joints it determines, except with the learned lifting, which places it from the rest of the
+  body. A video with no person in any frame is an error (:class:`NoPersonError`).
 * Short videos. An env needs clips of its episode's length (about 10 s); a shorter video is
   extended by holding its last pose (``hold=True``, the default) or refused (``False``).
 
@@ -45,6 +49,7 @@ from .camera import OPTICAL_AXES, PinholeCamera
 from .conversion import ExpmapConverter
 from .filtering import OneEuroFilter
 from .keypoints import Keypoints2D, Keypoints3D
+from .lifter import VideoLifter
 from .lifting import TRUNK_SEGMENTS, lift_with_bones, trunk_segment_lengths
 from .pipeline import make_filter
 
@@ -162,14 +167,17 @@ def read_frames(source, max_frames: int | None = None, fps: float = FPS):
 #: The horizontal field of view (deg) assumed for a video's camera: a webcam's or a phone's
 #: main camera is 55-70 deg; the root-relative pose depends on it only weakly.
 VIDEO_HFOV_DEG = 56.3
-#: How :class:`VideoPerson` places the body: ``"world"`` (default: BlazePose's world landmarks
-#: as they are) or ``"bones"`` (the image keypoints lifted with bone lengths, the world
-#: landmarks ordering each limb in depth: :func:`~.lifting.lift_with_bones`, which assumes a
-#: level camera facing the person). Measured root-relative on S11 (``benchmarks/perception.py``
-#: and ``tests/test_video_motion.py``), neither wins everywhere: "bones" is better from a level
-#: camera, "world" from one looking down at the person, so the default is the one that
-#: assumes nothing about the camera.
-LIFTINGS = ("bones", "world")
+#: How :class:`VideoPerson` places the body: ``"learned"`` (default: the image keypoints
+#: lifted by the network trained on Human3.6M's training subjects seen from random cameras,
+#: :class:`~.lifter.VideoLifter`), ``"world"`` (BlazePose's world landmarks as they are) or
+#: ``"bones"`` (the image keypoints lifted with bone lengths, the world landmarks ordering
+#: each limb in depth: :func:`~.lifting.lift_with_bones`, which assumes a level camera facing
+#: the person). Measured root-relative on S11 (``benchmarks/perception.py`` and
+#: ``tests/test_video_motion.py``): from a level camera over the 14 actions the replayed clip
+#: is 77 mm off with "learned", 109 with "world" and 115 with "bones"; on the test's one clip
+#: from a camera looking down, 74, 60 and 122. "learned", the best over the actions, is the
+#: default.
+LIFTINGS = ("learned", "bones", "world")
 
 
 def video_camera(width: int, height: int, hfov_deg: float = VIDEO_HFOV_DEG) -> PinholeCamera:
@@ -198,12 +206,15 @@ def world_keypoints(landmarks: BlazePoseLandmarks, min_visibility: float = MIN_V
 @dataclass
 class PersonFrame:
     """One frame of :class:`VideoPerson`: the exp-map ``frame`` (99,), the BODY_25
-    ``keypoints`` in the image (for drawing), BlazePose's ``landmarks`` (None: no person)."""
+    ``keypoints`` in the image (for drawing), BlazePose's ``landmarks`` (None: no person) and
+    the Human3.6M joint ``targets`` (32, 3) the frame was solved from, in the video camera's
+    world frame (:func:`video_camera`; NaN where unknown)."""
 
     frame: np.ndarray
     keypoints: Keypoints2D
     landmarks: BlazePoseLandmarks | None
     rgb: np.ndarray | None = None
+    targets: np.ndarray | None = None
 
 
 class VideoPerson:
@@ -217,7 +228,7 @@ class VideoPerson:
         detector: BlazePoseDetector | None = None,
         min_visibility: float = MIN_VISIBILITY,
         one_euro: bool | OneEuroFilter = True,
-        lifting: str = "world",
+        lifting: str = "learned",
         hfov_deg: float = VIDEO_HFOV_DEG,
     ):
         if not 0.0 <= min_visibility <= 1.0:
@@ -230,6 +241,7 @@ class VideoPerson:
         self.filter = make_filter(one_euro)
         self.converter = ExpmapConverter()
         self._camera: PinholeCamera | None = None
+        self._lifter: VideoLifter | None = None
 
     def reset(self) -> None:
         self.detector.reset()
@@ -246,8 +258,8 @@ class VideoPerson:
             k3 = self._lift(k2, landmarks, np.asarray(rgb).shape)
             if self.filter is not None:
                 k3 = Keypoints3D(self.filter(k3.points), k3.confidence, k3.person)
-        frame = self.converter(k3).frame
-        return PersonFrame(frame, k2, landmarks, rgb if keep_image else None)
+        conversion = self.converter(k3)
+        return PersonFrame(conversion.frame, k2, landmarks, rgb if keep_image else None, conversion.targets)
 
     def _lift(self, k2: Keypoints2D, landmarks: BlazePoseLandmarks, shape) -> Keypoints3D:
         if self.lifting == "world":
@@ -256,6 +268,10 @@ class VideoPerson:
         if self._camera is None or (self._camera.width, self._camera.height) != (w, h):
             self._camera = video_camera(w, h, self.hfov_deg)
         gated = Keypoints2D(k2.xy, np.where(k2.confidence >= self.min_visibility, k2.confidence, 0.0), k2.person)
+        if self.lifting == "learned":
+            if self._lifter is None:
+                self._lifter = VideoLifter()
+            return self._lifter(gated, self._camera)
         return bone_keypoints(gated, landmarks, self._camera)
 
     def close(self) -> None:
@@ -275,7 +291,8 @@ class VideoMotion:
         lifting: how the body is placed (:data:`LIFTINGS`).
 
     The video is read and converted once, on first use (:attr:`clip`); ``found`` then holds
-    the per-frame "person seen" flags and ``keypoints`` the image keypoints.
+    the per-frame "person seen" flags, ``keypoints`` the image keypoints and ``targets`` the
+    (T, 32, 3) joint targets each frame was solved from (:class:`PersonFrame`).
     """
 
     source: str | int | Path
@@ -283,9 +300,10 @@ class VideoMotion:
     min_visibility: float = MIN_VISIBILITY
     hold: bool = True
     action: str = "video"
-    lifting: str = "world"
+    lifting: str = "learned"
     found: np.ndarray | None = field(default=None, init=False, repr=False)
     keypoints: list = field(default_factory=list, init=False, repr=False)
+    targets: np.ndarray | None = field(default=None, init=False, repr=False)
     _clip: MotionClip | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self):
@@ -304,19 +322,20 @@ class VideoMotion:
 
     def _read(self) -> MotionClip:
         person = VideoPerson(BlazePoseDetector(tracking=True, facing=None), self.min_visibility, lifting=self.lifting)
-        frames, found, kps = [], [], []
+        frames, found, kps, targets = [], [], [], []
         try:
             for rgb in read_frames(self.source, self.max_frames):
                 out = person(rgb)
                 frames.append(out.frame)
                 found.append(out.landmarks is not None)
                 kps.append(out.keypoints)
+                targets.append(out.targets)
         finally:
             person.close()
         name = describe_source(self.source)
         if not frames:
             raise VideoSourceError(f"{name} gives no frames")
-        self.found, self.keypoints = np.asarray(found), kps
+        self.found, self.keypoints, self.targets = np.asarray(found), kps, np.asarray(targets)
         if not self.found.any():
             raise NoPersonError(f"no person found in any of the {len(frames)} frames of {name}")
         first = int(np.argmax(self.found))  # start where the person is first seen
