@@ -99,7 +99,11 @@ def test_the_shipped_lifter_on_subject_11_from_a_level_camera(h36m_dir):
             k3 = lifter(Keypoints2D(np.where(conf[:, None] > 0, uv, 0.0), conf), cam)
             truth = h36m_to_body25(joints)[IDX]
             got = k3.points[IDX]
-            errors.append(np.linalg.norm((got - got[LIFTER_KEYPOINTS.index(8)]) - (truth - truth[LIFTER_KEYPOINTS.index(8)]), axis=1))
+            errors.append(
+                np.linalg.norm(
+                    (got - got[LIFTER_KEYPOINTS.index(8)]) - (truth - truth[LIFTER_KEYPOINTS.index(8)]), axis=1
+                )
+            )
     err = np.array(errors) * 1000.0
     assert len(err) > 50
     assert err.mean() < 65.0, err.mean()
