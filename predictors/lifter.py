@@ -137,7 +137,8 @@ def blazepose_views(poses: np.ndarray, count: int, seed: int, progress: bool = T
             scene.person.set_pose(joints)
             eye = np.array([rng.uniform(2.0, 3.8), 0.0, rng.uniform(0.5, 2.0)])
             target = np.array([0.0, rng.uniform(-0.5, 0.5), rng.uniform(0.6, 1.2)])
-            cam = camera_looking_at(*scene.to_world(np.stack([eye, target])), 640, 480)
+            eye_world, target_world = scene.to_world(np.stack([eye, target]))
+            cam = camera_looking_at(eye_world, target_world, 640, 480)
             k2 = detector.detect_image(render_rgbd(scene.client, cam)[0])
             if not k2.person:
                 continue
