@@ -162,3 +162,62 @@ def test_blazepose_reads_the_dressed_actor_in_subject_11s_hardest_poses(h36m_dir
     arms = [EVALUATED_NAMES.index(n) for n in ("RElbow", "RWrist", "LElbow", "LWrist")]
     assert np.isfinite(err[:, arms]).mean() > 0.85
     assert np.nanmean(err[:, arms]) < 80.0, np.nanmean(err[:, arms])
+
+
+@pytest.mark.slow
+def test_the_fast_tracker_reads_what_mediapipe_s_graph_reads_in_less_time():
+    """The landmark model run directly on the tracked region (LiteRT) against mediapipe's
+    graph on the same rendered stream: the same person, landmarks within a couple of pixels
+    (their regions drift apart a little frame to frame), visibilities alike, and at most
+    0.75 of the graph's CPU time a frame (measured 0.4-0.5)."""
+    _needs_mediapipe()
+    pytest.importorskip("ai_edge_litert", reason="ai-edge-litert (the 'pose' extra) is not installed")
+    import time
+
+    from hri_envs.motion import in_place_joints, synthetic_clip
+    from hri_envs.perception import PERCEPTION_DISTANCE, SimulatedPerception
+    from hri_envs.perception.blazepose import BlazePoseDetector
+    from hri_envs.sim.scene import Scene
+
+    scene = Scene(distance=PERCEPTION_DISTANCE)
+    try:
+        per = SimulatedPerception(scene, detector="simulated", roi_margin=None)
+        images = [per(j).rgb for j in in_place_joints(synthetic_clip("waving", seed=0).angles[:40])]
+    finally:
+        scene.close()
+    out, cpu = {}, {}
+    for fast in (True, False):
+        det = BlazePoseDetector(facing=None, fast=fast)
+        assert det.fast == fast
+        try:
+            det.landmarks(images[0])  # the stream's first frame: the graph finds the person
+            t0 = time.process_time()
+            out[fast] = [det.landmarks(img) for img in images[1:]]
+            cpu[fast] = time.process_time() - t0
+        finally:
+            det.close()
+    assert all(lm is not None for lm in out[True] + out[False])
+    px = np.array([np.linalg.norm(a.image - b.image, axis=1).mean() for a, b in zip(out[True], out[False])])
+    vis = np.array([np.abs(a.visibility - b.visibility).mean() for a, b in zip(out[True], out[False])])
+    assert px.mean() < 2.5, px.mean()
+    assert vis.mean() < 0.05
+    assert cpu[True] < 0.75 * cpu[False], (cpu[True], cpu[False])
+
+
+def test_the_tracked_region_follows_the_alignment_points():
+    """BlazePose's region from its hip-centre and full-body points: centred on the first, 2.5
+    times their distance across, turned so the second is straight up in the crop."""
+    from hri_envs.perception.blazepose_tracker import INPUT_SIZE, Region
+
+    upright = Region.from_alignment(np.array([100.0, 200.0]), np.array([100.0, 120.0]))
+    assert upright.size == pytest.approx(200.0) and upright.angle == pytest.approx(0.0)
+    a = upright.affine()
+    centre = a[:, :2] @ np.full(2, (INPUT_SIZE - 1) / 2) + a[:, 2]
+    np.testing.assert_allclose(centre, (100.0, 200.0))
+    top = a[:, :2] @ np.array([(INPUT_SIZE - 1) / 2, 0.0]) + a[:, 2]
+    assert top[0] == pytest.approx(100.0) and top[1] < 200.0 - 99.0  # the crop's top is above
+    lying = Region.from_alignment(np.array([100.0, 200.0]), np.array([180.0, 200.0]))  # head to the right
+    assert abs(lying.angle) == pytest.approx(np.pi / 2)
+    a = lying.affine()
+    top = a[:, :2] @ np.array([(INPUT_SIZE - 1) / 2, 0.0]) + a[:, 2]
+    assert top[0] > 199.0 and top[1] == pytest.approx(200.0)  # the crop's top is the body's head end

@@ -49,6 +49,11 @@ BODY_25        BlazePose                   BODY_25        BlazePose
   (:func:`face_camera`). Off (None) for videos of people who may turn away
   (:mod:`.video`).
 
+Speed. In a stream (``tracking=True``) the detector runs BlazePose's landmark model itself on
+the region its previous landmarks give (:mod:`.blazepose_tracker`, LiteRT), and mediapipe's
+graph only finds the person, on a stream's first frame and after a loss: the same landmarks
+within about a pixel, in about half the time a frame.
+
 Logs. mediapipe's C++ side (TensorFlow Lite, absl) writes to the process's stderr when a
 graph starts and at its first images, beneath Python. Those writes are sent to
 ``/dev/null`` while a :class:`BlazePoseDetector` builds or runs its graph
@@ -66,6 +71,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .blazepose_tracker import LandmarkTracker, LiteRTMissing, Region
 from .keypoints import NUM_KEYPOINTS, Keypoints2D
 
 #: The extra that installs mediapipe.
@@ -268,6 +274,10 @@ class BlazePoseDetector:
             (:class:`~.filtering.OneEuroFilter`).
         facing: ``"camera"`` (default: the robot's camera, which the person faces): see
             :func:`face_camera`; None: any (videos, :mod:`.video`).
+        fast: while tracking, run the landmark model directly on the tracked region
+            (:class:`~.blazepose_tracker.LandmarkTracker`, about twice as fast as mediapipe's
+            graph), mediapipe's graph finding the person on a stream's first frame and after
+            a loss. None (default): when ai-edge-litert (the ``pose`` extra) is installed.
         min_visibility: a landmark BlazePose is less sure of is "not found" (confidence 0):
             its position is a guess (on the S11 closed loop the keypoints under 0.5 are
             off by 0.7 m on average, those over it by 0.1 m), and the pipeline holds the
@@ -289,6 +299,7 @@ class BlazePoseDetector:
         smooth: bool = False,
         facing: str | None = "camera",
         min_visibility: float = MIN_VISIBILITY,
+        fast: bool | None = None,
     ):
         if not 0.0 <= min_visibility <= 1.0:
             raise ValueError(f"min_visibility must be in [0, 1], got {min_visibility!r}")
@@ -297,13 +308,17 @@ class BlazePoseDetector:
             raise ValueError(f"facing={facing!r}: expected None or 'camera'")
         mp_pose = import_mediapipe()
         self.tracking, self.smooth, self.facing = bool(tracking), bool(smooth), facing
+        self.min_tracking_confidence = float(min_tracking_confidence)
+        self._tracker = self._fast_tracker(fast) if self.tracking and not smooth else None
+        self._region: Region | None = None
         #: how many frames :func:`face_camera` swapped
         self.swapped = 0
         #: how many times mediapipe's graph was built (once per detector)
         self.builds = 1
         with quiet_native_stderr():
             self._pose = mp_pose.Pose(
-                static_image_mode=not self.tracking,
+                # with the fast tracker the graph only finds people: every image on its own
+                static_image_mode=not self.tracking or self._tracker is not None,
                 model_complexity=1,  # the only landmark model inside the wheel
                 smooth_landmarks=bool(smooth),
                 enable_segmentation=False,
@@ -315,12 +330,30 @@ class BlazePoseDetector:
             self._pose.process(_BLANK)
         self.last: BlazePoseLandmarks | None = None
 
+    @staticmethod
+    def _fast_tracker(fast: bool | None) -> LandmarkTracker | None:
+        if fast is False:
+            return None
+        try:
+            with quiet_native_stderr():
+                return LandmarkTracker()
+        except LiteRTMissing:
+            if fast:
+                raise
+            return None
+
+    @property
+    def fast(self) -> bool:
+        """Whether the landmark model runs directly on the tracked region."""
+        return self._tracker is not None
+
     def reset(self) -> None:
         """A new stream: forget the tracked region (one blank image: the tracker loses the
         person, and the next image runs the person detector afresh) and, with ``smooth``,
         mediapipe's landmark filter (only a graph restart clears it)."""
         self.last = None
-        if self._pose is None:
+        self._region = None
+        if self._pose is None or self._tracker is not None:
             return
         with quiet_native_stderr():
             if self.smooth:
@@ -344,8 +377,18 @@ class BlazePoseDetector:
             raise ValueError(f"BlazePose takes an RGB uint8 image (H, W, 3), got {img.dtype} {img.shape}")
         if self._pose is None:
             raise RuntimeError("the BlazePose detector was closed")
+        img = np.ascontiguousarray(img)
+        if self._tracker is not None and self._region is not None:
+            tracked = self._tracker(img, self._region)
+            if tracked.flag >= self.min_tracking_confidence:
+                self._region = tracked.region
+                found = BlazePoseLandmarks(
+                    tracked.image[:33], np.clip(tracked.visibility[:33], 0.0, 1.0), tracked.world[:33]
+                )
+                return self._facing(found)
+            self._region = None  # lost: the graph looks for the person in this frame
         with quiet_native_stderr():
-            out = self._pose.process(np.ascontiguousarray(img))
+            out = self._pose.process(img)
         if out.pose_landmarks is None:
             self.last = None
             return None
@@ -355,7 +398,12 @@ class BlazePoseDetector:
         vis = np.array([p.visibility for p in lm], dtype=np.float64)
         wl = out.pose_world_landmarks.landmark
         world = np.array([(p.x, p.y, p.z) for p in wl], dtype=np.float64)
-        self.last = BlazePoseLandmarks(image, np.clip(vis, 0.0, 1.0), world)
+        if self._tracker is not None:  # the model's own alignment points on this frame seed the region
+            self._region = self._tracker(img, Region.around(image)).region
+        return self._facing(BlazePoseLandmarks(image, np.clip(vis, 0.0, 1.0), world))
+
+    def _facing(self, found: BlazePoseLandmarks) -> BlazePoseLandmarks:
+        self.last = found
         if self.facing == "camera":
             self.last, swapped = face_camera(self.last)
             self.swapped += swapped
