@@ -116,16 +116,23 @@ def test_lifting_is_robust_to_holes_and_background():
     assert not lift(kp, hole, cam).found().any()
 
 
-def test_lifting_puts_implausible_and_hidden_limb_keypoints_at_the_bone_length():
+def _standing_person_depth():
+    """A standing person's BODY_25 keypoints in Pepper's camera and a depth image holding each
+    keypoint's true depth in a 5 x 5 patch (the wall at 4 m elsewhere): (camera, points, found,
+    pixels, depths, depth image)."""
     cam = PinholeCamera.from_pepper()
-    joints = to_world(standing_poses()[10])
-    points = h36m_to_body25(joints)
+    points = h36m_to_body25(to_world(standing_poses()[10]))
     found = np.all(np.isfinite(points), axis=1)
     uv, z = cam.project(np.where(found[:, None], points, 0.0))
-    depth = np.full((cam.height, cam.width), 4.0, np.float32)  # the wall
+    depth = np.full((cam.height, cam.width), 4.0, np.float32)
     for k in np.nonzero(found)[0]:
         u, v = np.rint(uv[k]).astype(int)
         depth[v - 2 : v + 3, u - 2 : u + 3] = z[k]
+    return cam, points, found, uv, z, depth
+
+
+def test_lifting_puts_implausible_and_hidden_limb_keypoints_at_the_bone_length():
+    cam, points, found, uv, z, depth = _standing_person_depth()
     conf = found * 0.9
     lw, le = 7, 6  # LWrist, LElbow
     u, v = np.rint(uv[lw]).astype(int)
@@ -146,14 +153,7 @@ def test_lifting_puts_implausible_and_hidden_limb_keypoints_at_the_bone_length()
 def test_lifting_places_a_hidden_shoulder_at_the_trunk_depth_and_keeps_its_arm():
     """A forearm pointing at the camera hides its shoulder: the shoulder goes to the trunk's
     depth on its own ray, and its elbow and wrist are lifted from it (not lost)."""
-    cam = PinholeCamera.from_pepper()
-    points = h36m_to_body25(to_world(standing_poses()[10]))
-    found = np.all(np.isfinite(points), axis=1)
-    uv, z = cam.project(np.where(found[:, None], points, 0.0))
-    depth = np.full((cam.height, cam.width), 4.0, np.float32)
-    for k in np.nonzero(found)[0]:
-        u, v = np.rint(uv[k]).astype(int)
-        depth[v - 2 : v + 3, u - 2 : u + 3] = z[k]
+    cam, points, found, uv, z, depth = _standing_person_depth()
     ls, le, lw = 5, 6, 7  # LShoulder, LElbow, LWrist
     u, v = np.rint(uv[ls]).astype(int)
     depth[v - 2 : v + 3, u - 2 : u + 3] = z[ls] - 0.4  # the forearm in front of it
@@ -177,14 +177,7 @@ def test_lifting_reads_a_shoulder_behind_its_own_hand_at_the_trunk_depth():
     the shoulder's patch reads the hand, 0.35 m in front. With the wrist beside it in the
     image the shoulder goes to the trunk's depth and the arm is lifted from there; the same
     depth with no forearm keypoint near it (nothing to have covered it) is kept."""
-    cam = PinholeCamera.from_pepper()
-    points = h36m_to_body25(to_world(standing_poses()[10]))
-    found = np.all(np.isfinite(points), axis=1)
-    uv, z = cam.project(np.where(found[:, None], points, 0.0))
-    depth = np.full((cam.height, cam.width), 4.0, np.float32)
-    for k in np.nonzero(found)[0]:
-        u, v = np.rint(uv[k]).astype(int)
-        depth[v - 2 : v + 3, u - 2 : u + 3] = z[k]
+    cam, points, found, uv, z, depth = _standing_person_depth()
     ls, lw = 5, 7  # LShoulder, LWrist
     u, v = np.rint(uv[ls]).astype(int)
     depth[v - 2 : v + 3, u - 2 : u + 3] = z[ls] - 0.35
