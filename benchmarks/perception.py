@@ -293,7 +293,7 @@ def report_video_row(r: dict, lifting: str) -> float:
     for name, key in (("replayed clip", "per_action_clip"), ("recovered 3D", "per_action")):
         print(
             f"[video blazepose] {name} per action (mm; an action whose video shows nobody is left out): "
-            + ", ".join(f"{a} {v.mean():.0f}" for a, v in r[key].items())
+            + ", ".join(f"{a} {v.mean():.0f}" if v.size else f"{a} -" for a, v in r[key].items())
         )
     return float(r["clip_errors"].mean())
 
