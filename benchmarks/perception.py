@@ -401,20 +401,30 @@ def extras(scene, poses, args) -> None:
         pstats.Stats(prof).sort_stats("tottime").print_stats(15)
 
 
+def reward_detector(name: str):
+    """The env's ``detector`` keyword for a benchmark detector name: ``"clean"`` is the
+    simulated detector without noise or dropouts (the camera path's ceiling)."""
+    from hri_envs.perception import SimulatedDetector
+
+    return SimulatedDetector.clean() if name == "clean" else name
+
+
 def rewards(detectors, have_h36m: bool, args) -> None:
-    """The retarget agent's reward on PepperMimic-v0 from mocap and through each detector."""
-    settings: list[tuple[str, dict]] = [("mocap", {})] + [
-        ("camera", {} if d == "simulated" else {"detector": d}) for d in detectors
+    """The retarget agent's reward on PepperMimic-v0 from mocap and through each detector
+    (with ``--ceiling``, also through the clean simulated detector)."""
+    names = list(detectors) + (["clean"] if args.ceiling else [])
+    settings: list[tuple[str, dict, str]] = [("mocap", {}, "")] + [
+        ("camera", {} if d == "simulated" else {"detector": reward_detector(d)}, d) for d in names
     ]
     motions = [("generated", {})] + ([("h36m S11", {"motion": "h36m", "subjects": [11]})] if have_h36m else [])
     if args.episodes < 1:
         motions = []  # --episodes 0: no rewards
     for motion, mkw in motions:
-        for source, kw in settings:
+        for source, kw, label in settings:
             reward, took = tracking_reward(source, args.episodes, args.episode_steps, **mkw, **kw)
             print(
                 f"retarget agent on PepperMimic-v0 ({motion} motion), observation_source={source!r}"
-                + (f" detector={kw.get('detector', 'simulated')!r}" if source == "camera" else "")
+                + (f" detector={label!r}" if source == "camera" else "")
                 + f": mean reward {reward:.3f} ({args.episodes} episodes x {args.episode_steps} steps, "
                 f"seeds 0..{args.episodes - 1}; {took:.1f} s)"
             )
@@ -436,6 +446,9 @@ def main() -> None:
         help="detectors for the Human3.6M closed loop and the rewards (comma-separated; 'none' skips it)",
     )
     parser.add_argument("--h36m-frames", type=int, default=100, help="frames per Human3.6M action segment")
+    parser.add_argument(
+        "--ceiling", action="store_true", help="also the rewards through the simulated detector without noise"
+    )
     args = parser.parse_args()
     detectors = [d for d in args.detectors.split(",") if d and d != "none"]
 
