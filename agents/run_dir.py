@@ -79,6 +79,7 @@ class TrainArgs:
     residual: str | None = None
     residual_scale: float = 0.5
     residual_base_obs: bool = False
+    reward_scale: float = 1.0
     eval_freq: int = 10_000
     eval_episodes: int = 5
     checkpoint_freq: int = 50_000

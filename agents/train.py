@@ -11,7 +11,10 @@ env, e.g. ``{"subjects": [11]}``), ``--eval-freq``/``--eval-episodes``, ``--chec
 defaults below), ``--vec {native,subproc,dummy}`` (default ``native``: the ``--n-envs`` (32)
 episodes in one native vector env, :mod:`agents.vec_env`), ``--robot-model {kinematic,pybullet}``
 (the training envs' motors; default kinematic with ``--vec native``; the evaluation env always
-uses PyBullet's), ``--no-progress-bar``.
+uses PyBullet's), ``--reward-scale S`` (the training envs' rewards times S for the learner,
+:class:`agents.vec_env.VecScaleReward`: with a long discount, ``1 - gamma`` keeps the value
+targets near the per-step reward; the logged and evaluated returns stay the env's),
+``--no-progress-bar``.
 
 Residual policies: ``--residual AGENT`` (``retarget`` or ``forecast_retarget``) trains the
 policy on a correction to that scripted agent's action (:mod:`agents.residual`): the env gets
@@ -54,6 +57,7 @@ rollout, ``n_steps * --n-envs``).
 from __future__ import annotations
 
 import argparse
+import math
 import platform
 import sys
 import time
@@ -166,6 +170,14 @@ def _add_learning_options(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="--residual: add the base action to the observation as 'base_action'",
     )
+    p.add_argument(
+        "--reward-scale",
+        type=float,
+        default=_D.reward_scale,
+        metavar="S",
+        help="the training envs' rewards times S for the learner (e.g. 1 - gamma: returns near the per-step "
+        "reward); the logged and evaluated returns stay the env's",
+    )
     p.add_argument("--encoder", choices=("conv", "gru"), default=_D.encoder, help="the temporal encoder of the streams")
     p.add_argument("--policy-kwargs", default=None, help="JSON merged over the default policy kwargs")
     p.add_argument("--algo-kwargs", default=None, help="JSON merged over the default algorithm kwargs")
@@ -188,6 +200,8 @@ def check_args(args: TrainArgs) -> None:
         raise UsageError(f"--n-envs must be >= 1, got {args.n_envs}")
     if not 1 <= args.workers <= args.n_envs or (args.workers > 1 and args.vec != "native"):
         raise UsageError(f"--workers must be in [1, --n-envs={args.n_envs}] and needs --vec native, got {args.workers}")
+    if not (math.isfinite(args.reward_scale) and args.reward_scale > 0):
+        raise UsageError(f"--reward-scale must be a finite number > 0, got {args.reward_scale}")
     residual_settings(args)  # an unknown --residual agent or a bad --residual-scale
 
 
@@ -503,6 +517,10 @@ def _train_in(run: RunDir, job: Plan) -> Path:
     try:
         # on top of every kind of VecEnv: the base actions of all envs in one batched call
         venv = wrap_vec_env(venv, config.residual_settings())
+        if args.reward_scale != 1.0:
+            from .vec_env import VecScaleReward
+
+            venv = VecScaleReward(venv, args.reward_scale)
         if args.eval_freq > 0:
             eval_env = make_vec_env(args.env, 1, args.seed + EVAL_SEED_OFFSET, config.eval_env_kwargs, vec="dummy")
             eval_env = wrap_vec_env(eval_env, config.residual_settings())

@@ -22,7 +22,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvWrapper
 
 
 class WorkerDiedError(RuntimeError):
@@ -265,6 +265,30 @@ class SubprocNativeVecEnv(VecEnv):
     def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
         count = self.num_envs if indices is None else len([indices] if isinstance(indices, int) else list(indices))
         return [False] * count
+
+
+class VecScaleReward(VecEnvWrapper):
+    """The rewards of ``venv`` times ``scale``, for the learner only (``agents.train
+    --reward-scale``): the episode statistics (``infos[i]["episode"]``, from the
+    ``VecMonitor`` underneath) and the evaluation env keep the env's own rewards.
+
+    PPO's value targets grow as ``reward / (1 - gamma)``. With a long discount (PepperFollow's
+    0.98: returns near 50) the value head needs tens of thousands of steps to reach them, its
+    advantages meanwhile mostly noise, and the value loss's gradient is some 60 times the
+    policy's in the features extractor they share and in the one gradient-norm clip SB3
+    applies to both; a scale of about ``1 - gamma`` brings the returns near the per-step reward.
+    """
+
+    def __init__(self, venv: VecEnv, scale: float) -> None:
+        super().__init__(venv)
+        self.scale = float(scale)
+
+    def reset(self):
+        return self.venv.reset()
+
+    def step_wait(self):
+        obs, rewards, dones, infos = self.venv.step_wait()
+        return obs, (rewards * self.scale).astype(np.float32), dones, infos
 
 
 def _split_infos(infos: dict[str, Any], n: int) -> list[dict[str, Any]]:
