@@ -169,7 +169,7 @@ def test_the_fast_tracker_reads_what_mediapipe_s_graph_reads_in_less_time():
     """The landmark model run directly on the tracked region (LiteRT) against mediapipe's
     graph on the same rendered stream: the same person, landmarks within a couple of pixels
     (their regions drift apart a little frame to frame), visibilities alike, and at most
-    0.75 of the graph's CPU time a frame (measured 0.4-0.5)."""
+    0.8 of the graph's CPU time a frame (measured 0.4-0.55 on a quiet core)."""
     _needs_mediapipe()
     pytest.importorskip("ai_edge_litert", reason="ai-edge-litert (the 'pose' extra) is not installed")
     import time
@@ -185,23 +185,27 @@ def test_the_fast_tracker_reads_what_mediapipe_s_graph_reads_in_less_time():
         images = [per(j).rgb for j in in_place_joints(synthetic_clip("waving", seed=0).angles[:40])]
     finally:
         scene.close()
-    out, cpu = {}, {}
-    for fast in (True, False):
-        det = BlazePoseDetector(facing=None, fast=fast)
-        assert det.fast == fast
-        try:
+    detectors = {fast: BlazePoseDetector(facing=None, fast=fast) for fast in (True, False)}
+    out: dict[bool, list] = {True: [], False: []}
+    cpu = {True: 0.0, False: 0.0}
+    try:
+        for fast, det in detectors.items():
+            assert det.fast == fast
             det.landmarks(images[0])  # the stream's first frame: the graph finds the person
-            t0 = time.process_time()
-            out[fast] = [det.landmarks(img) for img in images[1:]]
-            cpu[fast] = time.process_time() - t0
-        finally:
+        for img in images[1:]:  # interleaved, so that whatever else runs weighs on both alike
+            for fast, det in detectors.items():
+                t0 = time.process_time()
+                out[fast].append(det.landmarks(img))
+                cpu[fast] += time.process_time() - t0
+    finally:
+        for det in detectors.values():
             det.close()
     assert all(lm is not None for lm in out[True] + out[False])
     px = np.array([np.linalg.norm(a.image - b.image, axis=1).mean() for a, b in zip(out[True], out[False])])
     vis = np.array([np.abs(a.visibility - b.visibility).mean() for a, b in zip(out[True], out[False])])
     assert px.mean() < 2.5, px.mean()
     assert vis.mean() < 0.05
-    assert cpu[True] < 0.75 * cpu[False], (cpu[True], cpu[False])
+    assert cpu[True] < 0.8 * cpu[False], (cpu[True], cpu[False])
 
 
 def test_the_tracked_region_follows_the_alignment_points():

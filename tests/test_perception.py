@@ -151,8 +151,9 @@ def test_lifting_puts_implausible_and_hidden_limb_keypoints_at_the_bone_length()
 
 
 def test_lifting_places_a_hidden_shoulder_at_the_trunk_depth_and_keeps_its_arm():
-    """A forearm pointing at the camera hides its shoulder: the shoulder goes to the trunk's
-    depth on its own ray, and its elbow and wrist are lifted from it (not lost)."""
+    """A forearm pointing at the camera hides its shoulder: the shoulder goes to its nearest
+    trunk neighbour's depth (the neck's, else the other shoulder's) on its own ray, and its
+    elbow and wrist are lifted from it (not lost)."""
     cam, points, found, uv, z, depth = _standing_person_depth()
     ls, le, lw = 5, 6, 7  # LShoulder, LElbow, LWrist
     u, v = np.rint(uv[ls]).astype(int)
@@ -160,8 +161,12 @@ def test_lifting_places_a_hidden_shoulder_at_the_trunk_depth_and_keeps_its_arm()
     conf = found * 0.9
     conf[ls] = 0.1  # the detector sees it only faintly
     k3 = lift(Keypoints2D(np.where(found[:, None], uv, 0.0), conf), depth, cam, surface_offset=0.0)
-    trunk_z = np.median(z[[1, 2, 8, 9, 12]])  # Neck, RShoulder, MidHip, RHip, LHip
-    assert cam.to_optical(k3.points[ls])[2] == pytest.approx(trunk_z, abs=1e-6)
+    assert cam.to_optical(k3.points[ls])[2] == pytest.approx(z[1], abs=1e-6)  # the neck's depth
+    # without the neck, the other shoulder's
+    no_neck = conf.copy()
+    no_neck[1] = 0.0
+    k3b = lift(Keypoints2D(np.where(found[:, None], uv, 0.0), no_neck), depth, cam, surface_offset=0.0)
+    assert cam.to_optical(k3b.points[ls])[2] == pytest.approx(z[2], abs=1e-6)
     assert np.linalg.norm(k3.points[ls] - points[ls]) < 0.05
     assert k3.confidence[ls] == pytest.approx(0.05)
     assert k3.found()[[le, lw]].all()
@@ -172,11 +177,36 @@ def test_lifting_places_a_hidden_shoulder_at_the_trunk_depth_and_keeps_its_arm()
     assert not lift(Keypoints2D(np.where(found[:, None], uv, 0.0), few), depth, cam, surface_offset=0.0).found()[ls]
 
 
+def test_lifting_places_hidden_hips_at_the_mid_hip_s_depth_when_the_person_bends_over():
+    """A person bent over towards the camera (shoulders 0.3 m nearer than the hips) with both
+    hips hidden: each hip goes to the mid-hip's depth, its trusted neighbour, not to the
+    trunk's median (which the shoulders pull 0.15-0.3 m forward)."""
+    cam = PinholeCamera.from_pepper()
+    points = h36m_to_body25(to_world(standing_poses()[10]))
+    upper = [1, 2, 3, 4, 5, 6, 7]  # Neck, shoulders and arms
+    points[upper] -= 0.3 * cam.optical_rotation[:, 2]  # towards the camera
+    found = np.all(np.isfinite(points), axis=1)
+    uv, z = cam.project(np.where(found[:, None], points, 0.0))
+    depth = np.full((cam.height, cam.width), 4.0, np.float32)
+    for k in np.nonzero(found)[0]:
+        u, v = np.rint(uv[k]).astype(int)
+        depth[v - 2 : v + 3, u - 2 : u + 3] = z[k]
+    conf = found * 0.9
+    rh, lh, mid = 9, 12, 8
+    conf[[rh, lh]] = 0.1  # hidden (behind the hands)
+    k3 = lift(Keypoints2D(np.where(found[:, None], uv, 0.0), conf), depth, cam, surface_offset=0.0)
+    for hip in (rh, lh):
+        assert cam.to_optical(k3.points[hip])[2] == pytest.approx(z[mid], abs=1e-6)
+        assert np.linalg.norm(k3.points[hip] - points[hip]) < 0.02
+    trunk_median = np.median(z[[1, 2, 5, 8]])
+    assert z[mid] - trunk_median > 0.1  # where the trunk's median would have put them
+
+
 def test_lifting_reads_a_shoulder_behind_its_own_hand_at_the_trunk_depth():
     """A detector confident of a shoulder its hand covers (the arm pointing at the camera):
     the shoulder's patch reads the hand, 0.35 m in front. With the wrist beside it in the
-    image the shoulder goes to the trunk's depth and the arm is lifted from there; the same
-    depth with no forearm keypoint near it (nothing to have covered it) is kept."""
+    image the shoulder goes to the neck's depth and the arm is lifted from there; the same
+    depth with no forearm near it (nothing to have covered it) is kept."""
     cam, points, found, uv, z, depth = _standing_person_depth()
     ls, lw = 5, 7  # LShoulder, LWrist
     u, v = np.rint(uv[ls]).astype(int)
@@ -186,8 +216,7 @@ def test_lifting_reads_a_shoulder_behind_its_own_hand_at_the_trunk_depth():
     covered = xy.copy()
     covered[lw] = xy[ls] + (2.0, 1.0)  # the hand, seen over the shoulder
     k3 = lift(Keypoints2D(covered, conf), depth, cam, surface_offset=0.0)
-    trunk_z = np.median(z[[1, 2, 5, 8, 9, 12]])  # the six trunk keypoints, the shoulder's misread depth included
-    assert cam.to_optical(k3.points[ls])[2] == pytest.approx(trunk_z, abs=1e-6)
+    assert cam.to_optical(k3.points[ls])[2] == pytest.approx(z[1], abs=1e-6)  # the neck's depth
     assert np.linalg.norm(k3.points[ls] - points[ls]) < 0.05
     assert k3.confidence[ls] == pytest.approx(0.45)
     # Nothing over the shoulder in the image: its depth, however far in front, is its own.

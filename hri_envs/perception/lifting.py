@@ -21,8 +21,10 @@ take part in step 4):
    (:data:`hri_envs.perception.pipeline.ACTOR_SURFACE_TO_CENTRE_M`).
 3. Back-projection through the pinhole model to the world frame.
 4. Plausibility (``check=True``). A trunk keypoint (Neck, shoulders, MidHip, hips) more
-   than ``TRUNK_DEPTH_SPREAD`` off the trunk's median depth is dropped, and one seen in 2D
-   but under ``min_confidence`` (hidden) is placed at that median depth
+   than ``TRUNK_DEPTH_SPREAD`` off the trunk's median depth is dropped; one with a forearm
+   across it in the image and its depth well in front of the uncovered trunk read the
+   forearm (:func:`arm_in_front`); these and those seen in 2D but under ``min_confidence``
+   (hidden) are placed at the depth of their nearest trusted trunk neighbour
    (:func:`complete_trunk`: a shoulder hidden by its own arm would lose the arm). Down each limb
    (shoulder -> elbow -> wrist, hip -> knee -> ankle) a keypoint whose distance to the
    previous one is off the Human3.6M bone length by more than ``BONE_TOLERANCE`` (its
@@ -195,6 +197,18 @@ def _on_ray_at(
 MIN_TRUNK_SEEN = 3
 
 
+#: The trunk keypoints nearest each trunk keypoint on the body, nearest first: a hidden one
+#: takes their depth (a person bent over shows shoulders 0.3 m nearer than hips).
+TRUNK_NEIGHBOURS = {
+    R_HIP: (MID_HIP, L_HIP),
+    L_HIP: (MID_HIP, R_HIP),
+    MID_HIP: (R_HIP, L_HIP),
+    R_SHOULDER: (NECK, L_SHOULDER),
+    L_SHOULDER: (NECK, R_SHOULDER),
+    NECK: (R_SHOULDER, L_SHOULDER),
+}
+
+
 def complete_trunk(
     points: np.ndarray,
     conf: np.ndarray,
@@ -204,43 +218,63 @@ def complete_trunk(
     hidden: np.ndarray,
 ) -> None:
     """In place: a ``hidden`` trunk keypoint (seen in 2D, under the confidence threshold:
-    e.g. a shoulder behind its own forearm pointing at the camera) is placed on its viewing
-    ray at the trunk's median depth ``trunk_z``, with half its 2D confidence, when
-    :data:`MIN_TRUNK_SEEN` trunk keypoints were trusted: the trunk is nearly flat towards a
-    camera it faces, and without its shoulder a whole arm would be lost. (One dropped as off
-    the trunk's depth stays dropped: its 2D position is as doubtful.)"""
-    if not np.isfinite(trunk_z) or sum(conf[k] > 0 for k in TRUNK) < MIN_TRUNK_SEEN:
+    e.g. a shoulder behind its own forearm pointing at the camera, hips behind hands folded
+    before the belly) is placed on its viewing ray at the depth of its nearest trusted
+    neighbours on the trunk (:data:`TRUNK_NEIGHBOURS`: the mid-hip for a hip, the neck for a
+    shoulder, else the other side's), or at the trunk's median depth ``trunk_z`` without
+    them, with half its 2D confidence, when :data:`MIN_TRUNK_SEEN` trunk keypoints were
+    trusted: without its shoulder a whole arm would be lost. (One dropped as off the trunk's
+    depth stays dropped: its 2D position is as doubtful.)"""
+    trusted = [k for k in TRUNK if conf[k] > 0]
+    if not np.isfinite(trunk_z) or len(trusted) < MIN_TRUNK_SEEN:
         return
+    depth = dict(zip(trusted, camera.to_optical(points[trusted])[:, 2]))
     for k in TRUNK:
         if conf[k] <= 0 and hidden[k]:
-            points[k] = camera.back_project(keypoints.xy[k], np.asarray(trunk_z))
+            near = next((depth[n] for n in TRUNK_NEIGHBOURS[k] if n in depth), trunk_z)
+            points[k] = camera.back_project(keypoints.xy[k], np.asarray(near))
             conf[k] = COMPLETED_CONFIDENCE_SCALE * keypoints.confidence[k]
 
 
-#: Arm keypoints (the forearm and hand) that may pass in front of a trunk keypoint.
-FOREARM = (R_ELBOW, R_WRIST, L_ELBOW, L_WRIST)
-#: A forearm's radius (m) with a margin: how far from its keypoint in the image it may cover.
+#: A forearm's radius (m) with a margin: how far from its axis in the image it may cover.
 FOREARM_RADIUS_M = 0.06
+#: How far (m) in front of the uncovered trunk a trunk keypoint with a forearm beside it in the
+#: image may be before its depth is taken for the forearm's (a hand held before the belly is
+#: 0.15-0.3 m in front of it).
+COVERED_SURFACE_M = 0.1
 
 
-def arm_in_front(
-    keypoints: Keypoints2D, camera: PinholeCamera, trunk: list[int], z: np.ndarray, trunk_z: float
-) -> list[int]:
+def _to_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    """The image distance from ``p`` to the segment ``a``-``b``."""
+    d = b - a
+    t = float(np.clip(np.dot(p - a, d) / max(float(np.dot(d, d)), 1e-12), 0.0, 1.0))
+    return float(np.linalg.norm(p - (a + t * d)))
+
+
+def arm_in_front(keypoints: Keypoints2D, camera: PinholeCamera, trunk: list[int], z: np.ndarray) -> list[int]:
     """The trunk keypoints (of ``trunk``, at planar depths ``z``) whose depth patch saw an arm:
-    more than :data:`TRUNK_SURFACE_M` in front of the trunk's median depth ``trunk_z`` with an
-    elbow or wrist beside them in the image (within the patch and the forearm's width). A hand
-    pointing at the camera covers its own shoulder so, and the shoulder, read on the hand,
-    would take the whole arm forward with it; such a keypoint is completed at the trunk's
-    depth (:func:`complete_trunk`) instead."""
-    out = []
-    arms = [k for k in FOREARM if keypoints.confidence[k] > 0]
+    with a forearm (elbow to wrist) across them in the image (within the patch and its width)
+    and more than :data:`COVERED_SURFACE_M` in front of the median depth of the trunk
+    keypoints no forearm covers (of all of them when fewer than two are uncovered). A hand
+    pointing at the camera covers its own shoulder so, and hands folded before the belly the
+    hips; the keypoint, read on the hand, would take its limb forward with it, so it is
+    completed at the trunk's depth (:func:`complete_trunk`) instead."""
+    found = keypoints.confidence > 0
+    # each forearm as the image segment from its elbow to its wrist (a point when one is lost)
+    segments = [
+        (keypoints.xy[e if found[e] else w], keypoints.xy[w if found[w] else e])
+        for e, w in ((R_ELBOW, R_WRIST), (L_ELBOW, L_WRIST))
+        if found[e] or found[w]
+    ]
+    if not segments:
+        return []
+    covered = []
     for k, zk in zip(trunk, z):
-        if not arms or zk >= trunk_z - TRUNK_SURFACE_M:
-            continue
         reach = DEFAULT_WINDOW / 2 + camera.fx * FOREARM_RADIUS_M / max(float(zk), 1e-3)
-        if np.min(np.linalg.norm(keypoints.xy[arms] - keypoints.xy[k], axis=1)) <= reach:
-            out.append(k)
-    return out
+        covered.append(min(_to_segment(keypoints.xy[k], a, b) for a, b in segments) <= reach)
+    clear = [zk for zk, c in zip(z, covered) if not c]
+    reference = float(np.median(clear if len(clear) >= 2 else z))
+    return [k for k, zk, c in zip(trunk, z, covered) if c and zk < reference - COVERED_SURFACE_M]
 
 
 def check_plausibility(
@@ -262,9 +296,13 @@ def check_plausibility(
         far = np.abs(z - trunk_z) > TRUNK_DEPTH_SPREAD
         for k in np.asarray(trunk)[far]:
             points[k], conf[k] = np.nan, 0.0
-        behind_arm = arm_in_front(keypoints, camera, trunk, z, trunk_z)
+        behind_arm = arm_in_front(keypoints, camera, trunk, z)
         for k in behind_arm:
             points[k], conf[k] = np.nan, 0.0
+        if behind_arm:  # the trunk's depth from what it really showed
+            rest = [k for k in trunk if conf[k] > 0]
+            if rest:
+                trunk_z = float(np.median(camera.to_optical(points[rest])[:, 2]))
         complete_trunk(points, conf, keypoints, camera, trunk_z, hidden | np.isin(np.arange(NUM_KEYPOINTS), behind_arm))
     for chain in LIMBS:
         for parent, kp in zip(chain[:-1], chain[1:]):
