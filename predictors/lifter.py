@@ -27,13 +27,15 @@ from pathlib import Path
 
 import numpy as np
 
+from hri_envs.perception.camera import OPTICAL_AXES
+from hri_envs.perception.keypoints import MID_HIP
 from hri_envs.perception.lifter import DEFAULT_WEIGHTS, LIFTER_KEYPOINTS, lifter_inputs, save_lifter
 
 from .cli import HelpFormatter, RunError, UsageError, run_cli
 
 TRAIN = (1, 6, 7, 8, 9)
 VALIDATION = (11,)
-ROOT = LIFTER_KEYPOINTS.index(8)  # MidHip
+ROOT = LIFTER_KEYPOINTS.index(MID_HIP)
 
 
 def joint_poses(subjects, every: int, data_dir=None) -> np.ndarray:
@@ -84,16 +86,21 @@ def random_views(poses: np.ndarray, rng: np.random.Generator, noise: bool = True
     return lifter_inputs(rays, found), optical - optical[:, ROOT : ROOT + 1]
 
 
-def to_optical(points: np.ndarray, eye: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """(N, K, 3) world points in the optical frame (x right, y down, z forward) of cameras at
-    ``eye`` (N, 3) looking at ``target`` (N, 3), level (no roll)."""
+def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) level cameras at ``eye`` looking at ``target`` (..., 3): columns forward,
+    left, up (the robot convention of :class:`~hri_envs.perception.PinholeCamera`)."""
     forward = target - eye
-    forward /= np.linalg.norm(forward, axis=-1, keepdims=True)
-    right = np.cross(forward, np.array([0.0, 0.0, 1.0]))
-    right /= np.linalg.norm(right, axis=-1, keepdims=True)
-    down = np.cross(forward, right)
-    rel = points - eye[:, None]
-    return np.stack([np.einsum("nkd,nd->nk", rel, a) for a in (right, down, forward)], axis=-1)
+    forward = forward / np.linalg.norm(forward, axis=-1, keepdims=True)
+    left = np.cross(np.array([0.0, 0.0, 1.0]), forward)
+    left = left / np.linalg.norm(left, axis=-1, keepdims=True)
+    return np.stack([forward, left, np.cross(forward, left)], axis=-1)
+
+
+def to_optical(points: np.ndarray, eye: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """(N, K, 3) world points in the optical frame (x right, y down, z forward) of the cameras
+    :func:`look_at` gives for ``eye`` and ``target`` (N, 3)."""
+    rotation = look_at(eye, target) @ OPTICAL_AXES  # optical axes as world columns
+    return np.einsum("nkd,nde->nke", points - eye[:, None], rotation)
 
 
 def camera_looking_at(eye: np.ndarray, target: np.ndarray, width: int, height: int):
@@ -102,10 +109,7 @@ def camera_looking_at(eye: np.ndarray, target: np.ndarray, width: int, height: i
     from hri_envs.perception import PinholeCamera
     from hri_envs.robots.pepper_model import camera_intrinsics
 
-    forward = (target - eye) / np.linalg.norm(target - eye)
-    left = np.cross([0.0, 0.0, 1.0], forward)
-    left /= np.linalg.norm(left)
-    rotation = np.stack([forward, left, np.cross(forward, left)], axis=1)  # robot convention: x forward
+    rotation = look_at(np.asarray(eye, dtype=np.float64), np.asarray(target, dtype=np.float64))
     return PinholeCamera._at("CameraTop", width, height, eye, rotation, camera_intrinsics("CameraTop", width, height))
 
 

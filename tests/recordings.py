@@ -1,6 +1,9 @@
-"""Writing Human3.6M-format recordings for the tests (comma-separated 99-column rows)."""
+"""Human3.6M-format recordings for the tests (comma-separated 99-column rows), and a data folder
+made unreadable."""
 
+import errno
 import gzip
+import os
 
 
 def write_recording(path, frames, gz=False, decimals=6):
@@ -39,3 +42,31 @@ def corrupt(path, line=5):
     values[3] = "oops"
     lines[line - 1] = ",".join(values)
     path.write_text("\n".join(lines) + "\n")
+
+
+def make_unreadable(monkeypatch, folder) -> None:
+    """``folder`` as a directory without read and execute permission is to a user (the tests
+    may run as root, whom ``chmod`` does not stop): it can be seen, not listed or entered."""
+    real_listdir, real_scandir, real_stat = os.listdir, os.scandir, os.stat
+    denied = str(folder)
+
+    def refuse(path, inside_only: bool) -> None:
+        p = "" if isinstance(path, int) else os.fspath(path)
+        if (p == denied and not inside_only) or p.startswith(denied + os.sep):
+            raise PermissionError(errno.EACCES, "Permission denied", p)
+
+    def listdir(path="."):
+        refuse(path, False)
+        return real_listdir(path)
+
+    def scandir(path="."):
+        refuse(path, False)
+        return real_scandir(path)
+
+    def stat(path, *args, **kwargs):
+        refuse(path, True)
+        return real_stat(path, *args, **kwargs)
+
+    monkeypatch.setattr(os, "listdir", listdir)
+    monkeypatch.setattr(os, "scandir", scandir)
+    monkeypatch.setattr(os, "stat", stat)

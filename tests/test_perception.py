@@ -116,12 +116,13 @@ def test_lifting_is_robust_to_holes_and_background():
     assert not lift(kp, hole, cam).found().any()
 
 
-def _standing_person_depth():
-    """A standing person's BODY_25 keypoints in Pepper's camera and a depth image holding each
-    keypoint's true depth in a 5 x 5 patch (the wall at 4 m elsewhere): (camera, points, found,
-    pixels, depths, depth image)."""
+def _standing_person_depth(nearer=(), by: float = 0.0):
+    """A standing person's BODY_25 keypoints in Pepper's camera (those in ``nearer`` moved
+    ``by`` metres towards it) and a depth image holding each keypoint's true depth in a 5 x 5
+    patch (the wall at 4 m elsewhere): (camera, points, found, pixels, depths, depth image)."""
     cam = PinholeCamera.from_pepper()
     points = h36m_to_body25(to_world(standing_poses()[10]))
+    points[list(nearer)] -= by * cam.optical_rotation[:, 2]
     found = np.all(np.isfinite(points), axis=1)
     uv, z = cam.project(np.where(found[:, None], points, 0.0))
     depth = np.full((cam.height, cam.width), 4.0, np.float32)
@@ -181,16 +182,8 @@ def test_lifting_places_hidden_hips_at_the_mid_hip_s_depth_when_the_person_bends
     """A person bent over towards the camera (shoulders 0.3 m nearer than the hips) with both
     hips hidden: each hip goes to the mid-hip's depth, its trusted neighbour, not to the
     trunk's median (which the shoulders pull 0.15-0.3 m forward)."""
-    cam = PinholeCamera.from_pepper()
-    points = h36m_to_body25(to_world(standing_poses()[10]))
     upper = [1, 2, 3, 4, 5, 6, 7]  # Neck, shoulders and arms
-    points[upper] -= 0.3 * cam.optical_rotation[:, 2]  # towards the camera
-    found = np.all(np.isfinite(points), axis=1)
-    uv, z = cam.project(np.where(found[:, None], points, 0.0))
-    depth = np.full((cam.height, cam.width), 4.0, np.float32)
-    for k in np.nonzero(found)[0]:
-        u, v = np.rint(uv[k]).astype(int)
-        depth[v - 2 : v + 3, u - 2 : u + 3] = z[k]
+    cam, points, found, uv, z, depth = _standing_person_depth(nearer=upper, by=0.3)
     conf = found * 0.9
     rh, lh, mid = 9, 12, 8
     conf[[rh, lh]] = 0.1  # hidden (behind the hands)

@@ -16,7 +16,7 @@ from predictors import evaluate as bench, train as train_cli
 from predictors.checkpoint import load_checkpoint
 from predictors.cli import UsageError, run_cli
 
-from recordings import corrupt, write_dataset
+from recordings import corrupt, make_unreadable, write_dataset
 
 torch.set_num_threads(1)
 
@@ -103,25 +103,8 @@ def test_a_corrupt_validation_recording_is_named_before_the_first_iteration(data
     assert not (out / "checkpoint.pt").exists()
 
 
-def _deny(monkeypatch, folder: Path) -> None:
-    """``folder`` unreadable (listing it and entering it refused), as without its permissions."""
-    import os
-
-    real_listdir, real_scandir, real_stat = os.listdir, os.scandir, os.stat
-    denied = str(folder)
-
-    def refuse(path, inside_only: bool) -> None:
-        p = "" if isinstance(path, int) else os.fspath(path)
-        if (p == denied and not inside_only) or p.startswith(denied + os.sep):
-            raise PermissionError(errno.EACCES, "Permission denied", p)
-
-    monkeypatch.setattr(os, "listdir", lambda path=".": (refuse(path, False), real_listdir(path))[1])
-    monkeypatch.setattr(os, "scandir", lambda path=".": (refuse(path, False), real_scandir(path))[1])
-    monkeypatch.setattr(os, "stat", lambda path, *a, **k: (refuse(path, True), real_stat(path, *a, **k))[1])
-
-
 def test_evaluate_says_an_unreadable_subject_folder_is_unreadable(data, monkeypatch, capsys):
-    _deny(monkeypatch, data / "S11")
+    make_unreadable(monkeypatch, data / "S11")
     code = bench.main(["--data-dir", str(data), "--subject", "11", "--predictor", "zero_velocity"])
     err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
     assert code == 2 and len(err) == 1, err

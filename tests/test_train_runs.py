@@ -21,7 +21,7 @@ from agents.common import run_command
 from predictors.cli import UsageError
 
 from hostile_models import plant_weights
-from recordings import corrupt, write_dataset
+from recordings import corrupt, make_unreadable, write_dataset
 
 ROOT = Path(__file__).resolve().parent.parent
 torch.set_num_threads(1)
@@ -172,36 +172,6 @@ def test_a_run_that_failed_before_its_first_model_does_not_block_the_retry(tmp_p
     assert json.loads((out / "config.json").read_text())["status"] == "done"
 
 
-def _unreadable(monkeypatch, folder: Path) -> None:
-    """``folder`` as a directory without read and execute permission is to a user (the tests
-    may run as root, whom ``chmod`` does not stop): it can be seen, not listed or entered."""
-    import os
-
-    real_listdir, real_scandir, real_stat = os.listdir, os.scandir, os.stat
-    denied = str(folder)
-
-    def refuse(path, inside_only: bool) -> None:
-        p = "" if isinstance(path, int) else os.fspath(path)
-        if (p == denied and not inside_only) or p.startswith(denied + os.sep):
-            raise PermissionError(errno.EACCES, "Permission denied", p)
-
-    def listdir(path="."):
-        refuse(path, False)
-        return real_listdir(path)
-
-    def scandir(path="."):
-        refuse(path, False)
-        return real_scandir(path)
-
-    def stat(path, *args, **kwargs):
-        refuse(path, True)
-        return real_stat(path, *args, **kwargs)
-
-    monkeypatch.setattr(os, "listdir", listdir)
-    monkeypatch.setattr(os, "scandir", scandir)
-    monkeypatch.setattr(os, "stat", stat)
-
-
 @pytest.mark.parametrize("denied", ["root", "subject"])
 def test_an_unreadable_data_directory_is_one_line_for_gym_make(tmp_path, monkeypatch, denied):
     import gymnasium as gym
@@ -212,7 +182,7 @@ def test_an_unreadable_data_directory_is_one_line_for_gym_make(tmp_path, monkeyp
     data = tmp_path / "h36m"
     write_dataset(data, subjects=(1,), actions=("walking",))
     folder = data if denied == "root" else data / "S1"
-    _unreadable(monkeypatch, folder)
+    make_unreadable(monkeypatch, folder)
     with pytest.raises(DataNotFoundError) as caught:
         gym.make("hri_envs/PepperMimic-v0", motion="h36m", data_dir=str(data), subjects=[1], predictor=None)
     message = str(caught.value)
@@ -224,7 +194,7 @@ def test_an_unreadable_data_directory_is_one_line_for_agents_train(tmp_path, mon
     monkeypatch.setenv("HRI_CACHE_DIR", str(tmp_path / "cache"))
     data = tmp_path / "h36m"
     write_dataset(data, subjects=(1,), actions=("walking",))
-    _unreadable(monkeypatch, data / "S1")
+    make_unreadable(monkeypatch, data / "S1")
     kwargs = {"motion": "h36m", "data_dir": str(data), "subjects": [1], "actions": ["walking"]}
     argv = _args(tmp_path / "run", 64, env_kwargs=kwargs)
     code, err = _command(argv, capsys)

@@ -141,7 +141,7 @@ class HumanActor:
         self._end = _weights([part.end for part in parts])
         rest = _standing_pose()
         rest_lengths = np.linalg.norm(self._end @ rest - self._start @ rest, axis=1)
-        self.body_ids: list[int] = [
+        self._capsules = [
             self._body(
                 p.GEOM_CAPSULE, part.rgb, alpha, radius=part.radius, length=max(float(length) - part.radius, 0.01)
             )
@@ -154,7 +154,7 @@ class HumanActor:
             hair = self._body(p.GEOM_SPHERE, HAIR, alpha, radius=HEAD_RADIUS * 1.02)
             eyes = [self._body(p.GEOM_SPHERE, EYES, alpha, radius=0.014) for _ in range(2)]
             self._details = [hair, *eyes]
-            self.body_ids += self._details
+        self.body_ids: list[int] = self._capsules + self._details
 
     def _body(self, shape: int, rgb: tuple, alpha: float, **size: float) -> int:
         vis = p.createVisualShape(shape, rgbaColor=tuple(rgb) + (alpha,), physicsClientId=self.client, **size)
@@ -183,7 +183,7 @@ class HumanActor:
         a, b = self._start @ joints, self._end @ joints
         centres = ((a + b) / 2).tolist()
         quats = quats_from_z(b - a).tolist()
-        for body, centre, quat in zip(self.body_ids, centres, quats):
+        for body, centre, quat in zip(self._capsules, centres, quats):
             p.resetBasePositionAndOrientation(body, centre, quat, physicsClientId=self.client)
         head = 0.5 * (joints[sk.HEAD] + joints[sk.HEAD_TOP])
         p.resetBasePositionAndOrientation(self.head_id, head.tolist(), (0, 0, 0, 1), physicsClientId=self.client)
