@@ -24,7 +24,7 @@ temporal filter and no jump gate: the frames are not a stream):
 With Human3.6M (``$HRI_H36M_DIR``), the closed loop with each of ``--detectors``
 (``blazepose``: the real detector on the rendered pixels, the ``pose`` extra): an
 ``--h36m-frames``-frame segment (default 100, consecutive frames: a tracking detector sees
-a video) of subaction 1 of each of subject 11's 14 actions, rendered from Pepper's camera
+a video) of subaction 1 of each of ``--subject``'s actions (default 11, the validation subject), rendered from Pepper's camera
 as the envs render it (BlazePose: the window its own tracker looks at, full frames while it
 tracks nobody), through the detector, the lifting, the One Euro filter and the conversion:
 
@@ -40,7 +40,7 @@ tracks nobody), through the detector, the lifting, the One Euro filter and the c
   root-relative against the truth over the same 14 joints: the recovered 3D (the joint
   targets each frame was solved from, against the rendered truth) and the replayed clip;
 * then the retarget agent's reward on PepperMimic-v0 (generated motion and Human3.6M
-  subject 11; ``--episodes`` x ``--episode-steps``, default 3 x 100) from mocap and through
+  ``--subject``; ``--episodes`` x ``--episode-steps``, default 3 x 100) from mocap and through
   the camera with each detector.
 
 The last line is ``frame_ms=<a> mpjpe_mm_clean=<b> mpjpe_mm_noisy=<c>`` (``a``: the mean
@@ -130,13 +130,13 @@ GROUPS = {
 }
 
 
-def h36m_segments(frames: int, seed: int = 0):
+def h36m_segments(frames: int, seed: int = 0, subject: int = 11):
     """(action, (frames, 32, 3) in-place joints, (frames, 99) exp-map frames) for subaction 1 of
-    each of subject 11's actions."""
+    each of ``subject``'s actions."""
     from hri_envs.motion import in_place_joints
     from hri_envs.motion.h36m import H36MDataset
 
-    ds = H36MDataset(None, subjects=[11])
+    ds = H36MDataset(None, subjects=[subject])
     rng = np.random.default_rng(seed)
     out = []
     for key in sorted(k for k in ds.keys() if k[2] == 1):
@@ -326,9 +326,9 @@ def h36m_rows(scene, detectors, args) -> dict[str, dict]:
 
     from hri_envs.perception import PERCEPTION_DISTANCE
 
-    segments = h36m_segments(args.h36m_frames)
+    segments = h36m_segments(args.h36m_frames, subject=args.subject)
     print(
-        f"Human3.6M closed loop: subject 11, {len(segments)} actions x {args.h36m_frames} consecutive frames, "
+        f"Human3.6M closed loop: subject {args.subject}, {len(segments)} actions x {args.h36m_frames} consecutive frames, "
         f"320 x 240 at {PERCEPTION_DISTANCE} m (BlazePose: the window its tracker looks at, full frames when lost)"
     )
     out: dict[str, dict] = {}
@@ -344,11 +344,11 @@ def h36m_rows(scene, detectors, args) -> dict[str, dict]:
     if "blazepose" in detectors:
         n = args.video_frames or args.h36m_frames
         print(
-            f"video row: the same S11 segments ({n} frames) as MP4s, {VIDEO_SIZE[0]} x {VIDEO_SIZE[1]}, camera "
+            f"video row: the same S{args.subject} segments ({n} frames) as MP4s, {VIDEO_SIZE[0]} x {VIDEO_SIZE[1]}, camera "
             f"{VIDEO_CAMERA_BACK_M} m in front of the person at {VIDEO_CAMERA_HEIGHT_M} m, level; motion='video'"
         )
         with tempfile.TemporaryDirectory() as folder:
-            rows = video_row(scene, h36m_segments(n), folder)
+            rows = video_row(scene, h36m_segments(n, subject=args.subject), folder)
         for lifting, row in rows.items():
             mm = report_video_row(row, lifting)
             if lifting == "learned":  # the default
@@ -416,7 +416,8 @@ def rewards(detectors, have_h36m: bool, args) -> None:
     settings: list[tuple[str, dict, str]] = [("mocap", {}, "")] + [
         ("camera", {} if d == "simulated" else {"detector": reward_detector(d)}, d) for d in names
     ]
-    motions = [("generated", {})] + ([("h36m S11", {"motion": "h36m", "subjects": [11]})] if have_h36m else [])
+    h36m = (f"h36m S{args.subject}", {"motion": "h36m", "subjects": [args.subject]})
+    motions = [("generated", {})] + ([h36m] if have_h36m else [])
     if args.episodes < 1:
         motions = []  # --episodes 0: no rewards
     for motion, mkw in motions:
@@ -447,10 +448,22 @@ def main() -> None:
     )
     parser.add_argument("--h36m-frames", type=int, default=100, help="frames per Human3.6M action segment")
     parser.add_argument(
+        "--subject",
+        type=int,
+        default=11,
+        help="the Human3.6M subject of the closed loop, the video row and the rewards (11: the validation subject; "
+        "5, the test subject, for those who have it)",
+    )
+    parser.add_argument(
         "--ceiling", action="store_true", help="also the rewards through the simulated detector without noise"
     )
     args = parser.parse_args()
     detectors = [d for d in args.detectors.split(",") if d and d != "none"]
+    data_dir = os.environ.get("HRI_H36M_DIR", "")
+    if args.subject < 1:
+        parser.error(f"--subject must be a Human3.6M subject number (1, 5, 6, ...), got {args.subject}")
+    if data_dir and os.path.isdir(data_dir) and not os.path.isdir(os.path.join(data_dir, f"S{args.subject}")):
+        parser.error(f"--subject {args.subject}: no folder S{args.subject} in HRI_H36M_DIR ({data_dir})")
 
     print(pin_to_one_core(), "| load average", " ".join(f"{x:.2f}" for x in os.getloadavg()))
     from hri_envs.perception import PERCEPTION_CAMERA, PERCEPTION_DISTANCE, PERCEPTION_HEAD, SimulatedDetector

@@ -40,6 +40,7 @@ from hri_envs.perception import (
 )
 from hri_envs.perception.conversion import HINGE_BLEND_DEG, HINGED_LIMBS, root_rotation_data
 from hri_envs.perception.keypoints import BODY25_TO_H36M, NUM_KEYPOINTS
+from hri_envs.perception.lifting import hips_on_thighs, off_trunk_shape
 
 
 def _default_distance() -> float:
@@ -212,9 +213,77 @@ def test_lifting_reads_a_shoulder_behind_its_own_hand_at_the_trunk_depth():
     assert cam.to_optical(k3.points[ls])[2] == pytest.approx(z[1], abs=1e-6)  # the neck's depth
     assert np.linalg.norm(k3.points[ls] - points[ls]) < 0.05
     assert k3.confidence[ls] == pytest.approx(0.45)
-    # Nothing over the shoulder in the image: its depth, however far in front, is its own.
+    # Nothing over the shoulder in the image: a depth in front that the trunk's shape allows
+    # (0.12 m: the shoulder 0.18 m from the neck, not 0.14) is its own.
+    depth[v - 2 : v + 3, u - 2 : u + 3] = z[ls] - 0.12
     alone = lift(Keypoints2D(xy, conf), depth, cam, surface_offset=0.0)
-    assert cam.to_optical(alone.points[ls])[2] == pytest.approx(z[ls] - 0.35, abs=1e-6)
+    assert cam.to_optical(alone.points[ls])[2] == pytest.approx(z[ls] - 0.12, abs=1e-6)
+
+
+def test_lifting_drops_a_trunk_keypoint_that_breaks_the_trunk_s_shape():
+    """A hip whose depth patch read something 0.3 m in front, with no forearm over it: within
+    the trunk's depth spread (0.4 m), but 0.35 m from the mid-hip (0.13 m on the body) and
+    0.4 m from the other hip (0.27). The trunk's largest self-consistent set leaves it out and
+    it takes the mid-hip's depth; the rest of the trunk keeps its own."""
+    cam, points, found, uv, z, depth = _standing_person_depth()
+    rh, mid = 9, 8
+    u, v = np.rint(uv[rh]).astype(int)
+    depth[v - 2 : v + 3, u - 2 : u + 3] = z[rh] - 0.3
+    conf = found * 0.9
+    k3 = lift(Keypoints2D(np.where(found[:, None], uv, 0.0), conf), depth, cam, surface_offset=0.0)
+    assert cam.to_optical(k3.points[rh])[2] == pytest.approx(z[mid], abs=1e-6)
+    assert np.linalg.norm(k3.points[rh] - points[rh]) < 0.02
+    assert k3.confidence[rh] == pytest.approx(0.45)
+    trunk = [1, 2, 5, 8, 12]
+    np.testing.assert_allclose(k3.points[trunk], points[trunk], atol=2e-6)
+
+
+def test_trunk_shape_keeps_the_larger_then_the_farther_consistent_set():
+    """Of the trunk's keypoints, those outside its largest set keeping every pair's length
+    are returned; between two sets of one size the nearer loses (an occluder is in front)."""
+    cam, points, _, _, _, _ = _standing_person_depth()
+    rh, lh = 9, 12
+    conf = np.zeros(25)
+    conf[[1, 2, 5, 8, rh, lh]] = 0.9
+    assert off_trunk_shape(points, conf, cam) == []
+    moved = points.copy()
+    moved[rh] -= 0.3 * cam.optical_rotation[:, 2]
+    assert off_trunk_shape(moved, conf, cam) == [rh]
+    # only the two hips seen, 0.4 m apart: either alone is consistent; the nearer goes
+    only_hips = np.zeros(25)
+    only_hips[[rh, lh]] = 0.9
+    assert off_trunk_shape(moved, only_hips, cam) == [rh]
+    behind = points.copy()
+    behind[rh] += 0.3 * cam.optical_rotation[:, 2]
+    assert off_trunk_shape(behind, only_hips, cam) == [lh]
+
+
+def test_lifting_puts_a_hip_under_its_thigh_back_at_the_trunk_depth():
+    """A seated person's thigh points at the camera: the knee, seen just below the hip in the
+    image, is 0.4 m in front, and the hip's patch reads the thigh's front, as near as the
+    knee. The thigh comes out 5 cm long against its 0.45 m bone, so the hip is taken for
+    hidden and placed at the mid-hip's depth: the hip line, which the torso frame is read
+    from, stays level."""
+    cam, points, found, uv, z, depth = _standing_person_depth()
+    rh, rk, mid = 9, 10, 8
+    knee_uv = uv[rh] + (0.0, 4.0)
+    for at, zz in ((uv[rh], z[rh] - 0.38), (knee_uv, z[rh] - 0.40)):  # the thigh's front, the knee
+        u, v = np.rint(at).astype(int)
+        depth[v - 2 : v + 3, u - 2 : u + 3] = zz
+    xy = np.where(found[:, None], uv, 0.0)
+    xy[rk] = knee_uv
+    conf = found * 0.9
+    conf[[11, 22, 23, 24]] = 0.0  # the right ankle and foot: not part of this scene
+    raw = lift(Keypoints2D(xy, conf), depth, cam, surface_offset=0.0, check=False)
+    assert np.linalg.norm(raw.points[rh] - raw.points[rk]) < 0.1  # the thigh as read
+    assert hips_on_thighs(raw.points, raw.confidence) == [rh]
+    k3 = lift(Keypoints2D(xy, conf), depth, cam, surface_offset=0.0)
+    assert cam.to_optical(k3.points[rh])[2] == pytest.approx(z[mid], abs=1e-6)
+    assert np.linalg.norm(k3.points[rh] - points[rh]) < 0.02
+    hip_line = k3.points[12] - k3.points[rh]
+    true_line = points[12] - points[rh]
+    angle = np.degrees(np.arccos(hip_line @ true_line / np.linalg.norm(hip_line) / np.linalg.norm(true_line)))
+    assert angle < 3.0
 
 
 # --------------------------------------------------------------------------- depth registration

@@ -23,8 +23,11 @@ take part in step 4):
 4. Plausibility (``check=True``). A trunk keypoint (Neck, shoulders, MidHip, hips) more
    than ``TRUNK_DEPTH_SPREAD`` off the trunk's median depth is dropped; one with a forearm
    across it in the image and its depth well in front of the uncovered trunk read the
-   forearm (:func:`arm_in_front`); these and those seen in 2D but under ``min_confidence``
-   (hidden) are placed at the depth of their nearest trusted trunk neighbour
+   forearm (:func:`arm_in_front`); a hip whose thigh comes out far shorter than its bone read
+   the thigh pointing at the camera (:func:`hips_on_thighs`); of the rest, those outside the
+   trunk's largest self-consistent set (its widths, sides and spine at their lengths,
+   :func:`off_trunk_shape`) read something else. These and those seen in 2D but under
+   ``min_confidence`` (hidden) are placed at the depth of their nearest trusted trunk neighbour
    (:func:`complete_trunk`: a shoulder hidden by its own arm would lose the arm). Down each limb
    (shoulder -> elbow -> wrist, hip -> knee -> ankle) a keypoint whose distance to the
    previous one is off the Human3.6M bone length by more than ``BONE_TOLERANCE`` (its
@@ -277,6 +280,81 @@ def arm_in_front(keypoints: Keypoints2D, camera: PinholeCamera, trunk: list[int]
     return [k for k, zk, c in zip(trunk, z, covered) if c and zk < reference - COVERED_SURFACE_M]
 
 
+#: Trunk keypoint pairs whose distance is one of the body's dimensions, nearly rigid (the hip
+#: and shoulder widths, the half widths from the mid-hip and the neck, the two sides, the
+#: spine from the mid-hip to the neck).
+TRUNK_PAIRS = (
+    (R_HIP, L_HIP),
+    (MID_HIP, R_HIP),
+    (MID_HIP, L_HIP),
+    (R_SHOULDER, L_SHOULDER),
+    (NECK, R_SHOULDER),
+    (NECK, L_SHOULDER),
+    (R_SHOULDER, R_HIP),
+    (L_SHOULDER, L_HIP),
+    (NECK, MID_HIP),
+)
+#: How far (m) a trunk pair's distance may be off its length, at least (depth noise and where a
+#: detector puts a hip make the short half widths, 0.13 m, uncertain by a few centimetres).
+TRUNK_PAIR_TOLERANCE_M = 0.08
+
+
+@functools.cache
+def trunk_pair_lengths() -> np.ndarray:
+    """(9,) lengths (m) of :data:`TRUNK_PAIRS` on the dataset's skeleton, standing (the keypoints
+    where a perfect detector puts them, :func:`~.keypoints.h36m_to_body25`)."""
+    from ..motion.kinematics import forward_kinematics
+    from .conversion import NEUTRAL_FRAME
+    from .keypoints import h36m_to_body25
+
+    k = h36m_to_body25(forward_kinematics(NEUTRAL_FRAME[None])[0])
+    return np.array([np.linalg.norm(k[a] - k[b]) for a, b in TRUNK_PAIRS])
+
+
+def off_trunk_shape(points: np.ndarray, conf: np.ndarray, camera: PinholeCamera) -> list[int]:
+    """The trunk keypoints (of :data:`TRUNK`, with ``conf`` > 0) whose depth broke the trunk's
+    shape. The trunk is nearly rigid: the largest set of its keypoints whose pairwise distances
+    (:data:`TRUNK_PAIRS`) all keep their lengths (within ``BONE_TOLERANCE`` of the length or
+    :data:`TRUNK_PAIR_TOLERANCE_M`) is kept, the rest returned. Of two such sets the farther
+    one is kept: an occluder is in front of what it hides, never behind. (A hip under a
+    thigh that points at the camera reads 0.3-0.4 m in front of the hip joint, within the
+    trunk's depth spread; read there, it turned the whole torso frame by 35 deg.)"""
+    seen = [k for k in TRUNK if conf[k] > 0]
+    index = {k: i for i, k in enumerate(seen)}
+    broken = []  # the pairs off their length, as bit masks over ``seen``
+    for (a, b), length in zip(TRUNK_PAIRS, trunk_pair_lengths()):
+        if a in index and b in index:
+            off = abs(float(np.linalg.norm(points[a] - points[b])) - length)
+            if off > max(BONE_TOLERANCE * length, TRUNK_PAIR_TOLERANCE_M):
+                broken.append((1 << index[a]) | (1 << index[b]))
+    if not broken:
+        return []
+    z = camera.to_optical(points[seen])[:, 2]
+    best, best_key = 0, (-1, -np.inf)
+    for mask in range(1, 1 << len(seen)):
+        if any(mask & pair == pair for pair in broken):
+            continue
+        members = [i for i in range(len(seen)) if mask >> i & 1]
+        key = (len(members), float(np.mean(z[members])))
+        if key > best_key:
+            best, best_key = mask, key
+    return [k for i, k in enumerate(seen) if not best >> i & 1]
+
+
+def hips_on_thighs(points: np.ndarray, conf: np.ndarray) -> list[int]:
+    """The hips read on their own thighs. With the thigh pointing at the camera (a person
+    seated, a knee raised) the thigh covers its hip in the image and the hip's depth patch
+    sees the thigh's front, as near as the knee: the thigh comes out far shorter than its
+    bone (under ``1 - BONE_TOLERANCE`` of it)."""
+    return [
+        hip
+        for hip, knee in ((R_HIP, R_KNEE), (L_HIP, L_KNEE))
+        if conf[hip] > 0
+        and conf[knee] > 0
+        and np.linalg.norm(points[hip] - points[knee]) < (1 - BONE_TOLERANCE) * LIMB_BONE_M[knee]
+    ]
+
+
 def check_plausibility(
     points: np.ndarray,
     conf: np.ndarray,
@@ -297,6 +375,9 @@ def check_plausibility(
         for k in np.asarray(trunk)[far]:
             points[k], conf[k] = np.nan, 0.0
         behind_arm = arm_in_front(keypoints, camera, trunk, z)
+        behind_arm += [k for k in hips_on_thighs(points, conf) if k not in behind_arm]
+        kept = np.where(np.isin(np.arange(NUM_KEYPOINTS), behind_arm), 0.0, conf)
+        behind_arm += off_trunk_shape(points, kept, camera)
         for k in behind_arm:
             points[k], conf[k] = np.nan, 0.0
         if behind_arm:  # the trunk's depth from what it really showed
