@@ -300,15 +300,16 @@ TRUNK_PAIR_TOLERANCE_M = 0.08
 
 
 @functools.cache
-def trunk_pair_lengths() -> np.ndarray:
-    """(9,) lengths (m) of :data:`TRUNK_PAIRS` on the dataset's skeleton, standing (the keypoints
-    where a perfect detector puts them, :func:`~.keypoints.h36m_to_body25`)."""
+def standing_lengths(pairs: tuple[tuple[int, int], ...]) -> np.ndarray:
+    """(len(pairs),) distances (m) between BODY_25 keypoint pairs on the dataset's skeleton,
+    standing (the keypoints where a perfect detector puts them,
+    :func:`~.keypoints.h36m_to_body25`)."""
     from ..motion.kinematics import forward_kinematics
     from .conversion import NEUTRAL_FRAME
     from .keypoints import h36m_to_body25
 
     k = h36m_to_body25(forward_kinematics(NEUTRAL_FRAME[None])[0])
-    return np.array([np.linalg.norm(k[a] - k[b]) for a, b in TRUNK_PAIRS])
+    return np.array([np.linalg.norm(k[a] - k[b]) for a, b in pairs])
 
 
 def off_trunk_shape(points: np.ndarray, conf: np.ndarray, camera: PinholeCamera) -> list[int]:
@@ -322,7 +323,7 @@ def off_trunk_shape(points: np.ndarray, conf: np.ndarray, camera: PinholeCamera)
     seen = [k for k in TRUNK if conf[k] > 0]
     index = {k: i for i, k in enumerate(seen)}
     broken = []  # the pairs off their length, as bit masks over ``seen``
-    for (a, b), length in zip(TRUNK_PAIRS, trunk_pair_lengths()):
+    for (a, b), length in zip(TRUNK_PAIRS, standing_lengths(TRUNK_PAIRS)):
         if a in index and b in index:
             off = abs(float(np.linalg.norm(points[a] - points[b])) - length)
             if off > max(BONE_TOLERANCE * length, TRUNK_PAIR_TOLERANCE_M):
@@ -374,17 +375,17 @@ def check_plausibility(
         far = np.abs(z - trunk_z) > TRUNK_DEPTH_SPREAD
         for k in np.asarray(trunk)[far]:
             points[k], conf[k] = np.nan, 0.0
-        behind_arm = arm_in_front(keypoints, camera, trunk, z)
-        behind_arm += [k for k in hips_on_thighs(points, conf) if k not in behind_arm]
-        kept = np.where(np.isin(np.arange(NUM_KEYPOINTS), behind_arm), 0.0, conf)
-        behind_arm += off_trunk_shape(points, kept, camera)
-        for k in behind_arm:
+        misread = arm_in_front(keypoints, camera, trunk, z)
+        misread += [k for k in hips_on_thighs(points, conf) if k not in misread]
+        kept = np.where(np.isin(np.arange(NUM_KEYPOINTS), misread), 0.0, conf)
+        misread += off_trunk_shape(points, kept, camera)
+        for k in misread:
             points[k], conf[k] = np.nan, 0.0
-        if behind_arm:  # the trunk's depth from what it really showed
+        if misread:  # the trunk's depth from what it really showed
             rest = [k for k in trunk if conf[k] > 0]
             if rest:
                 trunk_z = float(np.median(camera.to_optical(points[rest])[:, 2]))
-        complete_trunk(points, conf, keypoints, camera, trunk_z, hidden | np.isin(np.arange(NUM_KEYPOINTS), behind_arm))
+        complete_trunk(points, conf, keypoints, camera, trunk_z, hidden | np.isin(np.arange(NUM_KEYPOINTS), misread))
     for chain in LIMBS:
         for parent, kp in zip(chain[:-1], chain[1:]):
             if conf[parent] <= 0:
@@ -409,16 +410,6 @@ def check_plausibility(
 TRUNK_SEGMENTS = ((L_SHOULDER, R_SHOULDER), (L_HIP, R_HIP), (L_SHOULDER, L_HIP), (R_SHOULDER, R_HIP))
 
 
-@functools.cache
-def trunk_segment_lengths() -> np.ndarray:
-    """(4,) lengths (m) of :data:`TRUNK_SEGMENTS` in the dataset's skeleton, standing."""
-    from ..motion.kinematics import forward_kinematics
-    from .conversion import NEUTRAL_FRAME
-
-    j = forward_kinematics(NEUTRAL_FRAME[None])[0]
-    return np.array([np.linalg.norm(j[BODY25_TO_H36M[a]] - j[BODY25_TO_H36M[b]]) for a, b in TRUNK_SEGMENTS])
-
-
 def lift_with_bones(keypoints: Keypoints2D, relative_depth: np.ndarray, camera: PinholeCamera) -> Keypoints3D:
     """BODY_25 image keypoints + (25,) relative depths (m along the optical axis, any origin;
     NaN unknown) -> 3D keypoints in ``camera``'s world frame, from bone lengths (see the
@@ -436,7 +427,7 @@ def lift_with_bones(keypoints: Keypoints2D, relative_depth: np.ndarray, camera: 
     f = 0.5 * (camera.fx + camera.fy)
     px = np.array([np.linalg.norm(keypoints.xy[a] - keypoints.xy[b]) for a, b in TRUNK_SEGMENTS])
     dz = np.array([rel[a] - rel[b] for a, b in TRUNK_SEGMENTS])
-    metric = trunk_segment_lengths()
+    metric = standing_lengths(TRUNK_SEGMENTS)
     across = np.sqrt(np.maximum(metric**2 - dz**2, (0.3 * metric) ** 2))
     z_trunk = f * across.sum() / max(px.sum(), 1e-6)
     z_ref = float(np.mean(rel[[L_HIP, R_HIP]]))

@@ -50,7 +50,7 @@ from .conversion import ExpmapConverter
 from .filtering import OneEuroFilter
 from .keypoints import Keypoints2D, Keypoints3D
 from .lifter import VideoLifter
-from .lifting import TRUNK_SEGMENTS, lift_with_bones, trunk_segment_lengths
+from .lifting import TRUNK_SEGMENTS, lift_with_bones, standing_lengths
 from .pipeline import make_filter
 
 #: Landmarks BlazePose is less sure of than this are left out of the conversion.
@@ -191,7 +191,7 @@ def bone_keypoints(keypoints: Keypoints2D, landmarks: BlazePoseLandmarks, camera
     the world landmarks' depths (scaled to the dataset's trunk) ordering each limb."""
     world, _ = blazepose_to_body25(landmarks.world, landmarks.visibility)
     sizes = [np.linalg.norm(world[a] - world[b]) for a, b in TRUNK_SEGMENTS]
-    scale = trunk_segment_lengths().sum() / max(float(np.sum(sizes)), 1e-6)
+    scale = standing_lengths(TRUNK_SEGMENTS).sum() / max(float(np.sum(sizes)), 1e-6)
     return lift_with_bones(keypoints, world[:, 2] * scale, camera)
 
 
