@@ -38,7 +38,7 @@ from dataclasses import dataclass, field  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from predictors.cli import HelpFormatter  # noqa: E402
+from predictors.cli import HelpFormatter, run_cli  # noqa: E402
 
 #: CONTROLLED_JOINTS columns: HeadYaw, HeadPitch; LWristYaw, RWristYaw.
 HEAD, WRIST_YAW = [0, 1], [6, 11]
@@ -174,7 +174,9 @@ def main() -> None:
     parser.add_argument("--subject", type=int, default=11, help="Human3.6M subject (0: the generated motion)")
     parser.add_argument("--episodes", type=int, default=3, help="episodes (seeds 0..)")
     parser.add_argument("--episode-steps", type=int, default=100)
-    parser.add_argument("--detector", default="blazepose", help="the env's detector: blazepose or simulated")
+    parser.add_argument(
+        "--detector", default="blazepose", choices=("blazepose", "simulated"), help="the env's detector"
+    )
     args = parser.parse_args()
     if args.episodes < 1 or args.episode_steps < 1:
         parser.error("--episodes and --episode-steps must be at least 1")
@@ -210,4 +212,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_cli(main, "perception_replay.py")  # Ctrl-C: exit 130, no traceback (nothing is written)
