@@ -63,7 +63,7 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from predictors.cli import HelpFormatter  # noqa: E402
+from predictors.cli import HelpFormatter, check_subject  # noqa: E402
 
 
 def pin_to_one_core() -> str:
@@ -459,11 +459,8 @@ def main() -> None:
     )
     args = parser.parse_args()
     detectors = [d for d in args.detectors.split(",") if d and d != "none"]
-    data_dir = os.environ.get("HRI_H36M_DIR", "")
-    if args.subject < 1:
-        parser.error(f"--subject must be a Human3.6M subject number (1, 5, 6, ...), got {args.subject}")
-    if data_dir and os.path.isdir(data_dir) and not os.path.isdir(os.path.join(data_dir, f"S{args.subject}")):
-        parser.error(f"--subject {args.subject}: no folder S{args.subject} in HRI_H36M_DIR ({data_dir})")
+    have_h36m = bool(os.environ.get("HRI_H36M_DIR")) and os.path.isdir(os.environ.get("HRI_H36M_DIR", ""))
+    check_subject(parser, args.subject, need_data=have_h36m)
 
     print(pin_to_one_core(), "| load average", " ".join(f"{x:.2f}" for x in os.getloadavg()))
     from hri_envs.perception import PERCEPTION_CAMERA, PERCEPTION_DISTANCE, PERCEPTION_HEAD, SimulatedDetector
@@ -500,7 +497,6 @@ def main() -> None:
         f"{1000.0 / roi['cpu_ms'].mean():.1f} frames/s"
     )
     extras(scene, poses, args)
-    have_h36m = bool(os.environ.get("HRI_H36M_DIR")) and os.path.isdir(os.environ.get("HRI_H36M_DIR", ""))
     h36m: dict[str, dict] = {}
     if detectors and not have_h36m:
         print("HRI_H36M_DIR is not set: the Human3.6M closed loop is skipped")

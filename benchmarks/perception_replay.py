@@ -38,7 +38,7 @@ from dataclasses import dataclass, field  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from predictors.cli import HelpFormatter, run_cli  # noqa: E402
+from predictors.cli import HelpFormatter, check_subject, run_cli  # noqa: E402
 
 #: CONTROLLED_JOINTS columns: HeadYaw, HeadPitch; LWristYaw, RWristYaw.
 HEAD, WRIST_YAW = [0, 1], [6, 11]
@@ -154,11 +154,6 @@ def replayed_angles(episode: Episode, perfect_2d: bool) -> np.ndarray:
     return ClipTruth.compute(np.asarray(frames[episode.warmup :]), "pepper").targets
 
 
-def replayed_mocap(episode: Episode) -> np.ndarray:
-    """(steps, 12) the truth's own retargeted angles at each step."""
-    return episode.targets[episode.frames]
-
-
 def score(episode: Episode, angles: np.ndarray, true_joints=()) -> float:
     """The mean tracking reward of playing ``angles`` exactly, ``true_joints`` set to the truth."""
     from hri_envs.rewards import tracking_terms
@@ -180,11 +175,8 @@ def main() -> None:
     args = parser.parse_args()
     if args.episodes < 1 or args.episode_steps < 1:
         parser.error("--episodes and --episode-steps must be at least 1")
-    if args.subject < 0:
-        parser.error(f"--subject must be a Human3.6M subject number or 0 (the generated motion), got {args.subject}")
-    data_dir = os.environ.get("HRI_H36M_DIR", "")
-    if args.subject and not os.path.isdir(os.path.join(data_dir, f"S{args.subject}")):
-        parser.error(f"--subject {args.subject}: no folder S{args.subject} in HRI_H36M_DIR ({data_dir or 'unset'})")
+    if args.subject:
+        check_subject(parser, args.subject)
 
     episodes = record(args)
     rows = {}
@@ -193,7 +185,7 @@ def main() -> None:
         rows[name] = [
             np.mean([score(e, a, joints) for e, a in zip(episodes, angles)]) for joints in ((), HEAD, HEAD + WRIST_YAW)
         ]
-    mocap = [score(e, replayed_mocap(e)) for e in episodes]
+    mocap = [score(e, e.targets[e.frames]) for e in episodes]  # the truth played exactly
     env = float(np.mean([e.env_reward for e in episodes]))
     source = f"Human3.6M S{args.subject}" if args.subject else "the generated motion"
     print(

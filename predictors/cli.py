@@ -1,5 +1,6 @@
 """What the command lines of :mod:`predictors` and :mod:`agents` share: one class of usage error,
-the one wrapper that turns errors into exit codes, the help formatter and the signal flag.
+the one wrapper that turns errors into exit codes, the help formatter, the signal flag and the
+``--subject`` check.
 
 The libraries raise; only :func:`run_cli` (called from each command's ``__main__`` guard)
 decides how a process ends:
@@ -25,7 +26,16 @@ import sys
 from collections.abc import Callable
 from typing import Any, NoReturn
 
-__all__ = ["HelpFormatter", "Interrupted", "RunError", "StopOnSignal", "UsageError", "one_line", "run_cli"]
+__all__ = [
+    "HelpFormatter",
+    "Interrupted",
+    "RunError",
+    "StopOnSignal",
+    "UsageError",
+    "check_subject",
+    "one_line",
+    "run_cli",
+]
 
 
 class UsageError(ValueError):
@@ -57,6 +67,19 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescript
         if action.required or action.default is None or action.default is False:
             return action.help
         return super()._get_help_string(action)
+
+
+def check_subject(parser: argparse.ArgumentParser, subject: int, need_data: bool = True) -> None:
+    """A ``--subject`` argument: one of Human3.6M's subjects and, with ``need_data``, one whose
+    recordings are in ``$HRI_H36M_DIR``; else ``parser``'s one-line error (exit code 2)."""
+    from hri_envs.motion.h36m import DataNotFoundError, parse_subjects, subject_root
+
+    try:
+        parse_subjects(subject)
+        if need_data:
+            subject_root(subject)
+    except (ValueError, DataNotFoundError) as exc:
+        parser.error(f"--subject {subject}: {exc}")
 
 
 def run_cli(main: Callable[[], Any], prog: str, usage_errors: tuple[type[BaseException], ...] = ()) -> NoReturn:

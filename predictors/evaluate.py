@@ -70,7 +70,7 @@ from hri_envs.motion import (
     parse_actions,
     resolve_data_dir,
 )
-from hri_envs.motion.h36m import subject_recordings
+from hri_envs.motion.h36m import subject_root
 from hri_envs.motion.positions import body_frame_positions, complete_joints, mpjpe_mm, predicted_joints
 
 from .cli import HelpFormatter
@@ -101,13 +101,7 @@ def _predictor_name(predictor: Any) -> str:
 
 
 def _subject_dataset(data_dir, subject: int) -> H36MDataset:
-    root = resolve_data_dir(data_dir)
-    if not subject_recordings(root, subject):  # an unreadable folder is its own error, named
-        hint = (
-            " (subject 5, the test subject, is not in the shared copy; try --subject 11)" if int(subject) == 5 else ""
-        )
-        raise DataNotFoundError(f"no recordings of subject {int(subject)} in {str(root)!r}{hint}")
-    return H36MDataset(root, subjects=[int(subject)], actions=ACTIONS, warn_missing=False)
+    return H36MDataset(subject_root(subject, data_dir), subjects=[int(subject)], actions=ACTIONS, warn_missing=False)
 
 
 def predict_windows(

@@ -122,6 +122,18 @@ def subject_recordings(root: Path, subject: int) -> list[str]:
     return sorted(n for n in _list_dir(root / f"S{int(subject)}") if n.endswith((".txt", ".txt.gz")))
 
 
+def subject_root(subject: int, data_dir: str | os.PathLike | None = None) -> Path:
+    """The data directory (:func:`resolve_data_dir`) when it holds recordings of ``subject``, else
+    a :class:`DataNotFoundError` naming the subject and the directory."""
+    root = resolve_data_dir(data_dir)
+    if not subject_recordings(root, subject):  # an unreadable folder is its own error, named
+        hint = (
+            " (subject 5, the test subject, is not in the shared copy; try --subject 11)" if int(subject) == 5 else ""
+        )
+        raise DataNotFoundError(f"no recordings of subject {int(subject)} in {str(root)!r}{hint}")
+    return root
+
+
 def recording_path(root: Path, subject: int, action: str, subaction: int) -> Path | None:
     """The file of one recording (``.txt`` preferred over ``.txt.gz``), or None if absent."""
     names = set(subject_recordings(root, subject))

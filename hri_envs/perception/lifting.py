@@ -375,17 +375,16 @@ def check_plausibility(
         far = np.abs(z - trunk_z) > TRUNK_DEPTH_SPREAD
         for k in np.asarray(trunk)[far]:
             points[k], conf[k] = np.nan, 0.0
-        misread = arm_in_front(keypoints, camera, trunk, z)
-        misread += [k for k in hips_on_thighs(points, conf) if k not in misread]
-        kept = np.where(np.isin(np.arange(NUM_KEYPOINTS), misread), 0.0, conf)
-        misread += off_trunk_shape(points, kept, camera)
-        for k in misread:
-            points[k], conf[k] = np.nan, 0.0
-        if misread:  # the trunk's depth from what it really showed
+        misread = np.zeros(NUM_KEYPOINTS, dtype=bool)
+        misread[arm_in_front(keypoints, camera, trunk, z)] = True
+        misread[hips_on_thighs(points, conf)] = True
+        misread[off_trunk_shape(points, np.where(misread, 0.0, conf), camera)] = True
+        points[misread], conf[misread] = np.nan, 0.0
+        if misread.any():  # the trunk's depth from what it really showed
             rest = [k for k in trunk if conf[k] > 0]
             if rest:
                 trunk_z = float(np.median(camera.to_optical(points[rest])[:, 2]))
-        complete_trunk(points, conf, keypoints, camera, trunk_z, hidden | np.isin(np.arange(NUM_KEYPOINTS), misread))
+        complete_trunk(points, conf, keypoints, camera, trunk_z, hidden | misread)
     for chain in LIMBS:
         for parent, kp in zip(chain[:-1], chain[1:]):
             if conf[parent] <= 0:
